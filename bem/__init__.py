@@ -1,0 +1,1 @@
+"""stokes-bem: boundary element Stokes flow for rigid and deforming bodies."""

@@ -1,0 +1,219 @@
+"""Curved 6-node triangulated surfaces: the geometry every solve works on.
+
+A :class:`Surface` holds one or more closed components ("bodies") made of
+isoparametric quadratic triangles.  Node order inside an element follows
+Gmsh / VTK / meshio ``triangle6``::
+
+    0, 1, 2   corners, counter-clockwise seen from the fluid (outward normal
+              ``(x1 - x0) x (x2 - x0)`` points into the fluid)
+    3, 4, 5   edge nodes on edges 0-1, 1-2, 2-0
+
+The parametric coordinates ``(s, t)`` live on the reference triangle
+``s >= 0, t >= 0, s + t <= 1`` with corner 0 at ``(0, 0)``, corner 1 at
+``(1, 0)`` and corner 2 at ``(0, 1)``.  Lengths are in the user's units.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from bem.quadrature import TriangleRule, gauss_triangle
+
+
+@dataclass(frozen=True)
+class Surface:
+    """A set of closed surfaces discretised by 6-node triangles.
+
+    Attributes
+    ----------
+    nodes : (n_nodes, 3) float64
+        Node coordinates.
+    elements : (n_elements, 6) int64
+        Node indices per element, in the ``triangle6`` order above.
+    body : (n_elements,) int64
+        Index ``0 .. n_bodies - 1`` of the closed component each element
+        belongs to.
+    """
+
+    nodes: np.ndarray
+    elements: np.ndarray
+    body: np.ndarray
+
+    def __post_init__(self) -> None:
+        nodes = np.ascontiguousarray(self.nodes, dtype=np.float64)
+        elements = np.ascontiguousarray(self.elements, dtype=np.int64)
+        body = np.ascontiguousarray(self.body, dtype=np.int64)
+        if nodes.ndim != 2 or nodes.shape[1] != 3:
+            raise ValueError(f"nodes must be (n, 3), got {nodes.shape}")
+        if elements.ndim != 2 or elements.shape[1] != 6:
+            raise ValueError(f"elements must be (m, 6), got {elements.shape}")
+        if body.shape != (elements.shape[0],):
+            raise ValueError(f"body must be ({elements.shape[0]},), got {body.shape}")
+        object.__setattr__(self, "nodes", nodes)
+        object.__setattr__(self, "elements", elements)
+        object.__setattr__(self, "body", body)
+
+    @property
+    def n_elements(self) -> int:
+        return int(self.elements.shape[0])
+
+    @property
+    def n_bodies(self) -> int:
+        return int(self.body.max()) + 1 if self.body.size else 0
+
+    def element_nodes(self) -> np.ndarray:
+        """Node coordinates per element, shape ``(n_elements, 6, 3)``."""
+        return self.nodes[self.elements]
+
+    def translated(self, shift: np.ndarray) -> "Surface":
+        return Surface(self.nodes + np.asarray(shift, float), self.elements, self.body)
+
+
+def from_triangles(points: np.ndarray, triangles: np.ndarray,
+                   body: np.ndarray | None = None) -> Surface:
+    """Flat 3-node triangles as 6-node elements with straight edges.
+
+    Each edge gets one shared mid-edge node at its midpoint, so the 6-node
+    surface is exactly the flat one and the same solver serves both.
+
+    Parameters
+    ----------
+    points : (n, 3) float
+    triangles : (m, 3) int, counter-clockwise seen from outside
+    body : (m,) int, optional; component index per triangle (default all 0)
+    """
+    points = np.asarray(points, dtype=np.float64)
+    triangles = np.asarray(triangles, dtype=np.int64)
+    edges = np.concatenate([triangles[:, [0, 1]], triangles[:, [1, 2]], triangles[:, [2, 0]]])
+    unique, inverse = np.unique(np.sort(edges, axis=1), axis=0, return_inverse=True)
+    mid = 0.5 * (points[unique[:, 0]] + points[unique[:, 1]])
+    m = triangles.shape[0]
+    edge_node = points.shape[0] + inverse.reshape(3, m).T
+    elements = np.concatenate([triangles, edge_node], axis=1)
+    if body is None:
+        body = np.zeros(m, dtype=np.int64)
+    return Surface(np.concatenate([points, mid]), elements, body)
+
+
+def concatenate(surfaces: list[Surface]) -> Surface:
+    """Join surfaces into one; bodies are renumbered consecutively."""
+    nodes, elements, body = [], [], []
+    node_offset, body_offset = 0, 0
+    for s in surfaces:
+        nodes.append(s.nodes)
+        elements.append(s.elements + node_offset)
+        body.append(s.body + body_offset)
+        node_offset += s.nodes.shape[0]
+        body_offset += s.n_bodies
+    return Surface(np.concatenate(nodes), np.concatenate(elements), np.concatenate(body))
+
+
+# ---------------------------------------------------------------------------
+# Shape functions of the quadratic triangle
+
+def shape_functions(s: np.ndarray, t: np.ndarray) -> np.ndarray:
+    """Quadratic shape functions ``N_k(s, t)``, shape ``(..., 6)``."""
+    u = 1.0 - s - t
+    return np.stack([u * (2 * u - 1), s * (2 * s - 1), t * (2 * t - 1),
+                     4 * u * s, 4 * s * t, 4 * t * u], axis=-1)
+
+
+def shape_derivatives(s: np.ndarray, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``dN/ds`` and ``dN/dt``, each shape ``(..., 6)``."""
+    u = 1.0 - s - t
+    ds = np.stack([1 - 4 * u, 4 * s - 1, 0 * s, 4 * (u - s), 4 * t, -4 * t], axis=-1)
+    dt = np.stack([1 - 4 * u, 0 * s, 4 * t - 1, -4 * s, 4 * s, 4 * (u - t)], axis=-1)
+    return ds, dt
+
+
+@dataclass(frozen=True)
+class SurfaceSamples:
+    """Points, area weights and unit normals at a rule's points on every element.
+
+    ``points``: (m, q, 3); ``weights``: (m, q), ``w * |x_s x x_t|`` so that
+    ``sum(weights * g)`` approximates ``integral g dS``; ``normals``: (m, q, 3)
+    outward unit normals.
+    """
+
+    points: np.ndarray
+    weights: np.ndarray
+    normals: np.ndarray
+
+
+def sample(surface: Surface, rule: TriangleRule) -> SurfaceSamples:
+    """Evaluate the isoparametric map at the points of ``rule`` on every element."""
+    x = surface.element_nodes()
+    n = shape_functions(rule.s, rule.t)
+    ds, dt = shape_derivatives(rule.s, rule.t)
+    points = np.einsum("qk,mkd->mqd", n, x)
+    xs = np.einsum("qk,mkd->mqd", ds, x)
+    xt = np.einsum("qk,mkd->mqd", dt, x)
+    cross = np.cross(xs, xt)
+    jac = np.linalg.norm(cross, axis=-1)
+    return SurfaceSamples(points, rule.w[None, :] * jac, cross / jac[..., None])
+
+
+def centroids(surface: Surface) -> tuple[np.ndarray, np.ndarray]:
+    """Collocation points and unit normals at the parametric centroid ``(1/3, 1/3)``."""
+    third = np.array([1.0 / 3.0])
+    c = sample(surface, TriangleRule(third, third, np.array([0.5])))
+    return c.points[:, 0], c.normals[:, 0]
+
+
+@dataclass(frozen=True)
+class ElementMoments:
+    """Exact (to round-off) surface moments per element.
+
+    ``area``: (m,); ``first``: (m, 3) ``integral x dS``;
+    ``normal``: (m, 3) ``integral n dS``.
+    """
+
+    area: np.ndarray
+    first: np.ndarray
+    normal: np.ndarray
+
+
+def element_moments(surface: Surface) -> ElementMoments:
+    smp = sample(surface, gauss_triangle(8))
+    area = smp.weights.sum(axis=1)
+    first = np.einsum("mq,mqd->md", smp.weights, smp.points)
+    normal = np.einsum("mq,mqd->md", smp.weights, smp.normals)
+    return ElementMoments(area, first, normal)
+
+
+@dataclass(frozen=True)
+class BodyVolume:
+    """Volume and volume centroid of each closed component (divergence theorem).
+
+    ``volume``: (K,) ; ``centroid``: (K, 3).  A negative volume means the
+    component's normals point inward.
+    """
+
+    volume: np.ndarray
+    centroid: np.ndarray
+
+
+def body_volumes(surface: Surface) -> BodyVolume:
+    """``V = (1/3) int x.n dS`` and ``x_G = (1/2V) int |x|^2 n dS`` per body.
+
+    For quadratic elements the integrands are polynomials of degree 6 in
+    ``(s, t)`` (times the Jacobian vector, which the rule integrates as a
+    polynomial because ``n dS = x_s x x_t ds dt``); the degree-8 rule makes
+    both exact to round-off.
+    """
+    smp = sample(surface, gauss_triangle(8))
+    nds = smp.normals * smp.weights[..., None]
+    k = surface.n_bodies
+    vol_e = np.einsum("mqd,mqd->m", smp.points, nds) / 3.0
+    mom_e = 0.5 * np.einsum("mq,mqd->md", np.einsum("mqd,mqd->mq", smp.points, smp.points), nds)
+    volume = np.bincount(surface.body, vol_e, minlength=k)
+    moment = np.stack([np.bincount(surface.body, mom_e[:, d], minlength=k) for d in range(3)], axis=1)
+    return BodyVolume(volume, moment / volume[:, None])
+
+
+def element_sizes(surface: Surface) -> np.ndarray:
+    """Largest corner-to-corner distance of each element (its diameter), (m,)."""
+    x = surface.element_nodes()[:, :3]
+    d = np.linalg.norm(x[:, [1, 2, 0]] - x, axis=-1)
+    return d.max(axis=1)
