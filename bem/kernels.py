@@ -1,0 +1,261 @@
+"""Numba loops for the Stokeslet single layer on 6-node triangles.
+
+The free-space Stokeslet (Oseen tensor) and its pressure vector, for
+``r = x - y`` (Pozrikidis, *Boundary Integral and Singularity Methods*,
+1992, eq 2.2.8-2.2.9)::
+
+    G_ij(r) = delta_ij / |r| + r_i r_j / |r|^3,      p_j(r) = 2 r_j / |r|^3
+
+so that ``u(x) = 1/(8 pi mu) int G(x - y) q(y) dS_y`` and
+``p(x) = 1/(8 pi) int p(x - y) . q(y) dS_y`` for a force density ``q`` that
+the surface exerts on the fluid.  The ``1/(8 pi mu)`` factor is applied by
+the caller; these loops integrate ``G`` and ``p`` only.
+
+Three regimes (DESIGN section 2): the singular element with a precomputed
+Duffy rule, near elements by adaptive subdivision in the parametric plane,
+far elements with a fixed rule.  A sub-triangle is accepted as a leaf once
+the target point is farther than ``eta`` times its radius (largest distance
+from its mapped centroid to its mapped corners).
+"""
+from __future__ import annotations
+
+import numpy as np
+from numba import njit, prange
+
+_MAX_STACK = 256
+
+
+@njit(cache=True, inline="always")
+def _map(nodes, s, t):
+    """Isoparametric point, and ``x_s x x_t`` (normal times Jacobian)."""
+    u = 1.0 - s - t
+    n0 = u * (2.0 * u - 1.0)
+    n1 = s * (2.0 * s - 1.0)
+    n2 = t * (2.0 * t - 1.0)
+    n3 = 4.0 * u * s
+    n4 = 4.0 * s * t
+    n5 = 4.0 * t * u
+    ds0 = 1.0 - 4.0 * u
+    ds1 = 4.0 * s - 1.0
+    ds3 = 4.0 * (u - s)
+    ds4 = 4.0 * t
+    ds5 = -4.0 * t
+    dt0 = 1.0 - 4.0 * u
+    dt2 = 4.0 * t - 1.0
+    dt3 = -4.0 * s
+    dt4 = 4.0 * s
+    dt5 = 4.0 * (u - t)
+    x = np.empty(3)
+    xs = np.empty(3)
+    xt = np.empty(3)
+    for d in range(3):
+        x[d] = (n0 * nodes[0, d] + n1 * nodes[1, d] + n2 * nodes[2, d]
+                + n3 * nodes[3, d] + n4 * nodes[4, d] + n5 * nodes[5, d])
+        xs[d] = (ds0 * nodes[0, d] + ds1 * nodes[1, d] + ds3 * nodes[3, d]
+                 + ds4 * nodes[4, d] + ds5 * nodes[5, d])
+        xt[d] = (dt0 * nodes[0, d] + dt2 * nodes[2, d] + dt3 * nodes[3, d]
+                 + dt4 * nodes[4, d] + dt5 * nodes[5, d])
+    jn = np.empty(3)
+    jn[0] = xs[1] * xt[2] - xs[2] * xt[1]
+    jn[1] = xs[2] * xt[0] - xs[0] * xt[2]
+    jn[2] = xs[0] * xt[1] - xs[1] * xt[0]
+    return x, jn
+
+
+@njit(cache=True, inline="always")
+def _add_stokeslet(out, x, y0, y1, y2, w):
+    """Accumulate ``w G(x - y)`` into the 6 independent entries of ``out``."""
+    r0 = x[0] - y0
+    r1 = x[1] - y1
+    r2 = x[2] - y2
+    inv = 1.0 / np.sqrt(r0 * r0 + r1 * r1 + r2 * r2)
+    w1 = w * inv
+    w3 = w1 * inv * inv
+    out[0] += w1 + w3 * r0 * r0
+    out[1] += w1 + w3 * r1 * r1
+    out[2] += w1 + w3 * r2 * r2
+    out[3] += w3 * r0 * r1
+    out[4] += w3 * r1 * r2
+    out[5] += w3 * r0 * r2
+
+
+@njit(cache=True)
+def adaptive_element(x, nodes, leaf_s, leaf_t, leaf_w, eta, max_depth, out_g, out_p):
+    """Integrate ``G(x - y)`` and ``p(x - y)`` over one curved element.
+
+    Recursive four-way subdivision of the parametric triangle until ``x`` is
+    farther than ``eta`` sub-triangle radii from the sub-triangle (or
+    ``max_depth`` is reached); each leaf uses the rule ``leaf_*`` (weights
+    summing to 1/2).  Adds to ``out_g`` (6: xx, yy, zz, xy, yz, xz) and
+    ``out_p`` (3).  Returns the number of leaves used.
+    """
+    stack = np.empty((_MAX_STACK, 7))
+    stack[0, 0] = 0.0
+    stack[0, 1] = 0.0
+    stack[0, 2] = 1.0
+    stack[0, 3] = 0.0
+    stack[0, 4] = 0.0
+    stack[0, 5] = 1.0
+    stack[0, 6] = 0.0
+    top = 1
+    leaves = 0
+    while top > 0:
+        top -= 1
+        a_s = stack[top, 0]
+        a_t = stack[top, 1]
+        b_s = stack[top, 2]
+        b_t = stack[top, 3]
+        c_s = stack[top, 4]
+        c_t = stack[top, 5]
+        depth = stack[top, 6]
+        cs = (a_s + b_s + c_s) / 3.0
+        ct = (a_t + b_t + c_t) / 3.0
+        xc, _ = _map(nodes, cs, ct)
+        xa, _ = _map(nodes, a_s, a_t)
+        xb, _ = _map(nodes, b_s, b_t)
+        xd, _ = _map(nodes, c_s, c_t)
+        rad2 = 0.0
+        dist2 = 0.0
+        for d in range(3):
+            dist2 += (x[d] - xc[d]) ** 2
+        for corner in (xa, xb, xd):
+            r2 = 0.0
+            for d in range(3):
+                r2 += (corner[d] - xc[d]) ** 2
+            rad2 = max(rad2, r2)
+        if dist2 > eta * eta * rad2 or depth >= max_depth or top + 4 > _MAX_STACK:
+            leaves += 1
+            det = abs((b_s - a_s) * (c_t - a_t) - (c_s - a_s) * (b_t - a_t))
+            for q in range(leaf_w.size):
+                s = a_s + leaf_s[q] * (b_s - a_s) + leaf_t[q] * (c_s - a_s)
+                t = a_t + leaf_s[q] * (b_t - a_t) + leaf_t[q] * (c_t - a_t)
+                y, jn = _map(nodes, s, t)
+                w = leaf_w[q] * det * np.sqrt(jn[0] ** 2 + jn[1] ** 2 + jn[2] ** 2)
+                _add_stokeslet(out_g, x, y[0], y[1], y[2], w)
+                r0 = x[0] - y[0]
+                r1 = x[1] - y[1]
+                r2 = x[2] - y[2]
+                inv = 1.0 / np.sqrt(r0 * r0 + r1 * r1 + r2 * r2)
+                w3 = 2.0 * w * inv * inv * inv
+                out_p[0] += w3 * r0
+                out_p[1] += w3 * r1
+                out_p[2] += w3 * r2
+            continue
+        ab_s = 0.5 * (a_s + b_s)
+        ab_t = 0.5 * (a_t + b_t)
+        bc_s = 0.5 * (b_s + c_s)
+        bc_t = 0.5 * (b_t + c_t)
+        ca_s = 0.5 * (c_s + a_s)
+        ca_t = 0.5 * (c_t + a_t)
+        children = ((a_s, a_t, ab_s, ab_t, ca_s, ca_t),
+                    (ab_s, ab_t, b_s, b_t, bc_s, bc_t),
+                    (ca_s, ca_t, bc_s, bc_t, c_s, c_t),
+                    (bc_s, bc_t, ca_s, ca_t, ab_s, ab_t))
+        for child in children:
+            for k in range(6):
+                stack[top, k] = child[k]
+            stack[top, 6] = depth + 1.0
+            top += 1
+    return leaves
+
+
+@njit(cache=True, inline="always")
+def _write_block(out_t, i, j, g):
+    """Write the symmetric 3x3 block of collocation point i, element j.
+
+    ``out_t`` is the transpose of the system matrix (C order), so row block
+    ``j`` holds column block ``j`` of the matrix; the block is symmetric.
+    """
+    out_t[3 * j, 3 * i] = g[0]
+    out_t[3 * j + 1, 3 * i + 1] = g[1]
+    out_t[3 * j + 2, 3 * i + 2] = g[2]
+    out_t[3 * j, 3 * i + 1] = g[3]
+    out_t[3 * j + 1, 3 * i] = g[3]
+    out_t[3 * j + 1, 3 * i + 2] = g[4]
+    out_t[3 * j + 2, 3 * i + 1] = g[4]
+    out_t[3 * j, 3 * i + 2] = g[5]
+    out_t[3 * j + 2, 3 * i] = g[5]
+
+
+@njit(cache=True, parallel=True)
+def assemble_transpose(coll, elem_nodes, far_pts, far_w, self_pts, self_w,
+                       centers, radii, leaf_s, leaf_t, leaf_w, eta, max_depth, out_t):
+    """Fill ``out_t`` (3N x 3N, C order) with the transpose of the matrix
+    ``A[3i:3i+3, 3j:3j+3] = int_{E_j} G(x_i - y) dS_y``.
+
+    coll : (N, 3) collocation points; elem_nodes : (N, 6, 3);
+    far_pts, far_w : (N, nf, 3), (N, nf) far rule points and area weights;
+    self_pts, self_w : (N, ns, 3), (N, ns) Duffy rule on each element for its
+    own collocation point; centers, radii : (N, 3), (N,) bounding spheres.
+    Element j is far from x_i when ``|x_i - c_j| > eta r_j``.
+    Parallel over elements j: each thread owns whole rows of ``out_t``.
+    """
+    n = coll.shape[0]
+    for j in prange(n):
+        g = np.zeros(6)
+        p = np.zeros(3)
+        lim2 = (eta * radii[j]) ** 2
+        for i in range(n):
+            for k in range(6):
+                g[k] = 0.0
+            x = coll[i]
+            if i == j:
+                for q in range(self_w.shape[1]):
+                    _add_stokeslet(g, x, self_pts[j, q, 0], self_pts[j, q, 1], self_pts[j, q, 2], self_w[j, q])
+            else:
+                d2 = ((x[0] - centers[j, 0]) ** 2 + (x[1] - centers[j, 1]) ** 2
+                      + (x[2] - centers[j, 2]) ** 2)
+                if d2 > lim2:
+                    for q in range(far_w.shape[1]):
+                        _add_stokeslet(g, x, far_pts[j, q, 0], far_pts[j, q, 1], far_pts[j, q, 2], far_w[j, q])
+                else:
+                    adaptive_element(x, elem_nodes[j], leaf_s, leaf_t, leaf_w, eta, max_depth, g, p)
+            _write_block(out_t, i, j, g)
+
+
+@njit(cache=True, parallel=True)
+def single_layer_at(points, density, elem_nodes, far_pts, far_w, centers, radii,
+                    leaf_s, leaf_t, leaf_w, eta, max_depth, velocity, pressure):
+    """Velocity ``8 pi mu u`` and pressure ``8 pi p`` of the single layer at
+    off-surface ``points`` (P, 3) for element-constant ``density`` (N, 3, C),
+    C right-hand sides.  Writes ``velocity`` (P, 3, C) and ``pressure`` (P, C).
+    Points must not lie on the surface (near elements are refined adaptively
+    down to ``max_depth``).
+    """
+    n = elem_nodes.shape[0]
+    ncol = density.shape[2]
+    for m in prange(points.shape[0]):
+        x = points[m]
+        g = np.zeros(6)
+        p = np.zeros(3)
+        for j in range(n):
+            for k in range(6):
+                g[k] = 0.0
+            for k in range(3):
+                p[k] = 0.0
+            d2 = ((x[0] - centers[j, 0]) ** 2 + (x[1] - centers[j, 1]) ** 2
+                  + (x[2] - centers[j, 2]) ** 2)
+            if d2 > (eta * radii[j]) ** 2:
+                for q in range(far_w.shape[1]):
+                    y0 = far_pts[j, q, 0]
+                    y1 = far_pts[j, q, 1]
+                    y2 = far_pts[j, q, 2]
+                    _add_stokeslet(g, x, y0, y1, y2, far_w[j, q])
+                    r0 = x[0] - y0
+                    r1 = x[1] - y1
+                    r2 = x[2] - y2
+                    inv = 1.0 / np.sqrt(r0 * r0 + r1 * r1 + r2 * r2)
+                    w3 = 2.0 * far_w[j, q] * inv * inv * inv
+                    p[0] += w3 * r0
+                    p[1] += w3 * r1
+                    p[2] += w3 * r2
+            else:
+                adaptive_element(x, elem_nodes[j], leaf_s, leaf_t, leaf_w, eta, max_depth, g, p)
+            for c in range(ncol):
+                q0 = density[j, 0, c]
+                q1 = density[j, 1, c]
+                q2 = density[j, 2, c]
+                velocity[m, 0, c] += g[0] * q0 + g[3] * q1 + g[5] * q2
+                velocity[m, 1, c] += g[3] * q0 + g[1] * q1 + g[4] * q2
+                velocity[m, 2, c] += g[5] * q0 + g[4] * q1 + g[2] * q2
+                pressure[m, c] += p[0] * q0 + p[1] * q1 + p[2] * q2

@@ -1,0 +1,206 @@
+"""Dense linear solves with several right-hand sides, and their memory limits.
+
+Two methods (DESIGN section 5):
+
+* ``"lu"``: LAPACK LU of a single-precision copy (``sgetrf``), then
+  iterative refinement in double precision (residuals with the float64
+  matrix), the scheme of LAPACK's ``dsgesv`` (Langou et al., "Exploiting
+  the performance of 32 bit floating point arithmetic...", SC 2006).  It
+  converges while ``cond(A) * 6e-8 < 1``; otherwise it falls back to a
+  double-precision LU, and says so in the diagnostics.
+* ``"gmres"``: restarted GMRES on all right-hand sides at once (one dense
+  matrix-matrix product per iteration), left-preconditioned by the inverse
+  3x3 diagonal blocks.
+
+The threaded LU in the OpenBLAS that numpy and scipy ship crashes from
+about n = 21500 on this machine (DESIGN section 5), so ``"auto"`` keeps LU
+below :data:`LU_MAX_UNKNOWNS` and uses GMRES above it.
+"""
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.linalg as sla
+from scipy.linalg import lapack
+
+LU_MAX_UNKNOWNS = 21000
+"""Largest system (3 x elements) solved by LU; GMRES above it."""
+
+
+class ProblemTooLarge(MemoryError):
+    """The dense problem does not fit in this machine's memory."""
+
+
+@dataclass(frozen=True)
+class SolveInfo:
+    """What a solve did and how well.
+
+    method : "lu", "lu64" (double-precision fallback) or "gmres".
+    iterations : refinement steps (LU) or GMRES iterations.
+    residual : ``max_k ||A x_k - b_k|| / ||b_k||`` over right-hand sides.
+    condition : LAPACK 1-norm condition estimate (LU only, else ``nan``).
+    """
+
+    method: str
+    iterations: int
+    residual: float
+    condition: float
+
+
+def available_memory() -> int:
+    """Bytes of memory available now (``MemAvailable`` of /proc/meminfo)."""
+    try:
+        with open("/proc/meminfo") as fh:
+            for line in fh:
+                if line.startswith("MemAvailable:"):
+                    return int(line.split()[1]) * 1024
+    except OSError:
+        pass
+    return os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_AVPHYS_PAGES")
+
+
+def choose_method(n_unknowns: int, method: str = "auto") -> str:
+    if method not in ("auto", "lu", "gmres"):
+        raise ValueError(f"method must be 'auto', 'lu' or 'gmres', not {method!r}")
+    if method == "auto":
+        return "lu" if n_unknowns <= LU_MAX_UNKNOWNS else "gmres"
+    return method
+
+
+def required_memory(n_unknowns: int, method: str) -> int:
+    """Bytes the dense path needs: the float64 matrix, plus its float32 LU copy."""
+    bytes_per_entry = 12 if method == "lu" else 8
+    return bytes_per_entry * n_unknowns ** 2
+
+
+def check_memory(n_elements: int, method: str = "auto") -> str:
+    """Pick the method for ``n_elements`` and refuse a problem that cannot fit.
+
+    Returns the method; raises :class:`ProblemTooLarge` with a one-line
+    reason and the fix.
+    """
+    n = 3 * n_elements
+    method = choose_method(n, method)
+    need = required_memory(n, method)
+    have = available_memory()
+    if need > 0.9 * have:
+        fit = int(np.sqrt(0.9 * have / (12 if method == "lu" else 8)) / 3)
+        raise ProblemTooLarge(
+            f"{n_elements} elements need {need / 2**30:.1f} GiB for the dense {method} solve but "
+            f"{have / 2**30:.1f} GiB are available: use a coarser mesh (at most about {fit} elements)")
+    return method
+
+
+def solve(matrix: np.ndarray, rhs: np.ndarray, method: str = "auto",
+          tol: float = 1e-10, max_iterations: int = 500) -> tuple[np.ndarray, SolveInfo]:
+    """Solve ``matrix @ x = rhs`` for all columns of ``rhs``.
+
+    matrix : (n, n) float64, Fortran order preferred (not modified).
+    rhs : (n, c) float64.
+    tol : relative residual at which refinement / GMRES stops.
+    """
+    method = choose_method(matrix.shape[0], method)
+    if method == "lu":
+        return _solve_lu(matrix, rhs, tol)
+    return _solve_gmres(matrix, rhs, tol, max_iterations)
+
+
+def _residual(matrix: np.ndarray, x: np.ndarray, rhs: np.ndarray) -> tuple[np.ndarray, float]:
+    r = rhs - matrix @ x
+    rel = np.linalg.norm(r, axis=0) / np.maximum(np.linalg.norm(rhs, axis=0), np.finfo(float).tiny)
+    return r, float(rel.max())
+
+
+def _solve_lu(matrix: np.ndarray, rhs: np.ndarray, tol: float) -> tuple[np.ndarray, SolveInfo]:
+    single = np.asfortranarray(matrix, dtype=np.float32)
+    anorm = float(np.abs(single).sum(axis=0).max())
+    lu, piv = sla.lu_factor(single, overwrite_a=True, check_finite=False)
+    rcond, _ = lapack.sgecon(lu, anorm, norm="1")
+    condition = 1.0 / rcond if rcond > 0 else np.inf
+    x = sla.lu_solve((lu, piv), rhs.astype(np.float32), check_finite=False).astype(np.float64)
+    r, rel = _residual(matrix, x, rhs)
+    steps = 0
+    while rel > tol and steps < 30:
+        previous = rel
+        x += sla.lu_solve((lu, piv), r.astype(np.float32), check_finite=False)
+        r, rel = _residual(matrix, x, rhs)
+        steps += 1
+        if rel > 0.5 * previous:
+            break
+    if rel <= tol:
+        return x, SolveInfo("lu", steps, rel, condition)
+    del lu
+    x = sla.solve(matrix, rhs, check_finite=False)
+    _, rel = _residual(matrix, x, rhs)
+    return x, SolveInfo("lu64", 0, rel, condition)
+
+
+def _block_jacobi(matrix: np.ndarray) -> np.ndarray:
+    n = matrix.shape[0] // 3
+    idx = np.arange(n)[:, None] * 3 + np.arange(3)[None, :]
+    blocks = matrix[idx[:, :, None], idx[:, None, :]]
+    return np.linalg.inv(blocks)
+
+
+def _precondition(inv_blocks: np.ndarray, v: np.ndarray) -> np.ndarray:
+    n = inv_blocks.shape[0]
+    return np.einsum("iab,ibc->iac", inv_blocks, v.reshape(n, 3, -1)).reshape(v.shape)
+
+
+def _solve_gmres(matrix: np.ndarray, rhs: np.ndarray, tol: float,
+                 max_iterations: int, restart: int = 80) -> tuple[np.ndarray, SolveInfo]:
+    """Left-preconditioned restarted GMRES, all columns advanced together.
+
+    Each column has its own Krylov space and Givens rotations (Saad,
+    *Iterative Methods for Sparse Linear Systems*, 2003, alg. 6.9); the
+    columns share the matrix products, so the matrix is read once per
+    iteration for all of them.  Convergence is judged on the true,
+    unpreconditioned residual at every restart.
+    """
+    inv_blocks = _block_jacobi(matrix)
+    n, c = rhs.shape
+    cols = np.arange(c)
+    x = np.zeros((n, c))
+    total = 0
+    _, rel = _residual(matrix, x, rhs)
+    while total < max_iterations and rel > tol:
+        r = _precondition(inv_blocks, rhs - matrix @ x)
+        beta = np.linalg.norm(r, axis=0)
+        target = 0.1 * tol * np.linalg.norm(_precondition(inv_blocks, rhs), axis=0)
+        basis = np.zeros((restart + 1, n, c))
+        hess = np.zeros((restart + 1, restart, c))
+        cos = np.zeros((restart, c))
+        sin = np.zeros((restart, c))
+        g = np.zeros((restart + 1, c))
+        g[0] = beta
+        basis[0] = r / np.where(beta > 0, beta, 1.0)
+        k = 0
+        while k < restart and total < max_iterations:
+            w = _precondition(inv_blocks, matrix @ basis[k])
+            for i in range(k + 1):  # modified Gram-Schmidt, per column
+                hess[i, k] = np.einsum("nc,nc->c", basis[i], w)
+                w -= basis[i] * hess[i, k]
+            hess[k + 1, k] = np.linalg.norm(w, axis=0)
+            basis[k + 1] = w / np.where(hess[k + 1, k] > 0, hess[k + 1, k], 1.0)
+            for i in range(k):  # apply the earlier rotations to the new column
+                hi, hj = hess[i, k].copy(), hess[i + 1, k].copy()
+                hess[i, k] = cos[i] * hi + sin[i] * hj
+                hess[i + 1, k] = -sin[i] * hi + cos[i] * hj
+            rho = np.hypot(hess[k, k], hess[k + 1, k])
+            rho = np.where(rho > 0, rho, 1.0)
+            cos[k], sin[k] = hess[k, k] / rho, hess[k + 1, k] / rho
+            hess[k, k], hess[k + 1, k] = rho, 0.0
+            g[k + 1] = -sin[k] * g[k]
+            g[k] = cos[k] * g[k]
+            k += 1
+            total += 1
+            if np.all(np.abs(g[k]) <= target):
+                break
+        y = np.zeros((k, c))
+        for j in cols:
+            y[:, j] = sla.solve_triangular(hess[:k, :k, j], g[:k, j])
+        x += np.einsum("knc,kc->nc", basis[:k], y)
+        _, rel = _residual(matrix, x, rhs)
+    return x, SolveInfo("gmres", total, rel, float("nan"))

@@ -1,0 +1,109 @@
+"""Discretised single-layer operator: collocation data and dense assembly.
+
+Constant force density per element, collocation at each element's
+parametric centroid (DESIGN section 2).  The dense matrix ``A`` assembled
+here is the integral of the Stokeslet alone,
+``A[3i:3i+3, 3j:3j+3] = int_{E_j} G(x_i - y) dS_y``; the velocity is
+``u = A q / (8 pi mu)``.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from bem import kernels
+from bem.geometry import ElementMoments, Surface, SurfaceSamples, centroids, element_moments, sample
+from bem.quadrature import TriangleRule, duffy_self_rule, radon7
+
+
+@dataclass(frozen=True)
+class QuadratureOptions:
+    """Accuracy knobs of the three integration regimes.
+
+    eta : an element (or, inside the adaptive near-field integration, a
+        sub-triangle) is integrated with the fixed rule once the target point
+        is farther than ``eta`` times its bounding radius.
+    max_depth : deepest subdivision level of the adaptive near-field rule.
+    self_radial, self_angular : Gauss points per direction of the Duffy
+        rule on each of the three sub-triangles of the singular element.
+    """
+
+    eta: float = 3.0
+    max_depth: int = 12
+    self_radial: int = 10
+    self_angular: int = 10
+    leaf: TriangleRule = field(default_factory=radon7)
+
+
+@dataclass(frozen=True)
+class Discretisation:
+    """Everything the numba loops need, computed once per surface.
+
+    collocation, normals : (N, 3) point and unit outward normal at each
+        element's parametric centroid.
+    nodes : (N, 6, 3) element node coordinates.
+    far, singular : samples of the far-field rule and of the Duffy rule.
+    centers, radii : (N, 3), (N,) mapped centroid and largest distance from
+        it to the element's nodes.
+    moments : exact area, first moment and normal integral per element.
+    """
+
+    surface: Surface
+    options: QuadratureOptions
+    collocation: np.ndarray
+    normals: np.ndarray
+    nodes: np.ndarray
+    far: SurfaceSamples
+    singular: SurfaceSamples
+    centers: np.ndarray
+    radii: np.ndarray
+    moments: ElementMoments
+
+    @property
+    def size(self) -> int:
+        """Number of unknowns, 3 N."""
+        return 3 * self.surface.n_elements
+
+
+def discretise(surface: Surface, options: QuadratureOptions | None = None) -> Discretisation:
+    options = options or QuadratureOptions()
+    coll, normals = centroids(surface)
+    nodes = np.ascontiguousarray(surface.element_nodes())
+    radii = np.linalg.norm(nodes - coll[:, None, :], axis=-1).max(axis=1)
+    singular = sample(surface, duffy_self_rule((1 / 3, 1 / 3), options.self_radial, options.self_angular))
+    return Discretisation(surface, options, coll, normals, nodes, sample(surface, options.leaf), singular,
+                          coll.copy(), radii, element_moments(surface))
+
+
+def assemble(disc: Discretisation) -> np.ndarray:
+    """Dense single-layer matrix ``A`` (3N x 3N, Fortran order, float64).
+
+    Filled by the parallel numba loop in its transpose's C order, which is
+    the matrix itself in Fortran order: LAPACK takes it without a copy.
+    """
+    n3 = disc.size
+    out_t = np.empty((n3, n3))
+    o = disc.options
+    kernels.assemble_transpose(disc.collocation, disc.nodes, disc.far.points, disc.far.weights,
+                               disc.singular.points, disc.singular.weights, disc.centers, disc.radii,
+                               o.leaf.s, o.leaf.t, o.leaf.w, o.eta, o.max_depth, out_t)
+    return out_t.T
+
+
+def single_layer_field(disc: Discretisation, density: np.ndarray,
+                       points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``int G q dS`` and ``int p . q dS`` at off-surface points.
+
+    density : (N, 3, C) element-constant force density on the fluid.
+    points : (P, 3), none of them on the surface.
+    Returns ``(8 pi mu u, 8 pi p)`` of shapes (P, 3, C) and (P, C).
+    """
+    density = np.ascontiguousarray(density, dtype=np.float64)
+    points = np.ascontiguousarray(points, dtype=np.float64)
+    vel = np.zeros((points.shape[0], 3, density.shape[2]))
+    pre = np.zeros((points.shape[0], density.shape[2]))
+    o = disc.options
+    kernels.single_layer_at(points, density, disc.nodes, disc.far.points, disc.far.weights, disc.centers,
+                            disc.radii, o.leaf.s, o.leaf.t, o.leaf.w, o.eta, o.max_depth, vel, pre)
+    return vel, pre

@@ -1,0 +1,245 @@
+"""Towed rigid bodies: tractions and resistance from the single-layer equation.
+
+For rigid motion of body k with generalised velocity ``V_k = (U, Omega)``
+about its reference point ``c_k``, the surface velocity is
+``u = U + Omega x (x - c_k)``, and (DESIGN section 2)::
+
+    u(x) = 1/(8 pi mu) int_S G(x - y) q(y) dS_y,      q = -f,
+
+with ``f = sigma . n`` the traction the fluid exerts on the body (n points
+into the fluid).  Six right-hand sides per body give the force density per
+unit generalised velocity, and the resistance
+
+    R = int_S [I ; (x - x_P) x] Q dS,     (F, L_P) = -R V.
+
+Null space: ``int_Sk G n dS = 0`` on each closed component, so ``q`` is
+fixed only up to ``c_k n`` there.  The discrete system is deflated with the
+rank-one term ``n_i (int_Sk n . q dS) / l_k`` per body (``l_k`` its
+equal-area radius), which selects ``int_Sk q . n dS = 0`` and leaves F and
+L unchanged.  The physical traction is then recovered exactly: the single
+layer's interior flow is the rigid motion with a uniform pressure ``p_k``,
+and the jump relation gives ``f = -(q + p_k n)``.  ``p_k`` is evaluated at
+the body's volume centroid (or, if that lies outside a non-convex body, at
+a point just inside its largest element).
+"""
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from bem import linalg
+from bem.geometry import Surface, body_volumes
+from bem.operator import Discretisation, QuadratureOptions, assemble, discretise, single_layer_field
+
+
+@dataclass(frozen=True)
+class Diagnostics:
+    """Free indicators of solve quality.
+
+    asymmetry : ``||R - R^T||_F / ||R||_F`` (the exact R is symmetric).
+    residual : relative residual of the linear solve.
+    condition : LAPACK condition estimate of the deflated matrix (LU only).
+    interior_velocity_error : max over bodies and the six motions of
+        ``|u(c_k) - u_rigid(c_k)| / |u_rigid|`` with ``u`` the single layer
+        evaluated inside the body (it must reproduce the rigid motion there).
+    method, iterations : what the linear solver did.
+    assembly_seconds, solve_seconds : wall time of the two stages.
+    """
+
+    asymmetry: float
+    residual: float
+    condition: float
+    interior_velocity_error: float
+    method: str
+    iterations: int
+    assembly_seconds: float
+    solve_seconds: float
+
+
+@dataclass(frozen=True)
+class TowedSolution:
+    """Resistance and tractions of one or more rigid bodies.
+
+    resistance : (6, 6) all bodies moving as one rigid body about ``center``;
+        order ``Ux Uy Uz Ox Oy Oz``; hydrodynamic (F, L_center) = -R V.
+    center : (3,) reference point of ``resistance`` and ``traction``.
+    grand_resistance : (6K, 6K) body k moving alone about its own volume
+        centroid ``body_centers[k]``; block (k, l) is the force/torque on k
+        (about ``c_k``) per unit motion of l, with the minus sign as above.
+    body_centers : (K, 3) volume centroids.
+    traction : (N, 3, 6) traction ``f = sigma . n`` on each element per
+        unit component of V (combined motion), units of viscosity / length.
+    grand_traction : (N, 3, 6K) the same per unit motion of each body alone.
+    viscosity : mu.
+    """
+
+    surface: Surface
+    resistance: np.ndarray
+    center: np.ndarray
+    grand_resistance: np.ndarray
+    body_centers: np.ndarray
+    traction: np.ndarray
+    grand_traction: np.ndarray
+    viscosity: float
+    diagnostics: Diagnostics
+    seconds: float
+
+    @property
+    def mobility(self) -> np.ndarray:
+        """Inverse of ``resistance``: V per unit applied force/torque."""
+        return np.linalg.inv(self.resistance)
+
+    @property
+    def stokes_radius(self) -> float:
+        """Radius of the sphere with the same mean translational drag, ``tr(R_FU) / (18 pi mu)``."""
+        return float(np.trace(self.resistance[:3, :3]) / (18.0 * np.pi * self.viscosity))
+
+
+def skew(r: np.ndarray) -> np.ndarray:
+    """Matrix ``[r]x`` with ``[r]x v = r x v``."""
+    return np.array([[0.0, -r[2], r[1]], [r[2], 0.0, -r[0]], [-r[1], r[0], 0.0]])
+
+
+def transfer(r: np.ndarray) -> np.ndarray:
+    """Velocity transfer ``V_k = T V`` from a point to one displaced by ``r``.
+
+    ``U_k = U + Omega x r``; ``T^T`` moves force/torque back:
+    ``L = L_k + r x F_k``.
+    """
+    t = np.eye(6)
+    t[:3, 3:] = -skew(r)
+    return t
+
+
+def rigid_velocities(points: np.ndarray, center: np.ndarray) -> np.ndarray:
+    """(P, 3, 6) velocity at ``points`` per unit ``(U, Omega)`` about ``center``."""
+    out = np.zeros((points.shape[0], 3, 6))
+    rel = points - center
+    for a in range(3):
+        out[:, a, a] = 1.0
+        e = np.zeros(3)
+        e[a] = 1.0
+        out[:, :, 3 + a] = np.cross(e, rel)
+    return out
+
+
+def solve_towed(surface: Surface, viscosity: float = 1.0, center: np.ndarray | None = None,
+                method: str = "auto", quadrature: QuadratureOptions | None = None) -> TowedSolution:
+    """Tractions and resistance of the rigid bodies of ``surface``.
+
+    Elements of one body must be contiguous (:func:`bem.mesh_io.load_surface`
+    and the generators in ``meshes`` produce them so); ``center`` defaults
+    to the volume centroid of all bodies together.
+    """
+    start = time.perf_counter()
+    if viscosity <= 0 or not np.isfinite(viscosity):
+        raise ValueError(f"viscosity must be positive and finite, got {viscosity}")
+    body = surface.body
+    if np.any(np.diff(body) < 0):
+        raise ValueError("elements of each body must be contiguous and bodies numbered in order")
+    method = linalg.check_memory(surface.n_elements, method)
+    vols = body_volumes(surface)
+    k_bodies = surface.n_bodies
+    if center is None:
+        center = (vols.centroid * vols.volume[:, None]).sum(axis=0) / vols.volume.sum()
+    center = np.asarray(center, dtype=float).reshape(3)
+
+    disc = discretise(surface, quadrature)
+    matrix = assemble(disc)
+    _deflate(matrix, disc)
+    assembled = time.perf_counter()
+
+    n = surface.n_elements
+    rhs = np.zeros((n, 3, 6 * k_bodies))
+    for k in range(k_bodies):
+        on = body == k
+        rhs[on, :, 6 * k:6 * k + 6] = rigid_velocities(disc.collocation[on], vols.centroid[k])
+    x, info = linalg.solve(matrix, rhs.reshape(3 * n, -1), method=method)
+    del matrix
+    solved = time.perf_counter()
+    density = (8.0 * np.pi * viscosity) * x.reshape(n, 3, -1)
+
+    grand = _grand_resistance(disc, density, vols.centroid)
+    transfers = [transfer(vols.centroid[k] - center) for k in range(k_bodies)]
+    big_t = np.concatenate(transfers, axis=0)  # (6K, 6)
+    resistance = big_t.T @ grand @ big_t
+    inside = _interior_points(disc, vols.centroid)
+    velocity, pressure = single_layer_field(disc, density / viscosity, inside)
+    traction_grand = _traction(disc, density, viscosity * pressure / (8.0 * np.pi))
+    traction = np.einsum("nac,cd->nad", traction_grand, big_t)
+    interior = _interior_velocity_error(disc, velocity / (8.0 * np.pi), inside, vols.centroid)
+    asym = float(np.linalg.norm(resistance - resistance.T) / np.linalg.norm(resistance))
+    diag = Diagnostics(asym, info.residual, info.condition, interior, info.method, info.iterations,
+                       assembled - start, solved - assembled)
+    return TowedSolution(surface, resistance, center, grand, vols.centroid, traction, traction_grand,
+                         float(viscosity), diag, time.perf_counter() - start)
+
+
+def _body_ranges(surface: Surface) -> list[slice]:
+    edges = np.searchsorted(surface.body, np.arange(surface.n_bodies + 1))
+    return [slice(int(edges[k]), int(edges[k + 1])) for k in range(surface.n_bodies)]
+
+
+def _deflate(matrix: np.ndarray, disc: Discretisation) -> None:
+    """Add ``n_i (N_j . q_j) / l_k`` within each body, in place (see module doc)."""
+    for rows in _body_ranges(disc.surface):
+        nu = disc.normals[rows].reshape(-1)
+        nj = disc.moments.normal[rows].reshape(-1)
+        radius = np.sqrt(disc.moments.area[rows].sum() / (4.0 * np.pi))
+        r = slice(3 * rows.start, 3 * rows.stop)
+        matrix[r, r] += np.outer(nu / radius, nj)
+
+
+def _grand_resistance(disc: Discretisation, density: np.ndarray, centers: np.ndarray) -> np.ndarray:
+    m = disc.moments
+    k_bodies = centers.shape[0]
+    grand = np.zeros((6 * k_bodies, density.shape[2]))
+    for k, rows in enumerate(_body_ranges(disc.surface)):
+        q = density[rows]
+        grand[6 * k:6 * k + 3] = np.einsum("j,jac->ac", m.area[rows], q)
+        arm = m.first[rows] - m.area[rows, None] * centers[k]
+        grand[6 * k + 3:6 * k + 6] = np.cross(arm[:, :, None], q, axis=1).sum(axis=0)
+    return grand
+
+
+def _interior_points(disc: Discretisation, centers: np.ndarray) -> np.ndarray:
+    """A point well inside each body: its centroid when inside, else just below its largest element."""
+    points = centers.copy()
+    ones = np.ones((disc.surface.n_elements, 3, 1))
+    for k, rows in enumerate(_body_ranges(disc.surface)):
+        only = np.zeros_like(ones)
+        only[rows] = ones[rows] * disc.normals[rows, :, None]
+        # The single layer of density n has interior pressure -1 (solid angle 4 pi): inside test.
+        _, p = single_layer_field(disc, only, centers[k:k + 1])
+        if abs(p[0, 0] / (8.0 * np.pi) + 1.0) > 1e-3:
+            j = rows.start + int(np.argmax(disc.moments.area[rows]))
+            points[k] = disc.collocation[j] - 0.5 * disc.radii[j] * disc.normals[j]
+    return points
+
+
+def _traction(disc: Discretisation, density: np.ndarray, pressure: np.ndarray) -> np.ndarray:
+    """Physical traction ``f = -(q + p_k n)``; ``pressure`` (K, C) inside each body."""
+    out = -density.copy()
+    for k, rows in enumerate(_body_ranges(disc.surface)):
+        out[rows] -= disc.normals[rows, :, None] * pressure[k][None, None, :]
+    return out
+
+
+def _interior_velocity_error(disc: Discretisation, velocity: np.ndarray, inside: np.ndarray,
+                             centers: np.ndarray) -> float:
+    """Largest ``|u - u_rigid|`` at the interior points, per unit velocity scale.
+
+    velocity : (K, 3, 6K) single-layer velocity at ``inside`` (K, 3).  The
+    scale is 1 for a unit translation and the body's equal-area radius for a
+    unit rotation.
+    """
+    k_bodies = centers.shape[0]
+    scale = np.ones(6 * k_bodies)
+    for k, rows in enumerate(_body_ranges(disc.surface)):
+        scale[6 * k + 3:6 * k + 6] = np.sqrt(disc.moments.area[rows].sum() / (4.0 * np.pi))
+    exact = np.zeros_like(velocity)
+    for k in range(k_bodies):
+        exact[k, :, 6 * k:6 * k + 6] = rigid_velocities(inside[k:k + 1], centers[k])[0]
+    return float((np.linalg.norm(velocity - exact, axis=1) / scale).max())
