@@ -142,16 +142,39 @@ class SurfaceSamples:
 
 
 def sample(surface: Surface, rule: TriangleRule) -> SurfaceSamples:
-    """Evaluate the isoparametric map at the points of ``rule`` on every element."""
+    """Evaluate the isoparametric map at the points of ``rule`` on every element.
+
+    ``rule.s, rule.t, rule.w`` are either (q,), the same rule on every
+    element, or (m, q), one rule per element.
+    """
     x = surface.element_nodes()
-    n = shape_functions(rule.s, rule.t)
-    ds, dt = shape_derivatives(rule.s, rule.t)
-    points = np.einsum("qk,mkd->mqd", n, x)
-    xs = np.einsum("qk,mkd->mqd", ds, x)
-    xt = np.einsum("qk,mkd->mqd", dt, x)
+    s, t, w = (np.broadcast_to(a, (surface.n_elements, a.shape[-1])) for a in (rule.s, rule.t, rule.w))
+    n = shape_functions(s, t)
+    ds, dt = shape_derivatives(s, t)
+    points = np.einsum("mqk,mkd->mqd", n, x)
+    xs = np.einsum("mqk,mkd->mqd", ds, x)
+    xt = np.einsum("mqk,mkd->mqd", dt, x)
     cross = np.cross(xs, xt)
     jac = np.linalg.norm(cross, axis=-1)
-    return SurfaceSamples(points, rule.w[None, :] * jac, cross / jac[..., None])
+    return SurfaceSamples(points, w * jac, cross / jac[..., None])
+
+
+def metric_factors(surface: Surface, s: float, t: float) -> np.ndarray:
+    """Upper-triangular ``L`` (m, 2, 2) with ``L^T L = J^T J`` at ``(s, t)``.
+
+    ``J = [x_s, x_t]`` is the 3x2 Jacobian of each element's map; ``|L dxi|``
+    is the physical length of a small parametric step ``dxi``.
+    """
+    x = surface.element_nodes()
+    ds, dt = shape_derivatives(np.array(s), np.array(t))
+    xs = np.einsum("k,mkd->md", ds, x)
+    xt = np.einsum("k,mkd->md", dt, x)
+    l11 = np.linalg.norm(xs, axis=1)
+    l12 = np.einsum("md,md->m", xs, xt) / l11
+    l22 = np.sqrt(np.einsum("md,md->m", xt, xt) - l12 ** 2)
+    out = np.zeros((surface.n_elements, 2, 2))
+    out[:, 0, 0], out[:, 0, 1], out[:, 1, 1] = l11, l12, l22
+    return out
 
 
 def centroids(surface: Surface) -> tuple[np.ndarray, np.ndarray]:

@@ -13,8 +13,9 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from bem import kernels
-from bem.geometry import ElementMoments, Surface, SurfaceSamples, centroids, element_moments, sample
-from bem.quadrature import TriangleRule, duffy_self_rule, radon7
+from bem.geometry import (ElementMoments, Surface, SurfaceSamples, centroids, element_moments,
+                          metric_factors, sample)
+from bem.quadrature import TriangleRule, radon7, singular_rule
 
 
 @dataclass(frozen=True)
@@ -25,14 +26,16 @@ class QuadratureOptions:
         sub-triangle) is integrated with the fixed rule once the target point
         is farther than ``eta`` times its bounding radius.
     max_depth : deepest subdivision level of the adaptive near-field rule.
-    self_radial, self_angular : Gauss points per direction of the Duffy
-        rule on each of the three sub-triangles of the singular element.
+    self_radial, self_angular : Gauss points in the radial direction and
+        per angular panel of the singular rule
+        (:func:`bem.quadrature.singular_rule`); 6 and 6 give about 1e-10 on
+        flat triangles up to aspect ratio 60 (tests/test_quadrature.py).
     """
 
     eta: float = 3.0
     max_depth: int = 12
-    self_radial: int = 10
-    self_angular: int = 10
+    self_radial: int = 6
+    self_angular: int = 6
     leaf: TriangleRule = field(default_factory=radon7)
 
 
@@ -43,7 +46,7 @@ class Discretisation:
     collocation, normals : (N, 3) point and unit outward normal at each
         element's parametric centroid.
     nodes : (N, 6, 3) element node coordinates.
-    far, singular : samples of the far-field rule and of the Duffy rule.
+    far, singular : samples of the far-field rule and of the singular rule.
     centers, radii : (N, 3), (N,) mapped centroid and largest distance from
         it to the element's nodes.
     moments : exact area, first moment and normal integral per element.
@@ -71,7 +74,10 @@ def discretise(surface: Surface, options: QuadratureOptions | None = None) -> Di
     coll, normals = centroids(surface)
     nodes = np.ascontiguousarray(surface.element_nodes())
     radii = np.linalg.norm(nodes - coll[:, None, :], axis=-1).max(axis=1)
-    singular = sample(surface, duffy_self_rule((1 / 3, 1 / 3), options.self_radial, options.self_angular))
+    third = 1.0 / 3.0
+    s, t, w = singular_rule(metric_factors(surface, third, third), (third, third),
+                            options.self_radial, options.self_angular)
+    singular = sample(surface, TriangleRule(s, t, w))
     return Discretisation(surface, options, coll, normals, nodes, sample(surface, options.leaf), singular,
                           coll.copy(), radii, element_moments(surface))
 
