@@ -1,1 +1,55 @@
-"""stokes-bem: boundary element Stokes flow for rigid and deforming bodies."""
+"""stokes-bem: boundary element Stokes flow for rigid and deforming bodies.
+
+Library entry points (DESIGN section 6):
+
+* :func:`resistance` - resistance matrix and tractions of rigid bodies.
+"""
+from __future__ import annotations
+
+import os
+import warnings
+from typing import Union
+
+import meshio
+import numpy as np
+import trimesh
+
+from bem.geometry import Surface
+from bem.mesh_io import LoadedSurface, MeshError, load_surface
+from bem.towed import TowedSolution, solve_towed
+
+MeshLike = Union[str, os.PathLike, trimesh.Trimesh, meshio.Mesh, tuple, Surface]
+
+
+def resistance(mesh: MeshLike, viscosity: float = 1.0, center: np.ndarray | None = None,
+               method: str = "auto") -> TowedSolution:
+    """Resistance matrix and surface tractions of one or more rigid bodies.
+
+    Parameters
+    ----------
+    mesh : a path to any surface mesh meshio or trimesh reads, a
+        ``trimesh.Trimesh``, a ``meshio.Mesh``, ``(points, triangles)``
+        arrays (3- or 6-node), or a :class:`bem.geometry.Surface`.  Several
+        closed components are several bodies.
+    viscosity : dynamic viscosity mu (user's units).
+    center : (3,) reference point for torques; default the volume centroid.
+    method : "auto", "lu" or "gmres".
+
+    Returns
+    -------
+    TowedSolution with ``resistance`` (6x6, hydrodynamic (F, L) = -R V,
+    order Ux Uy Uz Ox Oy Oz), ``grand_resistance`` (6K x 6K), ``traction``
+    (N, 3, 6) and ``diagnostics``.  Fixes made while loading (inward
+    normals flipped) are reported as warnings.
+    """
+    if isinstance(mesh, Surface):
+        surface = mesh
+    else:
+        loaded = load_surface(mesh)
+        for note in loaded.notes:
+            warnings.warn(f"{loaded.name}: {note}", stacklevel=2)
+        surface = loaded.surface
+    return solve_towed(surface, viscosity=viscosity, center=center, method=method)
+
+
+__all__ = ["resistance", "Surface", "TowedSolution", "MeshError", "LoadedSurface", "load_surface"]

@@ -25,7 +25,7 @@ a point just inside its largest element).
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -129,16 +129,20 @@ def solve_towed(surface: Surface, viscosity: float = 1.0, center: np.ndarray | N
                 method: str = "auto", quadrature: QuadratureOptions | None = None) -> TowedSolution:
     """Tractions and resistance of the rigid bodies of ``surface``.
 
-    Elements of one body must be contiguous (:func:`bem.mesh_io.load_surface`
-    and the generators in ``meshes`` produce them so); ``center`` defaults
-    to the volume centroid of all bodies together.
+    ``center`` defaults to the volume centroid of all bodies together.
+    ``method`` is "auto", "lu" or "gmres" (:mod:`bem.linalg`).  Tractions
+    come back in the element order of ``surface``.
     """
-    start = time.perf_counter()
     if viscosity <= 0 or not np.isfinite(viscosity):
         raise ValueError(f"viscosity must be positive and finite, got {viscosity}")
+    order = np.argsort(surface.body, kind="stable")
+    if np.any(order != np.arange(order.size)):  # the solve wants each body's elements contiguous
+        by_body = Surface(surface.nodes, surface.elements[order], surface.body[order])
+        sol = solve_towed(by_body, viscosity, center, method, quadrature)
+        back = np.argsort(order)
+        return replace(sol, surface=surface, traction=sol.traction[back], grand_traction=sol.grand_traction[back])
+    start = time.perf_counter()
     body = surface.body
-    if np.any(np.diff(body) < 0):
-        raise ValueError("elements of each body must be contiguous and bodies numbered in order")
     method = linalg.check_memory(surface.n_elements, method)
     vols = body_volumes(surface)
     k_bodies = surface.n_bodies

@@ -1,0 +1,138 @@
+"""``bem mesh SHAPE [params] -o FILE``: write one of the built-in meshes.
+
+Shapes and the options each takes (lengths in the user's units, angles in
+degrees):
+
+=====================  =====================================================
+sphere                 --radius --subdivisions
+ellipsoid              --semi-axes A B C --elements
+capsule                --radius --length (tip to tip) --elements
+two-spheres            --radius (a) --beta (b = beta a) --distance --subdivisions
+two-spheres-circle     --radius --beta --orbit-radius --theta --subdivisions
+scallop                --radius --length (each arm, tip to tip) --theta
+                       --gap --elements (per arm)
+legendre-sphere        --radius --coefficients N:C ... --subdivisions
+=====================  =====================================================
+
+Every shape also takes ``--flat`` (flat triangles instead of curved 6-node
+elements) and ``--json``.  Unset options take the generator's defaults
+(:mod:`meshes`).
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+
+import numpy as np
+
+import meshes
+from bem.geometry import Surface
+from meshes.io import format_for
+
+_OPTIONS = {
+    "sphere": ("radius", "subdivisions"),
+    "ellipsoid": ("semi_axes", "elements"),
+    "capsule": ("radius", "length", "elements"),
+    "two-spheres": ("radius", "beta", "distance", "subdivisions"),
+    "two-spheres-circle": ("radius", "beta", "orbit_radius", "theta", "subdivisions"),
+    "scallop": ("radius", "length", "theta", "gap", "elements"),
+    "legendre-sphere": ("radius", "coefficients", "subdivisions"),
+}
+_DEFAULT_BETA = 2.0   # b = beta a, the generators' default b = 2 for a = 1
+
+
+def _coefficient(text: str) -> tuple[int, float]:
+    """``"N:C"`` -> ``(N, C)``."""
+    try:
+        degree, value = text.split(":")
+        return int(degree), float(value)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"coefficient '{text}' must be DEGREE:VALUE, e.g. 2:0.05")
+
+
+def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
+    """Add the ``mesh`` subcommand to ``subparsers``; its handler is ``run`` (``handler`` default)."""
+    p = subparsers.add_parser(
+        "mesh", help="write a built-in mesh (sphere, ellipsoid, capsule, swimmers)",
+        description=__doc__.split("\n\n")[0], formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("shape", choices=list(_OPTIONS), help="body to mesh")
+    p.add_argument("-o", "--output", required=True, metavar="FILE",
+                   help=f"output file; format from the extension ({', '.join(meshes.SUPPORTED)})")
+    p.add_argument("--radius", type=float, help="radius a")
+    p.add_argument("--subdivisions", type=int, help="icosphere levels: 20 * 4**N elements per sphere")
+    p.add_argument("--semi-axes", type=float, nargs=3, metavar=("A", "B", "C"),
+                   help="ellipsoid semi-axes along x, y, z")
+    p.add_argument("--elements", type=int, help="element count (per arm for the scallop)")
+    p.add_argument("--length", type=float, help="capsule / scallop arm length, tip to tip")
+    p.add_argument("--beta", type=float, help=f"second sphere radius b = beta a (default {_DEFAULT_BETA})")
+    p.add_argument("--distance", type=float, help="centre distance of the two spheres")
+    p.add_argument("--orbit-radius", type=float, help="radius R of the circle the spheres sit on")
+    p.add_argument("--theta", type=float, help="angle in degrees (rotator position / scallop half-opening)")
+    p.add_argument("--gap", type=float, help="scallop hinge gap: near tips at gap/2 from the hinge")
+    p.add_argument("--coefficients", type=_coefficient, nargs="+", metavar="N:C",
+                   help="Legendre coefficients c_n of R = a (1 + sum c_n P_n(cos theta))")
+    p.add_argument("--flat", action="store_true", help="flat triangles instead of curved 6-node elements")
+    p.add_argument("--json", action="store_true", help="machine-readable output")
+    p.set_defaults(handler=run)
+    return p
+
+
+def _build(shape: str, o: dict) -> Surface:
+    """The generator call for ``shape`` with the set options ``o`` (CLI names, theta in degrees)."""
+    curved = not o.pop("flat")
+    kw = {k: v for k, v in o.items() if v is not None}
+    if "theta" in kw:
+        kw["theta"] = np.radians(kw["theta"])
+    if shape == "sphere":
+        return meshes.sphere(curved=curved, **kw)
+    if shape == "ellipsoid":
+        return meshes.ellipsoid(curved=curved, **kw)
+    if shape == "capsule":
+        return meshes.capsule(curved=curved, **kw)
+    if shape == "legendre-sphere":
+        if "coefficients" in kw:
+            kw["coefficients"] = dict(kw["coefficients"])
+        return meshes.legendre_sphere(curved=curved, **kw)
+    if shape == "scallop":
+        rename = {"length": "arm_length", "elements": "elements_per_arm"}
+        return meshes.scallop(curved=curved, **{rename.get(k, k): v for k, v in kw.items()})
+    a = kw.pop("radius", 1.0)
+    b = a * kw.pop("beta", _DEFAULT_BETA)
+    if shape == "two-spheres":
+        return meshes.two_spheres_line(a, b, curved=curved, **kw)
+    return meshes.two_spheres_circle(a, b, curved=curved, **kw)
+
+
+def run(args: argparse.Namespace) -> int:
+    """Generate ``args.shape`` and write it to ``args.output``; 0 on success, 2 on bad input."""
+    given = {k for k in ("radius", "subdivisions", "semi_axes", "elements", "length", "beta",
+                         "distance", "orbit_radius", "theta", "gap", "coefficients")
+             if getattr(args, k) is not None}
+    allowed = set(_OPTIONS[args.shape])
+    extra = sorted(given - allowed)
+    if extra:
+        names = ", ".join("--" + e.replace("_", "-") for e in extra)
+        takes = ", ".join("--" + e.replace("_", "-") for e in _OPTIONS[args.shape])
+        print(f"bem mesh: error: {names} does not apply to {args.shape} (it takes {takes})",
+              file=sys.stderr)
+        return 2
+    try:
+        format_for(args.output)
+        options = {k: getattr(args, k) for k in allowed}
+        options["flat"] = args.flat
+        surface = _build(args.shape, options)
+        meshes.write(surface, args.output)
+    except (ValueError, OSError) as error:
+        print(f"bem mesh: error: {error}", file=sys.stderr)
+        return 2
+    record = {"shape": args.shape, "elements": surface.n_elements, "bodies": surface.n_bodies,
+              "curved": not args.flat, "file": str(args.output)}
+    if args.json:
+        print(json.dumps(record))
+    else:
+        kind = "curved 6-node" if record["curved"] else "flat"
+        body_word = "body" if record["bodies"] == 1 else "bodies"
+        print(f"{args.shape}: {record['elements']} {kind} elements, {record['bodies']} "
+              f"{body_word} -> {record['file']}")
+    return 0

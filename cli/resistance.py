@@ -1,0 +1,151 @@
+"""``bem resistance [MESH] [--viscosity MU] [--center X Y Z] [--json] [--out FILE.vtu]``.
+
+The resistance of the rigid bodies in MESH (any format meshio or trimesh
+reads; several closed components are several bodies).  Without MESH it
+solves the built-in default, a curved unit sphere of 1280 elements, and
+prints the error against Stokes' exact 6 pi mu a and 8 pi mu a^3.
+
+Sign convention: the hydrodynamic force and torque (about the center) on the
+body moving with V = (Ux, Uy, Uz, Ox, Oy, Oz) are -R V.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+
+import meshes
+from bem.linalg import ProblemTooLarge, check_memory
+from bem.mesh_io import MeshError, load_surface, write_vtu
+from bem.towed import TowedSolution, solve_towed
+
+DEFAULT_SUBDIVISIONS = 3
+_LABELS = ("Ux", "Uy", "Uz", "Ox", "Oy", "Oz")
+
+
+def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
+    p = subparsers.add_parser("resistance", help="resistance matrix and tractions of rigid bodies",
+                              description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("mesh", nargs="?", help="surface mesh file (default: built-in curved unit sphere)")
+    p.add_argument("--viscosity", type=float, default=1.0, metavar="MU", help="dynamic viscosity (default 1)")
+    p.add_argument("--center", type=float, nargs=3, metavar=("X", "Y", "Z"),
+                   help="reference point for torques (default: volume centroid)")
+    p.add_argument("--method", choices=("auto", "lu", "gmres"), default="auto",
+                   help="linear solver (default: auto, LU below 7000 elements)")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.add_argument("--out", metavar="FILE.vtu", help="write the six traction fields per unit velocity")
+    p.set_defaults(handler=run)
+    return p
+
+
+def run(args: argparse.Namespace) -> int:
+    try:
+        if args.out is not None and Path(args.out).suffix.lower() != ".vtu":
+            raise ValueError(f"--out {args.out}: the traction file must end in .vtu")
+        if not args.viscosity > 0 or not np.isfinite(args.viscosity):
+            raise ValueError(f"--viscosity {args.viscosity}: must be positive and finite")
+        if args.mesh is None:
+            surface = meshes.sphere(radius=1.0, subdivisions=DEFAULT_SUBDIVISIONS)
+            name, notes = f"built-in curved unit sphere ({surface.n_elements} elements)", ()
+        else:
+            loaded = load_surface(args.mesh)
+            surface, name, notes = loaded.surface, loaded.name, loaded.notes
+        method = check_memory(surface.n_elements, args.method)
+        for note in notes:
+            print(f"bem resistance: {name}: {note}", file=sys.stderr)
+        print(f"bem resistance: {surface.n_elements} elements, {surface.n_bodies} "
+              f"bod{'y' if surface.n_bodies == 1 else 'ies'}, {3 * surface.n_elements} unknowns, "
+              f"{method} solve ...", file=sys.stderr, flush=True)
+        center = None if args.center is None else np.array(args.center)
+        sol = solve_towed(surface, viscosity=args.viscosity, center=center, method=method)
+        if args.out is not None:
+            fields = {f"traction_{lab}": sol.traction[:, :, c] for c, lab in enumerate(_LABELS)}
+            write_vtu(args.out, surface, fields)
+    except (MeshError, ProblemTooLarge, ValueError, OSError) as error:
+        print(f"bem resistance: error: {error}", file=sys.stderr)
+        return 2
+    exact = _exact_sphere(args.viscosity) if args.mesh is None else None
+    if args.json:
+        print(json.dumps(_record(sol, name, notes, exact)))
+    else:
+        print(_table(sol, name, exact))
+        if args.out is not None:
+            print(f"tractions per unit velocity -> {args.out}")
+    return 0
+
+
+def _exact_sphere(viscosity: float) -> np.ndarray:
+    """Stokes' law for the unit sphere: diag(6 pi mu a x3, 8 pi mu a^3 x3)."""
+    return np.diag([6 * np.pi * viscosity] * 3 + [8 * np.pi * viscosity] * 3)
+
+
+def _record(sol: TowedSolution, name: str, notes: tuple[str, ...], exact: np.ndarray | None) -> dict:
+    d = sol.diagnostics
+    out = {
+        "mesh": name,
+        "resistance": sol.resistance.tolist(),
+        "mobility": sol.mobility.tolist(),
+        "center": sol.center.tolist(),
+        "viscosity": sol.viscosity,
+        "elements": sol.surface.n_elements,
+        "bodies": sol.surface.n_bodies,
+        "body_centers": sol.body_centers.tolist(),
+        "stokes_radius": sol.stokes_radius,
+        "diagnostics": {"asymmetry": d.asymmetry, "residual": d.residual, "condition": d.condition,
+                        "interior_velocity_error": d.interior_velocity_error, "method": d.method,
+                        "iterations": d.iterations, "assembly_seconds": d.assembly_seconds,
+                        "solve_seconds": d.solve_seconds},
+        "seconds": sol.seconds,
+        "notes": list(notes),
+    }
+    if sol.surface.n_bodies > 1:
+        out["grand_resistance"] = sol.grand_resistance.tolist()
+    if exact is not None:
+        out["exact_resistance"] = exact.tolist()
+        out["relative_error"] = (np.diag(sol.resistance) / np.diag(exact) - 1).tolist()
+    if not np.isfinite(d.condition):
+        out["diagnostics"]["condition"] = None
+    return out
+
+
+def _matrix(m: np.ndarray, labels: tuple[str, ...]) -> str:
+    """Rows of ``m``; entries below 1e-12 of the largest print as 0 (round-off)."""
+    m = np.where(np.abs(m) < 1e-12 * np.abs(m).max(), 0.0, m)
+    head = "      " + "".join(f"{lab:>13s}" for lab in labels)
+    rows = [f"  {labels[i]:>4s}" + "".join(f"{v:13.6g}" for v in m[i]) for i in range(m.shape[0])]
+    return "\n".join([head] + rows)
+
+
+def _table(sol: TowedSolution, name: str, exact: np.ndarray | None) -> str:
+    d = sol.diagnostics
+    c = ", ".join(f"{v:.6g}" for v in sol.center)
+    lines = [f"mesh: {name}",
+             f"elements: {sol.surface.n_elements}   bodies: {sol.surface.n_bodies}   "
+             f"viscosity: {sol.viscosity:g}   center: ({c})",
+             "",
+             "resistance R   (hydrodynamic force and torque about the center = -R V)",
+             _matrix(sol.resistance, _LABELS),
+             "",
+             "mobility R^-1",
+             _matrix(sol.mobility, _LABELS),
+             "",
+             f"Stokes radius tr(R_FU) / (18 pi mu): {sol.stokes_radius:.6g}"]
+    if sol.surface.n_bodies > 1:
+        labels = tuple(f"{lab}{k}" for k in range(sol.surface.n_bodies) for lab in _LABELS)
+        lines += ["", "grand resistance (each body about its own volume centroid)",
+                  _matrix(sol.grand_resistance, labels)]
+    cond = f"{d.condition:.3g}" if np.isfinite(d.condition) else "n/a"
+    lines += ["",
+              f"diagnostics: asymmetry |R-R^T|/|R| = {d.asymmetry:.2e}, residual = {d.residual:.2e}, "
+              f"condition = {cond}, interior velocity error = {d.interior_velocity_error:.2e}",
+              f"solver: {d.method} ({d.iterations} iterations); assembly {d.assembly_seconds:.2f} s, "
+              f"solve {d.solve_seconds:.2f} s, total {sol.seconds:.2f} s"]
+    if exact is not None:
+        err = np.diag(sol.resistance) / np.diag(exact) - 1
+        lines += [f"exact (Stokes): 6 pi mu a = {exact[0, 0]:.6g}, 8 pi mu a^3 = {exact[3, 3]:.6g}; "
+                  f"relative error: translation {np.abs(err[:3]).max():.2e}, "
+                  f"rotation {np.abs(err[3:]).max():.2e}"]
+    return "\n".join(lines)
