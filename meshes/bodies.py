@@ -152,11 +152,28 @@ def ellipsoid_projection(semi_axes: np.ndarray):
     return project
 
 
-def ellipsoid(semi_axes: Sequence[float] = (1.0, 1.0, 1.0), elements: int = 2000,
-              curved: bool = True, center: Sequence[float] = (0.0, 0.0, 0.0)) -> Surface:
-    """Ellipsoid ``sum ((x_i - c_i) / s_i)^2 = 1``, axes along x, y, z, near-uniform elements.
+ANISOTROPY = 0.65
+"""Default stretch exponent of :func:`ellipsoid` elements along its longer axes."""
 
-    Points are drawn uniformly by area on the exact surface (fixed seed) and
+
+def ellipsoid(semi_axes: Sequence[float] = (1.0, 1.0, 1.0), elements: int = 2000,
+              curved: bool = True, center: Sequence[float] = (0.0, 0.0, 0.0),
+              anisotropy: float = ANISOTROPY) -> Surface:
+    """Ellipsoid ``sum ((x_i - c_i) / s_i)^2 = 1``, axes along x, y, z.
+
+    The elements are stretched along the flatter directions: the mesh is
+    made near-uniform (see below) on the ellipsoid of semi-axes
+    ``s_i / k_i``, ``k_i = (s_i / min s)^anisotropy``, then scaled by
+    ``k_i``.  The scaling is linear, so every node stays exactly on the
+    target surface.  On a 5:1 body the tips and rims, where curvature and
+    traction vary fastest, get smaller elements across the sharp direction,
+    and the flat sides get longer ones; at 2000 elements this cuts the
+    largest resistance error of the (5, 1, 1) spheroid from 5.9e-4
+    (``anisotropy=0``, uniform) to 5.1e-5, and of the (1, 1, 0.2) one from
+    2.7e-3 to 8.1e-5 (tests/test_towed.py).  ``anisotropy=0`` gives the
+    near-uniform mesh of the target itself.
+
+    Near-uniform meshing: points are drawn uniformly by area on the exact surface (fixed seed) and
     spring-relaxed toward a uniform edge length (:func:`meshes.relax.relax`),
     triangulated by their convex hull repaired by Delaunay flips; curved edge
     nodes are the chord midpoints projected onto the surface along the normal
@@ -175,12 +192,18 @@ def ellipsoid(semi_axes: Sequence[float] = (1.0, 1.0, 1.0), elements: int = 2000
         (a closed genus-0 triangulation with V vertices has 2V - 4 triangles).
     curved : bool
     center : (3,) float
+    anisotropy : float >= 0
+        Stretch exponent (above); 0 for elements of near-uniform size and shape.
     """
-    s = point3("semi_axes", semi_axes)
-    for name, v in zip("abc", s):
+    target = point3("semi_axes", semi_axes)
+    for name, v in zip("abc", target):
         positive(f"semi-axis {name}", v)
+    if not anisotropy >= 0:
+        raise ValueError(f"anisotropy must be >= 0, got {anisotropy}")
     c = point3("center", center)
     m = even_element_count(elements, 20)
+    stretch = (target / target.min()) ** anisotropy
+    s = target / stretch
     project = ellipsoid_projection(s)
 
     def area_density(e: np.ndarray) -> np.ndarray:
@@ -194,7 +217,8 @@ def ellipsoid(semi_axes: Sequence[float] = (1.0, 1.0, 1.0), elements: int = 2000
     start = s * _area_uniform_directions(m // 2 + 2, area_density, 1.0 / s.min(),
                                          np.random.default_rng(_SEED))
     points, triangles = relax(start, project, _RELAX_ITERATIONS)
-    return six_node_surface(points, triangles, edge_point, curved).translated(c)
+    uniform = six_node_surface(points, triangles, edge_point, curved)
+    return Surface(uniform.nodes * stretch, uniform.elements, uniform.body).translated(c)
 
 
 # ---------------------------------------------------------------------------

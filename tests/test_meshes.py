@@ -237,11 +237,11 @@ def test_quality_of_an_equilateral_and_a_right_triangle():
 
 
 @pytest.mark.parametrize("axes", [(5.0, 1.0, 1.0), (1.0, 2.0, 3.0)])
-def test_ellipsoid_elements_are_near_uniform(axes):
+def test_uniform_ellipsoid_elements_are_near_uniform(axes):
     """At 2000 elements (measured, deterministic seed): min angle 38.8 / 38.0 deg, max angle
     94 / 98 deg, size ratio max/min edge 1.78 / 1.77.  Bounds 30 deg, 120 deg, 2.5 keep
     distmesh-typical quality and reject a scaled icosphere (5:1: 11.9 deg, ratio 6.0)."""
-    q = meshes.mesh_quality(ellipsoid(axes, 2000))
+    q = meshes.mesh_quality(meshes.ellipsoid(axes, 2000, anisotropy=0.0))
     assert q.min_angle > 30.0
     assert q.max_angle < 120.0
     assert q.edge_ratio < 2.5

@@ -155,3 +155,42 @@ def test_two_unequal_spheres_against_jeffrey_onishi() -> None:
     assert np.abs(g - exact).max() / np.abs(exact).max() < 1e-4
     t = np.concatenate([transfer(c - sol.center) for c in sol.body_centers])
     assert np.allclose(sol.resistance, t.T @ g @ t, rtol=0, atol=1e-9 * np.abs(g).max())
+
+
+@pytest.mark.parametrize("axes", [(5.0, 1.0, 1.0), (1.0, 1.0, 0.2), (1.0, 2.0, 3.0)])
+def test_ellipsoids_of_aspect_up_to_5_at_2000_elements(axes: tuple) -> None:
+    from validation.references import ellipsoid_resistance, spheroid_resistance
+    sol = solve_towed(meshes.ellipsoid(axes, elements=2000))
+    exact = ellipsoid_resistance(axes)
+    if axes[1] == axes[2]:  # prolate along x: spheroid closed forms (axis along z there) agree
+        sph = np.diag(spheroid_resistance(axes[0], axes[1]))
+        assert np.allclose(np.diag(exact), sph[[2, 0, 1, 5, 3, 4]], rtol=1e-10)
+    elif axes[0] == axes[1]:  # oblate along z
+        assert np.allclose(np.diag(exact), np.diag(spheroid_resistance(axes[2], axes[0])), rtol=1e-10)
+    err = np.abs(np.diag(sol.resistance) / np.diag(exact) - 1)
+    # measured max: 5.1e-5 (5:1 prolate), 8.1e-5 (5:1 oblate), 4.0e-5 (1:2:3); the requirement is 1e-4
+    assert err.max() < 1e-4
+    off = sol.resistance - np.diag(np.diag(sol.resistance))
+    assert np.abs(off).max() < 1e-5 * np.abs(exact).max()
+    assert sol.diagnostics.asymmetry < 1e-5
+
+
+def test_flat_5120_face_sphere_stl(tmp_path) -> None:
+    import trimesh
+
+    import bem
+    path = tmp_path / "sphere.stl"
+    trimesh.creation.icosphere(subdivisions=4, radius=1.0).export(path)
+    sol = bem.resistance(str(path))
+    assert sol.surface.n_elements == 5120
+    diag = np.diag(sol.resistance)
+    # Against the unit sphere the facets approximate: measured 8.4e-4 (translation) and 2.5e-3
+    # (rotation).  These are the geometry's own O(h^2) deficit: the inscribed polyhedron has 2.2e-3
+    # less volume, and the torque scales as a^3.
+    err = np.abs(diag / EXACT - 1)
+    assert err[:3].max() < 2e-3
+    assert err[3:].max() < 3e-3
+    # Against the sphere of the polyhedron's own volume: measured 1.2e-4 and 3.5e-4.
+    a_vol = (3 * trimesh.load(path).volume / (4 * np.pi)) ** (1 / 3)
+    err_vol = np.abs(diag / (EXACT * np.array([a_vol] * 3 + [a_vol ** 3] * 3)) - 1)
+    assert err_vol.max() < 5e-4

@@ -1,0 +1,765 @@
+"""Equations of motion of a dense swimmer from sampled hydrodynamic data.
+
+The swimmer's shape history is given as K equispaced samples over one period
+(:class:`PeriodSamples`): resistance ``R(t)``, deformation thrust ``F_d(t)``
+and mass properties, all in body-frame components about the body frame's
+origin P.  Between samples every quantity is the trigonometric (FFT)
+interpolant of its samples, and time derivatives are the exact derivatives of
+that interpolant (:class:`TrigSeries`; DESIGN.md section 4, "Time sampling").
+
+Equations (DESIGN.md section 4; paper eq 2.2-2.3 with gravity as stated below
+eq 2.3).  With ``V = (U_P, Omega) = E v`` in body components,
+
+    E^T ( M_P - (-R V + F_d) ) = 0,
+    M_P = [ m (a_G - g) ; xi_G x m (a_G - g) + dH_G/dt ],
+    u_G = U_P + Omega x xi_G + d xi_G/dt,   a_G = du_G/dt,
+    H_G = I_G Omega + H',
+
+where every lab-frame time derivative is taken in body components as
+``d/dt a + Omega x a`` and ``g`` in body components is ``Qb^T g_lab``.
+Lab kinematics: ``dr_P/dt = Qb U_P``, ``dQb/dt = Qb [Omega]x`` with ``Qb``
+the body-to-lab rotation matrix.
+
+Three solutions:
+
+* :func:`stokes_limit` -- no inertia, the weight still acts:
+  ``E^T R E v = E^T (F_d + W_g)``, ``W_g = [m g; xi_G x m g]``.
+* :func:`first_order` -- first order in the inertia scale (the density):
+  ``v = v0 + v1``, ``E^T R E v1 = -E^T M_P[v0]`` with g = 0.
+* :func:`finite_inertia` -- the full ODE integrated to the periodic state
+  (scipy's implicit Radau; the mass matrix is solved at every evaluation).
+  :func:`integrate` is the same ODE as an initial-value problem.
+
+Net motion over a period ``[t0, t0 + T]`` (all results): net velocity
+``(r_P(t0 + T) - r_P(t0)) / T`` and net angular velocity
+``rotvec(Qb(t0 + T) Qb(t0)^T) / T``, both in LAB components (the rotation
+vector is defined modulo ``2 pi``: the per-period rotation must stay below pi).
+For a swimmer that also rotates the lab displacement of a period depends on
+the orientation ``Qb(t0)`` at its start; the trajectory's orientations give
+it, and ``Qb(t0)^T net`` is the period-invariant body-frame form.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Callable, NamedTuple
+
+import numpy as np
+from scipy.integrate import solve_ivp
+from scipy.linalg import eigh
+from scipy.spatial.transform import Rotation
+
+# --------------------------------------------------------------------------
+# input
+
+
+@dataclass(frozen=True)
+class PeriodSamples:
+    """One period of a swimmer's shape, sampled at K equispaced times t_k = k T / K (k = 0..K-1).
+
+    All vectors in BODY-frame components, about the reference point P (the
+    body frame's origin).
+
+    Attributes
+    ----------
+    period : float
+        ``T = 2 pi / omega``.
+    resistance : (K, 6, 6) float
+        ``R(t_k)``: hydrodynamic ``(F, L_P) = -R V`` for rigid motion ``V = (U_P, Omega)``.
+    thrust : (K, 6) float
+        ``F_d(t_k) = -int Q^T u' dS``: hydrodynamic ``(F, L_P)`` from the deformation alone.
+    mass : float
+        ``m`` (constant).
+    centroid : (K, 3) float
+        ``xi_G(t_k) = x_G - x_P``, body frame.
+    inertia : (K, 3, 3) float
+        ``I_G(t_k)``, body frame.
+    internal_momentum : (K, 3) float
+        ``H'(t_k)``: angular momentum about G of the deformation velocity ``u'`` alone.
+    free : (6, nf) float
+        ``E``: columns span the free directions of V (identity for a free swimmer).
+    gravity : (3,) float
+        Lab-frame ``g`` (zeros for none).
+    """
+
+    period: float
+    resistance: np.ndarray
+    thrust: np.ndarray
+    mass: float
+    centroid: np.ndarray
+    inertia: np.ndarray
+    internal_momentum: np.ndarray
+    free: np.ndarray
+    gravity: np.ndarray
+
+    def __post_init__(self) -> None:
+        if not (np.isfinite(self.period) and self.period > 0):
+            raise ValueError(f"period must be a positive number, got {self.period}")
+        if not (np.isfinite(self.mass) and self.mass >= 0):
+            raise ValueError(f"mass must be a non-negative number, got {self.mass}")
+        resistance = np.asarray(self.resistance, dtype=float)
+        if resistance.ndim != 3 or resistance.shape[1:] != (6, 6) or resistance.shape[0] < 1:
+            raise ValueError(f"resistance must be (K, 6, 6), got {resistance.shape}")
+        k = resistance.shape[0]
+        shapes = {"thrust": (k, 6), "centroid": (k, 3), "inertia": (k, 3, 3),
+                  "internal_momentum": (k, 3), "gravity": (3,)}
+        arrays = {"resistance": resistance}
+        for name, shape in shapes.items():
+            value = np.asarray(getattr(self, name), dtype=float)
+            if value.shape != shape:
+                raise ValueError(f"{name} must be {shape} for K = {k} samples, got {value.shape}")
+            arrays[name] = value
+        free = np.asarray(self.free, dtype=float)
+        if free.ndim != 2 or free.shape[0] != 6 or not 1 <= free.shape[1] <= 6:
+            raise ValueError(f"free must be (6, nf) with 1 <= nf <= 6, got {free.shape}")
+        if np.linalg.matrix_rank(free) != free.shape[1]:
+            raise ValueError("free must have linearly independent columns (one per free direction)")
+        arrays["free"] = free
+        for name, value in arrays.items():
+            if not np.all(np.isfinite(value)):
+                raise ValueError(f"{name} contains NaN or infinity")
+            object.__setattr__(self, name, value)
+        symmetric = 0.5 * (resistance + resistance.transpose(0, 2, 1))
+        restricted = np.einsum("ia,kij,jb->kab", free, symmetric, free)
+        bad = np.flatnonzero(np.linalg.eigvalsh(restricted)[:, 0] <= 0)
+        if bad.size:
+            raise ValueError(f"E^T R E is not positive definite at sample {bad[0]}: "
+                             "check the resistance and the free directions")
+
+    @property
+    def n_samples(self) -> int:
+        return int(self.resistance.shape[0])
+
+    @property
+    def times(self) -> np.ndarray:
+        """(K,) sample times ``t_k = k T / K``."""
+        return self.period * np.arange(self.n_samples) / self.n_samples
+
+
+# --------------------------------------------------------------------------
+# results
+
+
+@dataclass(frozen=True)
+class MotionResult:
+    """Motion of a swimmer over whole periods (Stokes limit or finite inertia).
+
+    Attributes
+    ----------
+    times : (K,) float
+        Sample phases ``t_k`` of the last period, measured from its start.
+    v : (K, 6) float
+        Generalised velocity ``V = (U_P, Omega)`` at those times, body frame.
+    net_velocity : (3,) float
+        Lab-frame displacement of P over the last period divided by T.
+    net_angular_velocity : (3,) float
+        Lab-frame rotation vector of ``Qb(end) Qb(start)^T`` over the last period divided by T.
+    trajectory_times : (n_periods K + 1,) float
+        Times of the trajectory samples, from 0.
+    positions : (n_periods K + 1, 3) float
+        Lab position of P, starting at the origin.
+    orientations : (n_periods K + 1, 3, 3) float
+        Body-to-lab rotation ``Qb``.
+    periods : int
+        Periods integrated.
+    change : float
+        Estimated distance from the periodic state, relative to the velocity
+        scale: the last period-to-period change of (net motion in the body
+        frame at period start, V at period start) divided by
+        ``1 - exp(-T / relaxation_time)``.  0 when the state is exactly
+        periodic (Stokes limit without gravity), NaN after one period.
+    converged : bool
+        ``change < tol``.
+    relaxation_time : float
+        Slowest inertial relaxation time, max over samples of the largest
+        ``tau`` with ``E^T M E x = tau E^T R E x`` (0 in the Stokes limit).
+    re_p : float
+        The particle Reynolds number the caller labelled this run with (NaN in the Stokes limit).
+    """
+
+    times: np.ndarray
+    v: np.ndarray
+    net_velocity: np.ndarray
+    net_angular_velocity: np.ndarray
+    trajectory_times: np.ndarray
+    positions: np.ndarray
+    orientations: np.ndarray
+    periods: int
+    change: float
+    converged: bool
+    relaxation_time: float
+    re_p: float
+
+
+@dataclass(frozen=True)
+class FirstOrderResult:
+    """First-order-in-inertia solution ``V = V0 + V1`` on the samples.
+
+    Attributes
+    ----------
+    times : (K,) float
+        Sample times.
+    v0 : (K, 6) float
+        Stokes-limit velocity (no inertia, no gravity), body frame.
+    v1 : (K, 6) float
+        First-order inertial correction at the samples' mass (proportional to it).
+    re_p : float
+        The Re_p the samples' mass corresponds to (caller's label).
+    mean_v1_per_re_p : (6,) float
+        ``<V1> / Re_p``, body frame.
+    net_velocity0, net_angular_velocity0 : (3,) float
+        Lab net motion of V0 over one period starting at ``Qb = I`` (zero for a reciprocal motion).
+    net_velocity_per_re_p, net_angular_velocity_per_re_p : (3,) float
+        ``d/ds`` at ``s = 0`` of the lab net motion of ``V0 + s V1`` (period
+        starting at ``Qb = I``, so lab and body-at-start components agree),
+        divided by Re_p.  Computed exactly by the tangent linear kinematics.
+    """
+
+    times: np.ndarray
+    v0: np.ndarray
+    v1: np.ndarray
+    re_p: float
+    mean_v1_per_re_p: np.ndarray
+    net_velocity0: np.ndarray
+    net_angular_velocity0: np.ndarray
+    net_velocity_per_re_p: np.ndarray
+    net_angular_velocity_per_re_p: np.ndarray
+
+
+@dataclass(frozen=True)
+class Trajectory:
+    """Solution of the finite-inertia initial-value problem (:func:`integrate`).
+
+    Attributes
+    ----------
+    times : (n,) float
+    v : (n, 6) float
+        ``V = (U_P, Omega)``, body frame.
+    positions : (n, 3) float
+        Lab position of P.
+    orientations : (n, 3, 3) float
+        Body-to-lab rotation ``Qb``.
+    """
+
+    times: np.ndarray
+    v: np.ndarray
+    positions: np.ndarray
+    orientations: np.ndarray
+
+
+# --------------------------------------------------------------------------
+# time sampling
+
+
+@dataclass(frozen=True)
+class TrigSeries:
+    """Trigonometric interpolant of K equispaced samples of a T-periodic quantity.
+
+    ``f(t) = Re sum_n c_n exp(i n omega t)`` with ``c = fft(samples) / K`` and
+    ``n`` the FFT wavenumbers; for even K the Nyquist mode becomes
+    ``c_{K/2} cos(K omega t / 2)``, whose derivatives vanish at the samples
+    (the usual spectral-differentiation rule).  Exact for trigonometric
+    polynomials of degree below K/2.
+
+    Attributes
+    ----------
+    period : float
+    coefficients : (K, ...) complex
+    """
+
+    period: float
+    coefficients: np.ndarray
+
+    @classmethod
+    def from_samples(cls, values: np.ndarray, period: float) -> "TrigSeries":
+        """Interpolant of ``values`` (K, ...) sampled at ``t_k = k T / K``."""
+        values = np.asarray(values, dtype=float)
+        return cls(period, np.fft.fft(values, axis=0) / values.shape[0])
+
+    def __call__(self, t: float | np.ndarray, derivative: int = 0) -> np.ndarray:
+        """Value (or ``derivative``-th time derivative) at ``t``: shape ``(...)`` or ``(len(t), ...)``."""
+        return self.jet(t, derivative)[derivative]
+
+    def jet(self, t: float | np.ndarray, order: int) -> list[np.ndarray]:
+        """Value and time derivatives up to ``order`` at ``t`` (one exponential evaluation)."""
+        k = self.coefficients.shape[0]
+        wave = 2j * np.pi / self.period * np.fft.fftfreq(k, 1.0 / k)
+        times = np.asarray(t, dtype=float)
+        basis = np.exp(np.multiply.outer(times, wave))
+        coefficients = self.coefficients.reshape(k, -1)
+        out = []
+        for _ in range(order + 1):
+            out.append((basis @ coefficients).real.reshape(times.shape + self.coefficients.shape[1:]))
+            coefficients = wave[:, None] * coefficients
+        return out
+
+
+class _Shape(NamedTuple):
+    """Interpolated shape data at one time or a batch of times (leading axes ...)."""
+
+    R: np.ndarray    # (..., 6, 6)
+    Fd: np.ndarray   # (..., 6)
+    xi: np.ndarray   # (..., 3) and its first and second time derivatives
+    dxi: np.ndarray
+    d2xi: np.ndarray
+    I: np.ndarray    # (..., 3, 3) and its time derivative
+    dI: np.ndarray
+    H: np.ndarray    # (..., 3) internal momentum H' and its time derivative
+    dH: np.ndarray
+
+
+class _History:
+    """Trigonometric interpolation of all sampled shape data (one packed series)."""
+
+    _layout = (("R", (6, 6)), ("Fd", (6,)), ("xi", (3,)), ("I", (3, 3)), ("H", (3,)))
+
+    def __init__(self, samples: PeriodSamples) -> None:
+        fields = (samples.resistance, samples.thrust, samples.centroid, samples.inertia,
+                  samples.internal_momentum)
+        packed = np.concatenate([f.reshape(samples.n_samples, -1) for f in fields], axis=1)
+        self.series = TrigSeries.from_samples(packed, samples.period)
+
+    def _unpack(self, packed: np.ndarray) -> dict[str, np.ndarray]:
+        out, start = {}, 0
+        for name, shape in self._layout:
+            size = math.prod(shape)
+            out[name] = packed[..., start:start + size].reshape(packed.shape[:-1] + shape)
+            start += size
+        return out
+
+    def at(self, t: float | np.ndarray) -> _Shape:
+        p0, p1, p2 = (self._unpack(p) for p in self.series.jet(t, 2))
+        return _Shape(p0["R"], p0["Fd"], p0["xi"], p1["xi"], p2["xi"], p0["I"], p1["I"], p0["H"], p1["H"])
+
+
+# --------------------------------------------------------------------------
+# mechanics
+
+
+def _skew(w: np.ndarray) -> np.ndarray:
+    """``[w]x`` (..., 3, 3) with ``[w]x a = w x a``."""
+    out = np.zeros(w.shape + (3,))
+    out[..., 0, 1], out[..., 0, 2], out[..., 1, 2] = -w[..., 2], w[..., 1], -w[..., 0]
+    out[..., 1, 0], out[..., 2, 0], out[..., 2, 1] = w[..., 2], -w[..., 1], w[..., 0]
+    return out
+
+
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """``a x b`` over the last axis (broadcasting; faster than np.cross for small arrays)."""
+    out = np.empty(np.broadcast_shapes(a.shape, b.shape))
+    out[..., 0] = a[..., 1] * b[..., 2] - a[..., 2] * b[..., 1]
+    out[..., 1] = a[..., 2] * b[..., 0] - a[..., 0] * b[..., 2]
+    out[..., 2] = a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]
+    return out
+
+
+def _matvec(a: np.ndarray, x: np.ndarray) -> np.ndarray:
+    return np.einsum("...ij,...j->...i", a, x)
+
+
+def _weight(mass: float, xi: np.ndarray, g_body: np.ndarray) -> np.ndarray:
+    """Weight about P, ``W_g = [m g; xi_G x m g]`` (..., 6), body frame."""
+    force = np.broadcast_to(mass * g_body, xi.shape)
+    return np.concatenate([force, _cross(xi, force)], axis=-1)
+
+
+def _momentum_rate(mass: float, s: _Shape, V: np.ndarray, dV: np.ndarray) -> np.ndarray:
+    """Inertial part (g = 0) of the momentum rate about P, ``M_P`` (..., 6), body frame.
+
+    ``V``, ``dV``: generalised velocity and its body-component time
+    derivative.  DESIGN.md section 4: lab derivatives as ``d/dt a + Omega x a``.
+    """
+    U, W, dU, dW = V[..., :3], V[..., 3:], dV[..., :3], dV[..., 3:]
+    u_G = U + _cross(W, s.xi) + s.dxi
+    a_G = dU + _cross(dW, s.xi) + _cross(W, s.dxi) + s.d2xi + _cross(W, u_G)
+    H_G = _matvec(s.I, W) + s.H
+    dH_G = _matvec(s.dI, W) + _matvec(s.I, dW) + s.dH + _cross(W, H_G)
+    force = mass * a_G
+    return np.concatenate([force, _cross(s.xi, force) + dH_G], axis=-1)
+
+
+def _mass_matrix(mass: float, xi: np.ndarray, inertia: np.ndarray) -> np.ndarray:
+    """Rigid-body mass matrix about P (6, 6): the ``dV`` coefficient of :func:`_momentum_rate`.
+
+    ``[[m I, -m [xi]x], [m [xi]x, I_G - m [xi]x^2]]`` (the lower-right block
+    is the parallel-axis inertia about P).
+    """
+    x = _skew(xi)
+    top = np.concatenate([mass * np.eye(3), -mass * x], axis=1)
+    bottom = np.concatenate([mass * x, inertia - mass * x @ x], axis=1)
+    return np.concatenate([top, bottom], axis=0)
+
+
+class _Model:
+    """Samples plus their interpolants; the right-hand sides of the equations of motion."""
+
+    def __init__(self, samples: PeriodSamples) -> None:
+        self.samples = samples
+        self.E = samples.free
+        self.nf = self.E.shape[1]
+        self.history = _History(samples)
+
+    def restricted_solve(self, R: np.ndarray, rhs: np.ndarray) -> np.ndarray:
+        """``V = E (E^T R E)^-1 E^T rhs`` (batched over leading axes)."""
+        E = self.E
+        v = np.linalg.solve(E.T @ R @ E, (rhs @ E)[..., None])[..., 0]
+        return v @ E.T
+
+    def stokes_velocity(self, s: _Shape, g_body: np.ndarray) -> np.ndarray:
+        """Stokes-limit ``V`` (..., 6) with the weight for body-frame gravity ``g_body``."""
+        return self.restricted_solve(s.R, s.Fd + _weight(self.samples.mass, s.xi, g_body))
+
+    def velocity_scale(self) -> float:
+        """Typical |V| entry: Stokes velocity of the thrust and of the weight (1 if nothing moves)."""
+        s = self.history.at(self.samples.times)
+        g = np.linalg.norm(self.samples.gravity)
+        scale = max(np.abs(self.stokes_velocity(s, np.zeros(3))).max(),
+                    max(np.abs(self.stokes_velocity(s, g * e)).max() for e in np.eye(3)),
+                    np.abs(s.dxi).max())
+        return float(scale) if scale > 0 else 1.0
+
+    def relaxation_time(self) -> float:
+        """Largest ``tau`` of ``E^T M E x = tau E^T R E x`` over the samples."""
+        E, m = self.E, self.samples.mass
+        s = self.samples
+        taus = [eigh(E.T @ _mass_matrix(m, xi, inertia) @ E, E.T @ (0.5 * (R + R.T)) @ E, eigvals_only=True)[-1]
+                for R, xi, inertia in zip(s.resistance, s.centroid, s.inertia)]
+        return float(max(taus))
+
+    def _force(self, s: _Shape, V: np.ndarray, Q: np.ndarray) -> np.ndarray:
+        """Generalised force without the ``dV`` term: ``-R V + F_d + W_g - M_P[V, 0]`` (6,)."""
+        m = self.samples.mass
+        weight = _weight(m, s.xi, Q.T @ self.samples.gravity)
+        return -s.R @ V + s.Fd + weight - _momentum_rate(m, s, V, np.zeros(6))
+
+    def _accelerate(self, s: _Shape) -> np.ndarray:
+        """``(E^T M E)^-1 E^T`` (nf, 6) at shape ``s``."""
+        E = self.E
+        return np.linalg.solve(E.T @ _mass_matrix(self.samples.mass, s.xi, s.I) @ E, E.T)
+
+    def inertial_rhs(self, t: float, y: np.ndarray) -> np.ndarray:
+        """``d/dt (v, r_P, Qb)`` of the finite-inertia ODE; ``y = (v (nf), r_P (3), Qb (9, row-major))``."""
+        s, nf = self.history.at(t), self.nf
+        V, Q = self.E @ y[:nf], y[nf + 3:].reshape(3, 3)
+        dv = self._accelerate(s) @ self._force(s, V, Q)
+        return np.concatenate([dv, Q @ V[:3], (Q @ _skew(V[3:])).ravel()])
+
+    def inertial_jacobian(self, t: float, y: np.ndarray) -> np.ndarray:
+        """Exact Jacobian of :meth:`inertial_rhs` (Radau's finite-difference one stalls on the r_P columns).
+
+        The force is quadratic in V and linear in Qb with no cross term, so a
+        central difference of any step is exact column by column; the
+        kinematic blocks are written out (``Qb`` flattened row-major).
+        """
+        s, nf, E = self.history.at(t), self.nf, self.E
+        V, Q = E @ y[:nf], y[nf + 3:].reshape(3, 3)
+        step = max(np.abs(V).max(), 1.0)
+        J = np.zeros((nf + 12, nf + 12))
+        acc = self._accelerate(s)
+        for j in range(nf):
+            dV = step * E[:, j]
+            J[:nf, j] = acc @ (self._force(s, V + dV, Q) - self._force(s, V - dV, Q)) / (2 * step)
+            J[nf:nf + 3, j] = Q @ E[:3, j]
+            J[nf + 3:, j] = (Q @ _skew(E[3:, j])).ravel()
+        if np.any(self.samples.gravity != 0):
+            for j in range(9):
+                dQ = np.zeros(9)
+                dQ[j] = 1.0
+                dQ = dQ.reshape(3, 3)
+                J[:nf, nf + 3 + j] = acc @ (self._force(s, V, Q + dQ) - self._force(s, V, Q - dQ)) / 2
+        J[nf:nf + 3, nf + 3:] = np.kron(np.eye(3), V[:3])
+        J[nf + 3:, nf + 3:] = np.kron(np.eye(3), _skew(V[3:]).T)
+        return J
+
+    def stokes_rhs(self, t: float, y: np.ndarray) -> np.ndarray:
+        """``d/dt (r_P, Qb)`` in the Stokes limit; ``y = (r_P (3), Qb (9, row-major))``."""
+        Q = y[3:].reshape(3, 3)
+        V = self.stokes_velocity(self.history.at(t), Q.T @ self.samples.gravity)
+        return np.concatenate([Q @ V[:3], (Q @ _skew(V[3:])).ravel()])
+
+
+# --------------------------------------------------------------------------
+# kinematics helpers
+
+
+def _nearest_rotation(Q: np.ndarray) -> np.ndarray:
+    """Closest rotation matrix to ``Q`` (polar factor), removing integration drift."""
+    u, _, vt = np.linalg.svd(Q)
+    return u @ np.diag([1.0, 1.0, np.linalg.det(u @ vt)]) @ vt
+
+
+def _net_motion(r0: np.ndarray, Q0: np.ndarray, r1: np.ndarray, Q1: np.ndarray, period: float):
+    """Lab net velocity and net angular velocity (rotation vector of ``Q1 Q0^T``) over one period."""
+    rotation = Rotation.from_matrix(_nearest_rotation(Q1 @ Q0.T)).as_rotvec()
+    return (r1 - r0) / period, rotation / period
+
+
+def _inverse_left_jacobian(phi: np.ndarray) -> np.ndarray:
+    """Inverse left Jacobian of SO(3) at rotation vector ``phi``: ``d phi = J^-1 w`` for ``dQ Q^T = [w]x``.
+
+    ``J^-1 = I - [phi]/2 + (1/th^2 - (1 + cos th)/(2 th sin th)) [phi]^2``,
+    the standard closed form for SO(3) with ``exp([phi + d phi]) ~ exp([J d phi]) exp([phi])``
+    (checked in tests/test_dynamics.py against a central difference of the
+    nonlinear kinematics).  The coefficient tends to 1/12 as th -> 0; singular at th = pi.
+    """
+    theta = np.linalg.norm(phi)
+    if theta < 1e-4:
+        c = 1.0 / 12 + theta**2 / 720
+    else:
+        c = 1 / theta**2 - (1 + np.cos(theta)) / (2 * theta * np.sin(theta))
+    x = _skew(phi)
+    return np.eye(3) - 0.5 * x + c * x @ x
+
+
+def _solve(fun: Callable, y0: np.ndarray, t_eval: np.ndarray, method: str, rtol: float,
+           atol: np.ndarray | float, **options) -> np.ndarray:
+    """solve_ivp on ``[t_eval[0], t_eval[-1]]``, states at ``t_eval`` (n, len(y0))."""
+    sol = solve_ivp(fun, (t_eval[0], t_eval[-1]), y0, method=method, t_eval=t_eval, rtol=rtol, atol=atol,
+                    **options)
+    if not sol.success:
+        raise RuntimeError(f"time integration failed: {sol.message}")
+    return sol.y.T
+
+
+def _check_rtol(rtol: float) -> None:
+    if not 1e-13 <= rtol < 1:
+        raise ValueError(f"rtol must be in [1e-13, 1), got {rtol}")
+
+
+def _orientation(initial_orientation: np.ndarray | None) -> np.ndarray:
+    if initial_orientation is None:
+        return np.eye(3)
+    Q = np.asarray(initial_orientation, dtype=float)
+    if Q.shape != (3, 3) or not np.allclose(Q @ Q.T, np.eye(3), atol=1e-10) or np.linalg.det(Q) <= 0:
+        raise ValueError("initial_orientation must be a 3 x 3 rotation matrix (orthogonal, det +1)")
+    return Q
+
+
+# --------------------------------------------------------------------------
+# the three solutions
+
+
+def _run_periods(samples: PeriodSamples, step: Callable, state: np.ndarray, periods: int, tol: float,
+                 relaxation_time: float, scale: float, re_p: float) -> MotionResult:
+    """Integrate whole periods until the estimated distance to the periodic state is below ``tol``.
+
+    ``step(state, t_eval) -> (V (n, 6), r (n, 3), Q (n, 3, 3), end_state)``.
+    """
+    T = samples.period
+    phases = np.append(samples.times, T)
+    contraction = np.exp(-T / relaxation_time) if relaxation_time > 0 else 0.0
+    times, positions, orientations = [], [], []
+    previous, change = None, np.nan
+    for n in range(periods):
+        V, r, Q, state = step(state, n * T + phases)
+        first = 0 if n == 0 else 1
+        times.append(n * T + phases[first:])
+        positions.append(r[first:])
+        orientations.append(Q[first:])
+        net, spin = _net_motion(r[0], Q[0], r[-1], Q[-1], T)
+        current = np.concatenate([Q[0].T @ net, Q[0].T @ spin, V[0]])
+        if previous is not None:
+            change = float(np.abs(current - previous).max() / scale / (1 - contraction))
+            if change < tol:
+                break
+        previous = current
+    return MotionResult(samples.times, V[:-1], net, spin, np.concatenate(times), np.concatenate(positions),
+                        np.concatenate(orientations), n + 1, change, bool(change < tol), relaxation_time,
+                        re_p)
+
+
+def stokes_limit(samples: PeriodSamples, periods: int = 50, tol: float = 1e-9,
+                 initial_orientation: np.ndarray | None = None, rtol: float = 1e-10) -> MotionResult:
+    """Motion without inertia: ``E^T R E v = E^T (F_d + W_g)`` at every t.
+
+    Without gravity V depends on the shape alone and is periodic from the
+    first period (``change = 0``, one period integrated).  With gravity the
+    weight in body components ``Qb^T g`` makes this an ODE for Qb, integrated
+    for up to ``periods`` periods until ``change < tol`` (here the plain
+    period-to-period change: there is no inertial relaxation time to correct
+    it with, so a slow reorientation can stop early; raise ``tol`` strictness
+    or compare runs with more periods).
+
+    Parameters
+    ----------
+    samples : PeriodSamples
+    periods : int
+        Maximum number of periods (used only with gravity).
+    tol : float
+        Stopping tolerance on ``MotionResult.change`` (with gravity).
+    initial_orientation : (3, 3) float, optional
+        ``Qb(0)``; identity by default.
+    rtol : float
+        Relative tolerance of the kinematics integration (DOP853).
+    """
+    _check_rtol(rtol)
+    model = _Model(samples)
+    scale = model.velocity_scale()
+    gravity = np.any(samples.gravity != 0)
+    atol = rtol * np.concatenate([np.full(3, scale * samples.period), np.ones(9)])
+
+    def step(y0, t_eval):
+        y0 = np.concatenate([y0[:3], _nearest_rotation(y0[3:].reshape(3, 3)).ravel()])
+        y = _solve(model.stokes_rhs, y0, t_eval, "DOP853", rtol, atol)
+        Q = y[:, 3:].reshape(-1, 3, 3)
+        V = model.stokes_velocity(model.history.at(t_eval), np.einsum("nji,j->ni", Q, samples.gravity))
+        return V, y[:, :3], Q, y[-1]
+
+    y0 = np.concatenate([np.zeros(3), _orientation(initial_orientation).ravel()])
+    result = _run_periods(samples, step, y0, periods if gravity else 1, tol, 0.0, scale, np.nan)
+    if not gravity:
+        result = MotionResult(**{**result.__dict__, "change": 0.0, "converged": True})
+    return result
+
+
+def first_order(samples: PeriodSamples, re_p: float, rtol: float = 1e-11) -> FirstOrderResult:
+    """First order in inertia: ``V = V0 + V1``, ``E^T R E v1 = -E^T M_P[V0]`` (g = 0).
+
+    ``M_P[V0]`` is the inertial momentum rate (:func:`_momentum_rate`)
+    evaluated on V0, its spectral time derivative and the prescribed
+    deformation at each sample; V1 is proportional to the mass, i.e. to Re_p.
+    The lab net motion is nonlinear in (U, Omega) when the swimmer rotates:
+    its first-order slope is the derivative at ``s = 0`` of the net motion of
+    ``V0 + s V1`` over one period from ``Qb = I``, computed by integrating the
+    tangent linear kinematics ``d(dr)/dt = dQ U0 + Q U1``,
+    ``d(dQ)/dt = dQ [Omega0]x + Q [Omega1]x`` alongside the pose, and mapping
+    ``dQ(T)`` to the rotation vector through the inverse left Jacobian.
+
+    Parameters
+    ----------
+    samples : PeriodSamples
+        Must have zero gravity (the weight's effect on the orientation is not
+        an inertial correction; use :func:`finite_inertia`).
+    re_p : float
+        The Re_p the samples' mass corresponds to; results are reported per unit Re_p.
+    rtol : float
+        Relative tolerance of the kinematics integration (DOP853).
+    """
+    if not (np.isfinite(re_p) and re_p > 0):
+        raise ValueError(f"re_p must be a positive number, got {re_p}")
+    if np.any(samples.gravity != 0):
+        raise ValueError("first_order needs gravity = 0: use finite_inertia (or stokes_limit) with gravity")
+    _check_rtol(rtol)
+    model = _Model(samples)
+    T, times = samples.period, samples.times
+    s = model.history.at(times)
+    V0 = model.stokes_velocity(s, np.zeros(3))
+    dV0 = TrigSeries.from_samples(V0, T)(times, 1)
+    V1 = model.restricted_solve(s.R, -_momentum_rate(samples.mass, s, V0, dV0))
+    series0, series1 = TrigSeries.from_samples(V0, T), TrigSeries.from_samples(V1, T)
+
+    def rhs(t, y):
+        (U0, W0), (U1, W1) = np.split(series0(t), 2), np.split(series1(t), 2)
+        Q, dQ = y[3:12].reshape(3, 3), y[15:].reshape(3, 3)
+        return np.concatenate([Q @ U0, (Q @ _skew(W0)).ravel(),
+                               dQ @ U0 + Q @ U1, (dQ @ _skew(W0) + Q @ _skew(W1)).ravel()])
+
+    scale0 = model.velocity_scale()
+    scale1 = float(np.abs(V1).max()) or scale0
+    atol = rtol * np.concatenate([np.full(3, scale0 * T), np.ones(9),
+                                  np.full(3, scale1 * T), np.full(9, scale1 / scale0)])
+    y0 = np.concatenate([np.zeros(3), np.eye(3).ravel(), np.zeros(12)])
+    y = _solve(rhs, y0, np.array([0.0, T]), "DOP853", rtol, atol)[-1]
+    r, Q, dr, dQ = y[:3], y[3:12].reshape(3, 3), y[12:15], y[15:].reshape(3, 3)
+    net0, spin0 = _net_motion(np.zeros(3), np.eye(3), r, Q, T)
+    w = dQ @ Q.T
+    w = 0.5 * np.array([w[2, 1] - w[1, 2], w[0, 2] - w[2, 0], w[1, 0] - w[0, 1]])
+    dspin = _inverse_left_jacobian(spin0 * T) @ w / T
+    return FirstOrderResult(times, V0, V1, float(re_p), V1.mean(axis=0) / re_p, net0, spin0,
+                            dr / T / re_p, dspin / re_p)
+
+
+def _inertial_setup(samples: PeriodSamples, initial_velocity, initial_orientation, rtol):
+    """Model, initial state ``(v, r, Qb)`` and absolute tolerances for the finite-inertia ODE."""
+    if samples.mass <= 0:
+        raise ValueError("finite inertia needs mass > 0: use stokes_limit for a massless swimmer")
+    _check_rtol(rtol)
+    model = _Model(samples)
+    masses = [model.E.T @ _mass_matrix(samples.mass, xi, inertia) @ model.E
+              for xi, inertia in zip(samples.centroid, samples.inertia)]
+    if min(np.linalg.eigvalsh(m)[0] for m in masses) <= 0:
+        raise ValueError("E^T M E is singular: free rotations need a positive definite inertia")
+    V = np.zeros(6) if initial_velocity is None else np.asarray(initial_velocity, dtype=float)
+    if V.shape != (6,):
+        raise ValueError(f"initial_velocity must be (6,) = (U_P, Omega) in body frame, got {V.shape}")
+    v = np.linalg.lstsq(model.E, V, rcond=None)[0]
+    if np.linalg.norm(model.E @ v - V) > 1e-10 * max(np.linalg.norm(V), 1e-300):
+        raise ValueError("initial_velocity has components outside the free directions: "
+                         "project it onto span(free)")
+    scale = max(model.velocity_scale(), np.abs(V).max())
+    atol = rtol * np.concatenate([np.full(model.nf, scale), np.full(3, scale * samples.period), np.ones(9)])
+    y0 = np.concatenate([v, np.zeros(3), _orientation(initial_orientation).ravel()])
+    return model, y0, atol, scale
+
+
+def _inertial_segment(model: _Model, y0: np.ndarray, t_eval: np.ndarray, rtol: float, atol: np.ndarray):
+    nf = model.nf
+    y0 = np.concatenate([y0[:nf + 3], _nearest_rotation(y0[nf + 3:].reshape(3, 3)).ravel()])
+    y = _solve(model.inertial_rhs, y0, t_eval, "Radau", rtol, atol, jac=model.inertial_jacobian)
+    return y[:, :nf] @ model.E.T, y[:, nf:nf + 3], y[:, nf + 3:].reshape(-1, 3, 3), y[-1]
+
+
+def integrate(samples: PeriodSamples, times: np.ndarray, initial_velocity: np.ndarray | None = None,
+              initial_orientation: np.ndarray | None = None, rtol: float = 1e-10) -> Trajectory:
+    """Finite-inertia initial-value problem from ``times[0]`` (P at the origin), output at ``times``.
+
+    Parameters
+    ----------
+    samples : PeriodSamples
+        ``mass > 0``.
+    times : (n,) float
+        Increasing output times; the initial state is at ``times[0]``.
+    initial_velocity : (6,) float, optional
+        ``V(times[0])`` in body frame, in the span of ``free``; rest by default.
+    initial_orientation : (3, 3) float, optional
+        ``Qb(times[0])``; identity by default.
+    rtol : float
+        Relative tolerance of the implicit Radau integration.
+    """
+    times = np.asarray(times, dtype=float)
+    if times.ndim != 1 or times.size < 2 or np.any(np.diff(times) <= 0):
+        raise ValueError("times must be an increasing 1-D array with at least two entries")
+    model, y0, atol, _ = _inertial_setup(samples, initial_velocity, initial_orientation, rtol)
+    V, r, Q, _ = _inertial_segment(model, y0, times, rtol, atol)
+    return Trajectory(times, V, r, Q)
+
+
+def finite_inertia(samples: PeriodSamples, re_p: float, periods: int = 200, tol: float = 1e-8,
+                   initial_velocity: np.ndarray | None = None,
+                   initial_orientation: np.ndarray | None = None, rtol: float = 1e-10) -> MotionResult:
+    """Finite inertia: integrate the ODE period by period to the periodic state.
+
+    The ODE ``E^T M E v' = E^T (-R V + F_d + W_g - M_P[V, 0])`` (``M`` the
+    mass matrix about P, ``M_P[V, 0]`` the momentum rate without the ``dV``
+    term) is stiff when the relaxation time ``~ m / eig(R)`` is small against
+    T: implicit Radau, with R, F_d and the mass properties interpolated
+    trigonometrically.  Integration stops once ``MotionResult.change < tol``
+    or after ``periods`` periods (``converged`` then False).
+
+    Parameters
+    ----------
+    samples : PeriodSamples
+        ``mass > 0``.
+    re_p : float
+        The Re_p the samples' mass corresponds to (a label: all data are dimensional).
+    periods : int
+        Maximum number of periods.
+    tol : float
+        Stopping tolerance on the estimated relative distance to the periodic state.
+    initial_velocity : (6,) float, optional
+        ``V(0)``, body frame; rest by default.
+    initial_orientation : (3, 3) float, optional
+        ``Qb(0)``; identity by default.
+    rtol : float
+        Relative tolerance of the Radau integration.
+    """
+    if not (np.isfinite(re_p) and re_p > 0):
+        raise ValueError(f"re_p must be a positive number, got {re_p}")
+    if periods < 1:
+        raise ValueError(f"periods must be >= 1, got {periods}")
+    model, y0, atol, scale = _inertial_setup(samples, initial_velocity, initial_orientation, rtol)
+
+    def step(y, t_eval):
+        return _inertial_segment(model, y, t_eval, rtol, atol)
+
+    return _run_periods(samples, step, y0, periods, tol, model.relaxation_time(), scale, float(re_p))
