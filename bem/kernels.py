@@ -27,7 +27,7 @@ _MAX_STACK = 256
 
 @njit(cache=True, inline="always")
 def _map(nodes, s, t):
-    """Isoparametric point, and ``x_s x x_t`` (normal times Jacobian)."""
+    """Isoparametric point and ``x_s x x_t`` (normal times Jacobian), as six scalars."""
     u = 1.0 - s - t
     n0 = u * (2.0 * u - 1.0)
     n1 = s * (2.0 * s - 1.0)
@@ -39,27 +39,20 @@ def _map(nodes, s, t):
     ds1 = 4.0 * s - 1.0
     ds3 = 4.0 * (u - s)
     ds4 = 4.0 * t
-    ds5 = -4.0 * t
-    dt0 = 1.0 - 4.0 * u
     dt2 = 4.0 * t - 1.0
     dt3 = -4.0 * s
     dt4 = 4.0 * s
     dt5 = 4.0 * (u - t)
-    x = np.empty(3)
-    xs = np.empty(3)
-    xt = np.empty(3)
-    for d in range(3):
-        x[d] = (n0 * nodes[0, d] + n1 * nodes[1, d] + n2 * nodes[2, d]
-                + n3 * nodes[3, d] + n4 * nodes[4, d] + n5 * nodes[5, d])
-        xs[d] = (ds0 * nodes[0, d] + ds1 * nodes[1, d] + ds3 * nodes[3, d]
-                 + ds4 * nodes[4, d] + ds5 * nodes[5, d])
-        xt[d] = (dt0 * nodes[0, d] + dt2 * nodes[2, d] + dt3 * nodes[3, d]
-                 + dt4 * nodes[4, d] + dt5 * nodes[5, d])
-    jn = np.empty(3)
-    jn[0] = xs[1] * xt[2] - xs[2] * xt[1]
-    jn[1] = xs[2] * xt[0] - xs[0] * xt[2]
-    jn[2] = xs[0] * xt[1] - xs[1] * xt[0]
-    return x, jn
+    x0 = n0 * nodes[0, 0] + n1 * nodes[1, 0] + n2 * nodes[2, 0] + n3 * nodes[3, 0] + n4 * nodes[4, 0] + n5 * nodes[5, 0]
+    x1 = n0 * nodes[0, 1] + n1 * nodes[1, 1] + n2 * nodes[2, 1] + n3 * nodes[3, 1] + n4 * nodes[4, 1] + n5 * nodes[5, 1]
+    x2 = n0 * nodes[0, 2] + n1 * nodes[1, 2] + n2 * nodes[2, 2] + n3 * nodes[3, 2] + n4 * nodes[4, 2] + n5 * nodes[5, 2]
+    a0 = ds0 * nodes[0, 0] + ds1 * nodes[1, 0] + ds3 * nodes[3, 0] + ds4 * nodes[4, 0] - ds4 * nodes[5, 0]
+    a1 = ds0 * nodes[0, 1] + ds1 * nodes[1, 1] + ds3 * nodes[3, 1] + ds4 * nodes[4, 1] - ds4 * nodes[5, 1]
+    a2 = ds0 * nodes[0, 2] + ds1 * nodes[1, 2] + ds3 * nodes[3, 2] + ds4 * nodes[4, 2] - ds4 * nodes[5, 2]
+    b0 = ds0 * nodes[0, 0] + dt2 * nodes[2, 0] + dt3 * nodes[3, 0] + dt4 * nodes[4, 0] + dt5 * nodes[5, 0]
+    b1 = ds0 * nodes[0, 1] + dt2 * nodes[2, 1] + dt3 * nodes[3, 1] + dt4 * nodes[4, 1] + dt5 * nodes[5, 1]
+    b2 = ds0 * nodes[0, 2] + dt2 * nodes[2, 2] + dt3 * nodes[3, 2] + dt4 * nodes[4, 2] + dt5 * nodes[5, 2]
+    return x0, x1, x2, a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0
 
 
 @njit(cache=True, inline="always")
@@ -80,16 +73,22 @@ def _add_stokeslet(out, x, y0, y1, y2, w):
 
 
 @njit(cache=True)
-def adaptive_element(x, nodes, leaf_s, leaf_t, leaf_w, eta, max_depth, out_g, out_p):
-    """Integrate ``G(x - y)`` and ``p(x - y)`` over one curved element.
+def new_stack():
+    """Work space of :func:`adaptive_element` (one per thread)."""
+    return np.empty((_MAX_STACK, 7))
+
+
+@njit(cache=True)
+def adaptive_element(x, nodes, leaf_s, leaf_t, leaf_w, eta, max_depth, stack, out_g, out_p, with_pressure):
+    """Integrate ``G(x - y)`` (and ``p(x - y)`` if ``with_pressure``) over one curved element.
 
     Recursive four-way subdivision of the parametric triangle until ``x`` is
     farther than ``eta`` sub-triangle radii from the sub-triangle (or
     ``max_depth`` is reached); each leaf uses the rule ``leaf_*`` (weights
     summing to 1/2).  Adds to ``out_g`` (6: xx, yy, zz, xy, yz, xz) and
-    ``out_p`` (3).  Returns the number of leaves used.
+    ``out_p`` (3).  ``stack`` is work space from :func:`new_stack`.
+    Returns the number of leaves used.
     """
-    stack = np.empty((_MAX_STACK, 7))
     stack[0, 0] = 0.0
     stack[0, 1] = 0.0
     stack[0, 2] = 1.0
@@ -108,38 +107,32 @@ def adaptive_element(x, nodes, leaf_s, leaf_t, leaf_w, eta, max_depth, out_g, ou
         c_s = stack[top, 4]
         c_t = stack[top, 5]
         depth = stack[top, 6]
-        cs = (a_s + b_s + c_s) / 3.0
-        ct = (a_t + b_t + c_t) / 3.0
-        xc, _ = _map(nodes, cs, ct)
-        xa, _ = _map(nodes, a_s, a_t)
-        xb, _ = _map(nodes, b_s, b_t)
-        xd, _ = _map(nodes, c_s, c_t)
+        xc0, xc1, xc2, _, _, _ = _map(nodes, (a_s + b_s + c_s) / 3.0, (a_t + b_t + c_t) / 3.0)
+        dist2 = (x[0] - xc0) ** 2 + (x[1] - xc1) ** 2 + (x[2] - xc2) ** 2
         rad2 = 0.0
-        dist2 = 0.0
-        for d in range(3):
-            dist2 += (x[d] - xc[d]) ** 2
-        for corner in (xa, xb, xd):
-            r2 = 0.0
-            for d in range(3):
-                r2 += (corner[d] - xc[d]) ** 2
-            rad2 = max(rad2, r2)
+        for k in range(3):
+            cs = stack[top, 2 * k]
+            ct = stack[top, 2 * k + 1]
+            y0, y1, y2, _, _, _ = _map(nodes, cs, ct)
+            rad2 = max(rad2, (y0 - xc0) ** 2 + (y1 - xc1) ** 2 + (y2 - xc2) ** 2)
         if dist2 > eta * eta * rad2 or depth >= max_depth or top + 4 > _MAX_STACK:
             leaves += 1
             det = abs((b_s - a_s) * (c_t - a_t) - (c_s - a_s) * (b_t - a_t))
             for q in range(leaf_w.size):
                 s = a_s + leaf_s[q] * (b_s - a_s) + leaf_t[q] * (c_s - a_s)
                 t = a_t + leaf_s[q] * (b_t - a_t) + leaf_t[q] * (c_t - a_t)
-                y, jn = _map(nodes, s, t)
-                w = leaf_w[q] * det * np.sqrt(jn[0] ** 2 + jn[1] ** 2 + jn[2] ** 2)
-                _add_stokeslet(out_g, x, y[0], y[1], y[2], w)
-                r0 = x[0] - y[0]
-                r1 = x[1] - y[1]
-                r2 = x[2] - y[2]
-                inv = 1.0 / np.sqrt(r0 * r0 + r1 * r1 + r2 * r2)
-                w3 = 2.0 * w * inv * inv * inv
-                out_p[0] += w3 * r0
-                out_p[1] += w3 * r1
-                out_p[2] += w3 * r2
+                y0, y1, y2, j0, j1, j2 = _map(nodes, s, t)
+                w = leaf_w[q] * det * np.sqrt(j0 * j0 + j1 * j1 + j2 * j2)
+                _add_stokeslet(out_g, x, y0, y1, y2, w)
+                if with_pressure:
+                    r0 = x[0] - y0
+                    r1 = x[1] - y1
+                    r2 = x[2] - y2
+                    inv = 1.0 / np.sqrt(r0 * r0 + r1 * r1 + r2 * r2)
+                    w3 = 2.0 * w * inv * inv * inv
+                    out_p[0] += w3 * r0
+                    out_p[1] += w3 * r1
+                    out_p[2] += w3 * r2
             continue
         ab_s = 0.5 * (a_s + b_s)
         ab_t = 0.5 * (a_t + b_t)
@@ -159,43 +152,56 @@ def adaptive_element(x, nodes, leaf_s, leaf_t, leaf_w, eta, max_depth, out_g, ou
     return leaves
 
 
-@njit(cache=True, inline="always")
-def _write_block(out_t, i, j, g):
-    """Write the symmetric 3x3 block of collocation point i, element j.
-
-    ``out_t`` is the transpose of the system matrix (C order), so row block
-    ``j`` holds column block ``j`` of the matrix; the block is symmetric.
-    """
-    out_t[3 * j, 3 * i] = g[0]
-    out_t[3 * j + 1, 3 * i + 1] = g[1]
-    out_t[3 * j + 2, 3 * i + 2] = g[2]
-    out_t[3 * j, 3 * i + 1] = g[3]
-    out_t[3 * j + 1, 3 * i] = g[3]
-    out_t[3 * j + 1, 3 * i + 2] = g[4]
-    out_t[3 * j + 2, 3 * i + 1] = g[4]
-    out_t[3 * j, 3 * i + 2] = g[5]
-    out_t[3 * j + 2, 3 * i] = g[5]
-
-
-@njit(cache=True, parallel=True)
-def assemble_transpose(coll, elem_nodes, far_pts, far_w, self_pts, self_w,
-                       centers, radii, leaf_s, leaf_t, leaf_w, eta, max_depth, out_t):
+@njit(cache=True, parallel=True, fastmath=True)
+def assemble_transpose(coll, elem_nodes, far_pts, far_w, self_pts, self_w, centers, radii,
+                       leaf_s, leaf_t, leaf_w, eta, max_depth, body, defl_row, defl_col, out_t):
     """Fill ``out_t`` (3N x 3N, C order) with the transpose of the matrix
-    ``A[3i:3i+3, 3j:3j+3] = int_{E_j} G(x_i - y) dS_y``.
 
-    coll : (N, 3) collocation points; elem_nodes : (N, 6, 3);
-    far_pts, far_w : (N, nf, 3), (N, nf) far rule points and area weights;
-    self_pts, self_w : (N, ns, 3), (N, ns) Duffy rule on each element for its
-    own collocation point; centers, radii : (N, 3), (N,) bounding spheres.
-    Element j is far from x_i when ``|x_i - c_j| > eta r_j``.
-    Parallel over elements j: each thread owns whole rows of ``out_t``.
+        A[3i+a, 3j+b] = int_{E_j} G_ab(x_i - y) dS_y + [body_i = body_j] defl_row[i, a] defl_col[j, b]
+
+    (the second term is the rank-one null-space deflation per body, see
+    :mod:`bem.towed`).  coll : (N, 3) collocation points; elem_nodes :
+    (N, 6, 3); far_pts, far_w : (N, nf, 3), (N, nf) far rule points and area
+    weights; self_pts, self_w : (N, ns, 3), (N, ns) singular rule on each
+    element for its own collocation point; centers, radii : (N, 3), (N,)
+    bounding spheres.  Element j is far from x_i when ``|x_i - c_j| > eta
+    r_j``.  Parallel over elements j: each thread owns whole rows of ``out_t``
+    (the matrix's columns in Fortran order).
     """
     n = coll.shape[0]
+    cx = np.ascontiguousarray(coll[:, 0])
+    cy = np.ascontiguousarray(coll[:, 1])
+    cz = np.ascontiguousarray(coll[:, 2])
     for j in prange(n):
+        acc = np.zeros((6, n))
+        # far rule for every target, vectorised over the targets i ...
+        for q in range(far_w.shape[1]):
+            y0 = far_pts[j, q, 0]
+            y1 = far_pts[j, q, 1]
+            y2 = far_pts[j, q, 2]
+            w = far_w[j, q]
+            for i in range(n):
+                r0 = cx[i] - y0
+                r1 = cy[i] - y1
+                r2 = cz[i] - y2
+                inv = 1.0 / np.sqrt(r0 * r0 + r1 * r1 + r2 * r2 + 1e-300)
+                w1 = w * inv
+                w3 = w1 * inv * inv
+                acc[0, i] += w1 + w3 * r0 * r0
+                acc[1, i] += w1 + w3 * r1 * r1
+                acc[2, i] += w1 + w3 * r2 * r2
+                acc[3, i] += w3 * r0 * r1
+                acc[4, i] += w3 * r1 * r2
+                acc[5, i] += w3 * r0 * r2
+        # ... then the singular element and the near ones redone accurately
         g = np.zeros(6)
         p = np.zeros(3)
+        stack = new_stack()
         lim2 = (eta * radii[j]) ** 2
         for i in range(n):
+            d2 = (cx[i] - centers[j, 0]) ** 2 + (cy[i] - centers[j, 1]) ** 2 + (cz[i] - centers[j, 2]) ** 2
+            if i != j and d2 > lim2:
+                continue
             for k in range(6):
                 g[k] = 0.0
             x = coll[i]
@@ -203,14 +209,25 @@ def assemble_transpose(coll, elem_nodes, far_pts, far_w, self_pts, self_w,
                 for q in range(self_w.shape[1]):
                     _add_stokeslet(g, x, self_pts[j, q, 0], self_pts[j, q, 1], self_pts[j, q, 2], self_w[j, q])
             else:
-                d2 = ((x[0] - centers[j, 0]) ** 2 + (x[1] - centers[j, 1]) ** 2
-                      + (x[2] - centers[j, 2]) ** 2)
-                if d2 > lim2:
-                    for q in range(far_w.shape[1]):
-                        _add_stokeslet(g, x, far_pts[j, q, 0], far_pts[j, q, 1], far_pts[j, q, 2], far_w[j, q])
-                else:
-                    adaptive_element(x, elem_nodes[j], leaf_s, leaf_t, leaf_w, eta, max_depth, g, p)
-            _write_block(out_t, i, j, g)
+                adaptive_element(x, elem_nodes[j], leaf_s, leaf_t, leaf_w, eta, max_depth, stack, g, p, False)
+            for k in range(6):
+                acc[k, i] = g[k]
+        r = 3 * j
+        for i in range(n):
+            c = 3 * i
+            out_t[r, c] = acc[0, i]
+            out_t[r + 1, c + 1] = acc[1, i]
+            out_t[r + 2, c + 2] = acc[2, i]
+            out_t[r, c + 1] = acc[3, i]
+            out_t[r + 1, c] = acc[3, i]
+            out_t[r + 1, c + 2] = acc[4, i]
+            out_t[r + 2, c + 1] = acc[4, i]
+            out_t[r, c + 2] = acc[5, i]
+            out_t[r + 2, c] = acc[5, i]
+            if body[i] == body[j]:
+                for b in range(3):
+                    for a in range(3):
+                        out_t[r + b, c + a] += defl_row[i, a] * defl_col[j, b]
 
 
 @njit(cache=True, parallel=True)
@@ -228,6 +245,7 @@ def single_layer_at(points, density, elem_nodes, far_pts, far_w, centers, radii,
         x = points[m]
         g = np.zeros(6)
         p = np.zeros(3)
+        stack = new_stack()
         for j in range(n):
             for k in range(6):
                 g[k] = 0.0
@@ -250,7 +268,7 @@ def single_layer_at(points, density, elem_nodes, far_pts, far_w, centers, radii,
                     p[1] += w3 * r1
                     p[2] += w3 * r2
             else:
-                adaptive_element(x, elem_nodes[j], leaf_s, leaf_t, leaf_w, eta, max_depth, g, p)
+                adaptive_element(x, elem_nodes[j], leaf_s, leaf_t, leaf_w, eta, max_depth, stack, g, p, True)
             for c in range(ncol):
                 q0 = density[j, 0, c]
                 q1 = density[j, 1, c]

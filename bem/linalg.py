@@ -115,7 +115,7 @@ def _residual(matrix: np.ndarray, x: np.ndarray, rhs: np.ndarray) -> tuple[np.nd
 
 def _solve_lu(matrix: np.ndarray, rhs: np.ndarray, tol: float) -> tuple[np.ndarray, SolveInfo]:
     single = np.asfortranarray(matrix, dtype=np.float32)
-    anorm = float(np.abs(single).sum(axis=0).max())
+    anorm = float(lapack.slange("1", single))
     lu, piv = sla.lu_factor(single, overwrite_a=True, check_finite=False)
     rcond, _ = lapack.sgecon(lu, anorm, norm="1")
     condition = 1.0 / rcond if rcond > 0 else np.inf

@@ -82,18 +82,26 @@ def discretise(surface: Surface, options: QuadratureOptions | None = None) -> Di
                           coll.copy(), radii, element_moments(surface))
 
 
-def assemble(disc: Discretisation) -> np.ndarray:
+def assemble(disc: Discretisation, deflation: tuple[np.ndarray, np.ndarray] | None = None) -> np.ndarray:
     """Dense single-layer matrix ``A`` (3N x 3N, Fortran order, float64).
+
+    deflation : optional ``(row, col)``, each (N, 3): adds the rank-one
+        term ``row[i] col[j]^T`` to block (i, j) whenever elements i and j
+        belong to the same body (the null-space deflation of
+        :mod:`bem.towed`).
 
     Filled by the parallel numba loop in its transpose's C order, which is
     the matrix itself in Fortran order: LAPACK takes it without a copy.
     """
-    n3 = disc.size
-    out_t = np.empty((n3, n3))
+    n = disc.surface.n_elements
+    row, col = deflation if deflation is not None else (np.zeros((n, 3)), np.zeros((n, 3)))
+    out_t = np.empty((3 * n, 3 * n))
     o = disc.options
     kernels.assemble_transpose(disc.collocation, disc.nodes, disc.far.points, disc.far.weights,
                                disc.singular.points, disc.singular.weights, disc.centers, disc.radii,
-                               o.leaf.s, o.leaf.t, o.leaf.w, o.eta, o.max_depth, out_t)
+                               o.leaf.s, o.leaf.t, o.leaf.w, o.eta, o.max_depth, disc.surface.body,
+                               np.ascontiguousarray(row, dtype=float), np.ascontiguousarray(col, dtype=float),
+                               out_t)
     return out_t.T
 
 

@@ -151,8 +151,7 @@ def solve_towed(surface: Surface, viscosity: float = 1.0, center: np.ndarray | N
     center = np.asarray(center, dtype=float).reshape(3)
 
     disc = discretise(surface, quadrature)
-    matrix = assemble(disc)
-    _deflate(matrix, disc)
+    matrix = assemble(disc, deflation=_deflation(disc))
     assembled = time.perf_counter()
 
     n = surface.n_elements
@@ -186,14 +185,15 @@ def _body_ranges(surface: Surface) -> list[slice]:
     return [slice(int(edges[k]), int(edges[k + 1])) for k in range(surface.n_bodies)]
 
 
-def _deflate(matrix: np.ndarray, disc: Discretisation) -> None:
-    """Add ``n_i (N_j . q_j) / l_k`` within each body, in place (see module doc)."""
-    for rows in _body_ranges(disc.surface):
-        nu = disc.normals[rows].reshape(-1)
-        nj = disc.moments.normal[rows].reshape(-1)
-        radius = np.sqrt(disc.moments.area[rows].sum() / (4.0 * np.pi))
-        r = slice(3 * rows.start, 3 * rows.stop)
-        matrix[r, r] += np.outer(nu / radius, nj)
+def _deflation(disc: Discretisation) -> tuple[np.ndarray, np.ndarray]:
+    """Rank-one deflation ``n_i (N_j . q_j) / l_k`` within each body k (see module doc).
+
+    Returns the row vectors ``n_i / l_k`` and the column vectors
+    ``N_j = int_{E_j} n dS`` for :func:`bem.operator.assemble`.
+    """
+    area = np.bincount(disc.surface.body, disc.moments.area)
+    radius = np.sqrt(area / (4.0 * np.pi))
+    return disc.normals / radius[disc.surface.body, None], disc.moments.normal
 
 
 def _grand_resistance(disc: Discretisation, density: np.ndarray, centers: np.ndarray) -> np.ndarray:

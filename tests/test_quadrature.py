@@ -126,7 +126,7 @@ def brute_force(elem: Surface, x: np.ndarray, levels: int = 6) -> np.ndarray:
 def adaptive(elem: Surface, x: np.ndarray, eta: float = 3.0) -> np.ndarray:
     g, p = np.zeros(6), np.zeros(3)
     leaf = radon7()
-    kernels.adaptive_element(x, elem.element_nodes()[0], leaf.s, leaf.t, leaf.w, eta, 12, g, p)
+    kernels.adaptive_element(x, elem.element_nodes()[0], leaf.s, leaf.t, leaf.w, eta, 12, kernels.new_stack(), g, p, True)
     return np.array([[g[0], g[3], g[5]], [g[3], g[1], g[4]], [g[5], g[4], g[2]]])
 
 

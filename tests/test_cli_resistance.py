@@ -1,0 +1,100 @@
+"""``bem resistance`` end to end: default job, JSON fields, VTU output, bad input."""
+from __future__ import annotations
+
+import json
+
+import meshio
+import numpy as np
+import pytest
+import trimesh
+
+import meshes
+from bem import linalg
+from cli.main import main
+
+
+def run(capsys, *argv: str) -> tuple[int, str, str]:
+    code = main(list(argv))
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+def test_default_job_prints_error_against_stokes(capsys) -> None:
+    code, out, _ = run(capsys, "resistance", "--json")
+    assert code == 0
+    record = json.loads(out)
+    # built-in curved unit sphere, 1280 elements: measured 4e-6 / 5.3e-5 against 6 pi, 8 pi
+    assert record["elements"] == 1280
+    assert max(abs(e) for e in record["relative_error"]) < 1e-4
+    for key in ("resistance", "center", "viscosity", "elements", "bodies", "diagnostics", "seconds"):
+        assert key in record
+    r = np.array(record["resistance"])
+    assert r.shape == (6, 6) and abs(r[0, 0] / (6 * np.pi) - 1) < 1e-4
+    assert record["diagnostics"]["asymmetry"] < 1e-10
+
+
+def test_table_and_traction_file(capsys, tmp_path) -> None:
+    mesh = tmp_path / "two.msh"
+    meshes.write(meshes.two_spheres_line(1.0, 1.5, distance=6.0, subdivisions=1), str(mesh))
+    out_file = tmp_path / "t.vtu"
+    code, out, _ = run(capsys, "resistance", str(mesh), "--viscosity", "2", "--out", str(out_file))
+    assert code == 0
+    assert "grand resistance" in out and "mobility" in out and "Stokes radius" in out
+    written = meshio.read(out_file)
+    assert written.cells[0].type == "triangle6"
+    fields = {k: v[0] for k, v in written.cell_data.items()}
+    assert {f"traction_{lab}" for lab in ("Ux", "Uy", "Uz", "Ox", "Oy", "Oz")} <= set(fields)
+    # the force per unit Uz integrates to -R_zz (two-sphere drag, viscosity 2)
+    code, out, _ = run(capsys, "resistance", str(mesh), "--viscosity", "2", "--json")
+    record = json.loads(out)
+    assert np.array(record["grand_resistance"]).shape == (12, 12)
+    assert record["bodies"] == 2 and record["viscosity"] == 2.0
+
+
+def test_center_option_moves_the_torque_reference(capsys, tmp_path) -> None:
+    mesh = tmp_path / "s.vtu"
+    meshes.write(meshes.sphere(1.0, 1), str(mesh))
+    _, out, _ = run(capsys, "resistance", str(mesh), "--json", "--center", "0", "0", "2")
+    r = np.array(json.loads(out)["resistance"])
+    # sphere at the origin, torque about P = (0, 0, 2): L_P = (x_c - x_P) x F gives R[Lx, Uy] =
+    # -(z_c - z_P) R_FU = +2 * 6 pi mu a (exact rigid-body transfer)
+    assert abs(r[3, 1] - 2 * r[0, 0]) < 1e-8 * r[0, 0]
+
+
+@pytest.mark.parametrize("make, phrase", [
+    (lambda p: p.write_text("solid nothing\nendsolid nothing\n"), "empty or unreadable"),
+    (lambda p: trimesh.Trimesh(*_open_box()).export(p), "not closed"),
+])
+def test_bad_mesh_one_line_error_exit_2_no_output(capsys, tmp_path, make, phrase) -> None:
+    path = tmp_path / "bad.stl"
+    make(path)
+    out_file = tmp_path / "never.vtu"
+    code, out, err = run(capsys, "resistance", str(path), "--out", str(out_file))
+    assert code == 2
+    assert out == ""
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and str(path) in lines[0] and phrase in lines[0]
+    assert "Traceback" not in err
+    assert not out_file.exists()
+
+
+def _open_box() -> tuple[np.ndarray, np.ndarray]:
+    box = trimesh.creation.box()
+    return box.vertices, box.faces[:-1]
+
+
+def test_missing_file(capsys, tmp_path) -> None:
+    code, _, err = run(capsys, "resistance", str(tmp_path / "nope.obj"))
+    assert code == 2 and "nope.obj" in err and len(err.strip().splitlines()) == 1
+
+
+def test_problem_too_large_for_memory(capsys, monkeypatch) -> None:
+    monkeypatch.setattr(linalg, "available_memory", lambda: 10 * 2 ** 20)  # 10 MiB free
+    code, _, err = run(capsys, "resistance")
+    assert code == 2
+    assert "GiB" in err and "coarser mesh" in err and len(err.strip().splitlines()) == 1
+
+
+def test_wrong_output_suffix(capsys) -> None:
+    code, _, err = run(capsys, "resistance", "--out", "t.txt")
+    assert code == 2 and ".vtu" in err
