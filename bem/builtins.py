@@ -1,0 +1,187 @@
+"""The paper's swimmers as :class:`bem.swimmer.Swimmer` objects (DESIGN section 7).
+
+Parameters go by the paper's names: ``beta = b/a``, ``eps``, ``amplitude``
+(``At = A/a``), ``theta0`` (radians here; degrees on the command line),
+``lam`` (``L/a``).  ``radius`` a, radian ``frequency`` omega and
+``viscosity`` mu default to 1; the density is set from ``re_p`` through
+``Re_p = rho_p a^2 omega / mu`` with a the radius of sphere a (the paper's
+length scale).  Each builder returns a :class:`Builtin`: the swimmer, the
+component of the generalised velocity that is the paper's net motion, and
+the corrected closed-form slope ``d<net>/dRe_p`` of ``../shared/paper/ERRATA.md``
+where one exists (validation/ holds those forms).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+import meshes
+from bem.geometry import Surface
+from bem.swimmer import DeformingPart, RigidPart, Swimmer
+from validation import deforming_sphere as ref_deforming
+from validation import rotator as ref_rotator
+from validation import scallop as ref_scallop
+from validation import two_spheres as ref_two_spheres
+
+
+@dataclass(frozen=True)
+class Builtin:
+    """A built-in swimmer and what the paper says of it.
+
+    net_component : index into ``(Ux, Uy, Uz, Ox, Oy, Oz)`` of the paper's
+        net motion (lab components).
+    asymptotic_slope : corrected closed form of ``d<net>/dRe_p`` (None if none).
+    asymptotic_name : which formula.
+    """
+
+    name: str
+    swimmer: Swimmer
+    net_component: int
+    asymptotic_slope: float | None
+    asymptotic_name: str
+
+
+def _rot_y(angle: float) -> np.ndarray:
+    c, s = np.cos(angle), np.sin(angle)
+    return np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])
+
+
+def _rot_z(angle: float) -> np.ndarray:
+    c, s = np.cos(angle), np.sin(angle)
+    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
+def _density(re_p: float, a: float, omega: float, mu: float) -> float:
+    if not (np.isfinite(re_p) and re_p >= 0):
+        raise ValueError(f"Re_p must be >= 0, got {re_p}")
+    return re_p * mu / (a * a * omega)
+
+
+def two_spheres(beta: float = 2.0, eps: float = 0.1, amplitude: float = 1.0, re_p: float = 0.01,
+                radius: float = 1.0, frequency: float = 1.0, viscosity: float = 1.0,
+                subdivisions: int = 3) -> Builtin:
+    """Sphere a at ``z = +L/2``, sphere b = beta a at ``z = -L/2``, P the midpoint,
+    ``L(t) = (a/eps)(1 + eps At sin(omega t))`` (paper sec 3.1); all six DOF free.
+    Net motion ``U_z`` (positive: the smaller sphere leads for beta > 1).  The
+    asymptotic slope is ERRATA's two-term form for exact two-sphere hydrodynamics."""
+    a, b = radius, beta * radius
+    if not (beta > 0 and 0 < eps and eps * amplitude < 1 and (a + b) * eps * 1.05 < a * (1 - eps * amplitude)):
+        raise ValueError(f"two-spheres: eps = {eps}, At = {amplitude}, beta = {beta} make the spheres touch")
+
+    def separation(t: float) -> float:
+        return (a / eps) * (1.0 + eps * amplitude * np.sin(frequency * t))
+
+    parts = (RigidPart(meshes.sphere(a, subdivisions), lambda t: (np.eye(3), np.array([0, 0, separation(t) / 2]))),
+             RigidPart(meshes.sphere(b, subdivisions), lambda t: (np.eye(3), np.array([0, 0, -separation(t) / 2]))))
+    swimmer = Swimmer(parts, 2 * np.pi / frequency, _density(re_p, a, frequency, viscosity), viscosity,
+                      length=a)
+    slope = ref_two_spheres.dimensional(ref_two_spheres.corrected_two_term(beta, eps, amplitude), eps, 1.0,
+                                        a, frequency)
+    return Builtin("two-spheres", swimmer, 2, slope, "ERRATA two-term <W> (exact hydrodynamics)")
+
+
+def rotator(beta: float = 2.0, eps: float = 0.1, amplitude: float = 1.0, theta0: float = np.pi / 4,
+            re_p: float = 0.01, radius: float = 1.0, frequency: float = 1.0, viscosity: float = 1.0,
+            subdivisions: int = 3) -> Builtin:
+    """Spheres a and b = beta a on arms of length ``R = a / (2 eps sin theta0)`` about the fixed
+    point P (paper sec 3.2): sphere a at ``R (cos theta, sin theta, 0)``, b at
+    ``R (cos theta, -sin theta, 0)``, ``theta = theta0 + eps At sin(theta0) sin(omega t)``
+    (``theta1 = At / (2 Rt) sin tau``, ``Rt = 1 / (2 sin theta0)``).  Each sphere turns with its
+    arm (it does not keep its orientation), an O(a^2/R^2) effect the paper leaves out.  Only
+    ``Omega_z`` is free (positive: sphere a leads)."""
+    a, b = radius, beta * radius
+    orbit = a / (2.0 * eps * np.sin(theta0))
+
+    def theta(t: float) -> float:
+        return theta0 + eps * amplitude * np.sin(theta0) * np.sin(frequency * t)
+
+    if 2 * orbit * np.sin(theta0 - eps * amplitude * np.sin(theta0)) <= 1.05 * (a + b):
+        raise ValueError(f"rotator: eps = {eps}, theta0 = {np.degrees(theta0):.4g} deg make the spheres touch")
+    sphere_a = meshes.sphere(a, subdivisions, center=(orbit, 0.0, 0.0))
+    sphere_b = meshes.sphere(b, subdivisions, center=(orbit, 0.0, 0.0))
+    parts = (RigidPart(sphere_a, lambda t: (_rot_z(theta(t)), np.zeros(3))),
+             RigidPart(sphere_b, lambda t: (_rot_z(-theta(t)), np.zeros(3))))
+    free = np.array([False] * 5 + [True])
+    swimmer = Swimmer(parts, 2 * np.pi / frequency, _density(re_p, a, frequency, viscosity), viscosity,
+                      free=free, length=a)
+    slope = ref_rotator.dimensional(ref_rotator.corrected(beta, eps, theta0, amplitude), eps, 1.0, frequency)
+    return Builtin("rotator", swimmer, 5, slope, "ERRATA eq 4.8/4.9 <Omega> (point forces)")
+
+
+def scallop(eps: float = 0.1, theta0: float = np.radians(28.52), lam: float = 10.0, re_p: float = 0.01,
+            radius: float = 1.0, frequency: float = 1.0, viscosity: float = 1.0, gap: float | None = None,
+            elements_per_arm: int = 1200) -> Builtin:
+    """Two capsules (radius a, tip-to-tip length ``L = lam a``) hinged at P with opening
+    half-angle ``theta = theta0 + eps sin(omega t)`` (paper sec 3.3), axes along
+    ``(+-sin theta, 0, -cos theta)``.  The hinge is left open by ``gap`` (each near tip at
+    gap/2 from P; default: one radius of clearance at the smallest angle), so the arms never
+    touch.  Only ``U_z`` is free (positive: the hinge leads).  The asymptotic slope is the
+    paper's resistive-force result (ERRATA eq 5.5), which neglects arm interactions and the hinge."""
+    a = radius
+    length = lam * a
+    smallest = theta0 - eps
+    if not 0 < smallest and theta0 + eps < np.pi / 2:
+        raise ValueError(f"scallop: theta0 +- eps must stay in (0, 90) deg, got {np.degrees(theta0):.4g} +- "
+                         f"{np.degrees(eps):.4g}")
+    if gap is None:
+        gap = 2.0 * (1.5 * a / np.sin(smallest) - a)
+    arm = meshes.capsule(a, length, elements_per_arm, center=(0.0, 0.0, -(gap / 2 + length / 2)))
+    mirror = meshes.swimmers.mirrored_x(arm)
+
+    def theta(t: float) -> float:
+        return theta0 + eps * np.sin(frequency * t)
+
+    if meshes.scallop_clearance(a, smallest, gap) <= 0:
+        raise ValueError(f"scallop: gap {gap:.4g} lets the arms touch at theta = {np.degrees(smallest):.4g} deg")
+    parts = (RigidPart(arm, lambda t: (_rot_y(-theta(t)), np.zeros(3))),
+             RigidPart(mirror, lambda t: (_rot_y(theta(t)), np.zeros(3))))
+    free = np.array([False, False, True, False, False, False])
+    swimmer = Swimmer(parts, 2 * np.pi / frequency, _density(re_p, a, frequency, viscosity), viscosity,
+                      free=free, length=a)
+    slope = ref_scallop.dimensional(ref_scallop.corrected(theta0, eps, lam), 1.0, lam, a, frequency)
+    return Builtin("scallop", swimmer, 2, slope, "ERRATA eq 5.5 <W> (resistive force theory)")
+
+
+def deforming_sphere(eps: float = 0.1, re_p: float = 0.01, radius: float = 1.0, frequency: float = 1.0,
+                     viscosity: float = 1.0, subdivisions: int = 3) -> Builtin:
+    """``R(theta, t) = a (1 + eps^2 alpha0 + eps alpha1 cos theta)``, ``alpha1 = sin^2(omega t)``,
+    alpha0 from exact volume conservation (paper sec 3.4, ERRATA); the nodes move radially,
+    as the paper's ``u' = dR/dt e_r``.  P is the centre of the undeformed sphere; all DOF
+    free; net motion ``U_z``.  Asymptotic slope: eq 6.18, ``-(2/405) eps^3 omega a``."""
+    a = radius
+    ref = meshes.sphere(1.0, subdivisions)
+    directions = ref.nodes / np.linalg.norm(ref.nodes, axis=1)[:, None]
+    cos_theta = directions[:, 2]
+
+    def nodes(t: float) -> np.ndarray:
+        x = eps * np.sin(frequency * t) ** 2
+        p = ref_deforming.volume_radius_shift(np.array(x))
+        return (a * (p + x * cos_theta))[:, None] * directions
+
+    swimmer = Swimmer((DeformingPart(ref.elements, nodes),), 2 * np.pi / frequency,
+                      _density(re_p, a, frequency, viscosity), viscosity, length=a)
+    slope = ref_deforming.dimensional(ref_deforming.corrected(eps), eps, 1.0, a, frequency)
+    return Builtin("deforming-sphere", swimmer, 2, slope, "eq 6.18 <U>")
+
+
+def squirmer(slip: float = 0.1, re_p: float = 0.01, radius: float = 1.0, frequency: float = 1.0,
+             viscosity: float = 1.0, subdivisions: int = 3) -> Builtin:
+    """Rigid sphere with the tangential slip ``u' = B1(t) sin(theta) e_theta``,
+    ``B1 = slip cos(omega t)`` (paper sec 2): reciprocal, so no net motion at any Re_p
+    (eq 2.4, 2.5).  ``sin(theta) e_theta = -(I - n n) e_z`` on the sphere."""
+    a = radius
+
+    def slip_velocity(t: float, points: np.ndarray, normals: np.ndarray) -> np.ndarray:
+        b1 = slip * np.cos(frequency * t)
+        ez = np.array([0.0, 0.0, 1.0])
+        return -b1 * (ez[None, :] - normals[:, 2:3] * normals)
+
+    part = RigidPart(meshes.sphere(a, subdivisions), None, slip_velocity)
+    swimmer = Swimmer((part,), 2 * np.pi / frequency, _density(re_p, a, frequency, viscosity), viscosity,
+                      length=a)
+    return Builtin("squirmer", swimmer, 2, 0.0, "eq 2.4: zero for reciprocal slip")
+
+
+BUILTINS = {"two-spheres": two_spheres, "rotator": rotator, "scallop": scallop,
+            "deforming-sphere": deforming_sphere, "squirmer": squirmer}

@@ -1,0 +1,76 @@
+"""How a swimmer moves: the three solutions of DESIGN section 4 from one sampled period.
+
+:func:`swim` samples the stroke (:meth:`bem.swimmer.Swimmer.sample`: one
+towed solve per distinct shape) and solves the equations of motion
+(:mod:`bem.dynamics`) three ways: the Stokes limit (no inertia), the first
+order in Re_p (the slope ``d<U>/dRe_p`` at Re_p = 0), and finite Re_p
+integrated to the periodic state.  Net velocities are per period, in lab
+components, for a period that starts with the body frame aligned with the
+lab frame.
+"""
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from bem import dynamics
+from bem.swimmer import SampledSwimmer, Swimmer
+
+
+@dataclass(frozen=True)
+class SwimResult:
+    """Everything :func:`swim` computed.
+
+    re_p : particle Reynolds number of the run.
+    net_velocity, net_angular_velocity : (3,) lab net motion per period at ``re_p``
+        (finite-Re_p periodic state; the Stokes limit when ``re_p == 0``).
+    stokes_net_velocity, stokes_net_angular_velocity : (3,) at Re_p = 0 (zero for a
+        reciprocal stroke without gravity).
+    net_velocity_per_re_p, net_angular_velocity_per_re_p : (3,) first-order slopes
+        (None with gravity: the weight tilts the body at the same order).
+    sampled : the sampled period; stokes, first_order, finite : the dynamics results.
+    seconds : wall time.
+    """
+
+    re_p: float
+    period: float
+    net_velocity: np.ndarray
+    net_angular_velocity: np.ndarray
+    stokes_net_velocity: np.ndarray
+    stokes_net_angular_velocity: np.ndarray
+    net_velocity_per_re_p: np.ndarray | None
+    net_angular_velocity_per_re_p: np.ndarray | None
+    sampled: SampledSwimmer
+    stokes: dynamics.MotionResult
+    first_order: dynamics.FirstOrderResult | None
+    finite: dynamics.MotionResult | None
+    seconds: float
+
+
+def swim(swimmer: Swimmer, samples: int = 32, workers: int | None = None,
+         cache_dir: str | Path | None = None, progress: bool = False, periods: int = 200) -> SwimResult:
+    """Sample one period of ``swimmer`` and solve its motion three ways.
+
+    samples : K equispaced shapes per period (each distinct one a towed solve).
+    workers, cache_dir, progress : see :meth:`bem.swimmer.Swimmer.sample`.
+    periods : most periods the finite-Re_p integration may take to reach the periodic state.
+    """
+    start = time.perf_counter()
+    sampled = swimmer.sample(samples, workers=workers, cache_dir=cache_dir, progress=progress)
+    data = sampled.samples
+    re_p = swimmer.re_p
+    stokes = dynamics.stokes_limit(data)
+    first = None if np.any(swimmer.gravity) else dynamics.first_order(data, re_p if re_p > 0 else 1.0)
+    finite = dynamics.finite_inertia(data, re_p, periods=periods) if re_p > 0 else None
+    final = finite if finite is not None else stokes
+    return SwimResult(
+        re_p=re_p, period=swimmer.period,
+        net_velocity=final.net_velocity, net_angular_velocity=final.net_angular_velocity,
+        stokes_net_velocity=stokes.net_velocity, stokes_net_angular_velocity=stokes.net_angular_velocity,
+        net_velocity_per_re_p=None if first is None else first.net_velocity_per_re_p,
+        net_angular_velocity_per_re_p=None if first is None else first.net_angular_velocity_per_re_p,
+        sampled=sampled, stokes=stokes, first_order=first, finite=finite,
+        seconds=time.perf_counter() - start)
