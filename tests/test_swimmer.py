@@ -1,0 +1,136 @@
+"""Swimmers on BEM meshes against independent results (issue "Dense swimmers", point 5).
+
+References: the dense squirmer's equations 2.4 and 2.5 of the paper (analytic
+coefficients, solved in closed form for harmonic slip); Stokes sedimentation
+``2 rho a^2 g / (9 mu)``; the decay time ``m / (6 pi mu a)``; the scallop theorem
+(zero Stokes-limit mean of a reciprocal stroke); and exact invariances (choice of P
+and of the body-frame axes).  BEM tolerances follow from the sphere's measured
+resistance error: 5.2e-4 at 320 elements (tests/test_towed.py), 2e-3 at 80.
+"""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import meshes
+from bem import builtins, dynamics
+from bem.swim import swim
+from bem.swimmer import RigidPart, Swimmer
+
+A = 1.0
+MU = 1.0
+
+
+def squirmer(b: float, c: float, re_p: float, subdivisions: int = 2) -> Swimmer:
+    """Rigid sphere with slip u' = B cos(t) sin(theta) e_theta + C sin(t) sin(theta) e_phi."""
+    ez = np.array([0.0, 0.0, 1.0])
+
+    def slip(t: float, x: np.ndarray, n: np.ndarray) -> np.ndarray:
+        e_theta_sin = -(ez[None, :] - n[:, 2:3] * n)       # sin(theta) e_theta
+        e_phi_sin = np.cross(ez[None, :], n)                 # sin(theta) e_phi
+        return b * np.cos(t) * e_theta_sin + c * np.sin(t) * e_phi_sin
+
+    part = RigidPart(meshes.sphere(A, subdivisions), None, slip)
+    return Swimmer((part,), 2 * np.pi, density=re_p * MU / A ** 2, viscosity=MU, length=A)
+
+
+def test_squirmer_follows_eq_2_4_and_2_5() -> None:
+    b, c, re_p = 0.3, 0.2, 0.8
+    result = swim(squirmer(b, c, re_p), samples=16, workers=1)
+    v = result.finite.v
+    t = result.finite.times
+    # eq 2.4: (2 a^2 rho / 9 mu) U' + U = (2/3) B cos t  ->  U = (2/3) B Re[e^{it} / (1 + i tau_u)]
+    tau_u = 2 * A ** 2 * re_p / 9
+    u_exact = (2 / 3) * b * np.real(np.exp(1j * t) / (1 + 1j * tau_u))
+    # eq 2.5: (a^2 rho / 15 mu) Omega' + Omega = -(3/(8 pi a^3)) int n x u' dS = -(C / a) sin t
+    tau_w = A ** 2 * re_p / 15
+    w_exact = -(c / A) * np.imag(np.exp(1j * t) / (1 + 1j * tau_w))
+    # 320 elements: the drag and torque are 7e-5 / 5e-4 off (tests/test_towed.py); measured 9e-5 (U), 1.2e-4 (Omega)
+    assert np.abs(v[:, 2] - u_exact).max() < 1e-3 * (2 / 3) * b
+    assert np.abs(v[:, 5] - w_exact).max() < 1e-3 * c / A
+    assert np.abs(v[:, [0, 1, 3, 4]]).max() < 1e-10
+    # reciprocal slip: no net motion at any Re_p (ERRATA: eq 2.4, 2.5 right)
+    assert np.abs(result.net_velocity).max() < 1e-10 * b
+    assert np.abs(result.net_angular_velocity).max() < 1e-10 * c
+    assert np.abs(result.net_velocity_per_re_p).max() < 1e-10 * b
+
+
+def test_sphere_sediments_at_stokes_velocity() -> None:
+    rho, g = 2.0, 0.5
+    part = RigidPart(meshes.sphere(A, 2))
+    swimmer = Swimmer((part,), 2 * np.pi, density=rho, viscosity=MU, gravity=np.array([0, 0, -g]), length=A)
+    result = swim(swimmer, samples=4, workers=1)
+    terminal = 2 * rho * A ** 2 * g / (9 * MU)
+    # 320 elements: measured -7.8e-5 (drag 6.6e-5 low, volume 1.4e-4 low)
+    assert abs(-result.net_velocity[2] / terminal - 1) < 1e-3
+    assert abs(-result.stokes_net_velocity[2] / terminal - 1) < 1e-3
+    assert result.net_velocity_per_re_p is None  # first order is refused with gravity
+
+
+def test_sphere_velocity_decays_with_time_constant_m_over_6_pi_mu_a() -> None:
+    rho = 3.0
+    swimmer = Swimmer((RigidPart(meshes.sphere(A, 2)),), 2 * np.pi, density=rho, viscosity=MU, length=A)
+    data = swimmer.sample(4, workers=1).samples
+    tau = (4 / 3) * np.pi * A ** 3 * rho / (6 * np.pi * MU * A)
+    times = np.linspace(0, 3 * tau, 7)
+    traj = dynamics.integrate(data, times, initial_velocity=np.array([1.0, 0, 0, 0, 0, 0]))
+    speed = traj.v[:, 0]
+    fitted = -times[1:] / np.log(speed[1:] / speed[0])
+    # decay rate 6 pi mu a / m with the BEM drag (6.6e-5 off) and BEM volume (1e-4 off)
+    assert np.abs(fitted / tau - 1).max() < 1e-3
+
+
+@pytest.fixture(scope="module")
+def two_spheres_coarse() -> builtins.Builtin:
+    return builtins.two_spheres(beta=2.0, eps=0.1, amplitude=1.0, re_p=0.01, subdivisions=1)
+
+
+def test_reciprocal_strokes_do_not_swim_without_inertia(two_spheres_coarse) -> None:
+    for b in (two_spheres_coarse, builtins.deforming_sphere(eps=0.2, subdivisions=1)):
+        data = b.swimmer.sample(16, workers=1).samples
+        stokes = dynamics.stokes_limit(data)
+        scale = np.abs(stokes.v[:, :3]).max()
+        # scallop theorem: the period mean vanishes to round-off (measured ~1e-12 of the stroke speed)
+        assert np.abs(stokes.net_velocity).max() < 1e-9 * scale
+
+
+def test_finite_re_p_tends_to_first_order_slope(two_spheres_coarse) -> None:
+    data = two_spheres_coarse.swimmer.sample(16, workers=1).samples
+    slope = dynamics.first_order(data, two_spheres_coarse.swimmer.re_p).net_velocity_per_re_p[2]
+    differences = []
+    for re_p in (0.04, 0.02):
+        scaled = dynamics.PeriodSamples(data.period, data.resistance, data.thrust,
+                                        data.mass * re_p / two_spheres_coarse.swimmer.re_p,
+                                        data.centroid, data.inertia * re_p / two_spheres_coarse.swimmer.re_p,
+                                        data.internal_momentum * re_p / two_spheres_coarse.swimmer.re_p,
+                                        data.free, data.gravity)
+        mean = dynamics.finite_inertia(scaled, re_p).net_velocity[2]
+        differences.append(mean / re_p / slope - 1)
+    # measured -1.0e-3 at 0.04 and -2.5e-4 at 0.02: the difference falls as Re_p^2 for two spheres
+    assert abs(differences[1]) < 5e-4
+    assert 3.0 < differences[0] / differences[1] < 5.0
+
+
+def shifted_two_spheres(shift: np.ndarray, rotation: np.ndarray) -> Swimmer:
+    """The built-in two-sphere stroke in a body frame moved by ``shift`` and turned by ``rotation``."""
+    base = builtins.two_spheres(beta=2.0, eps=0.1, amplitude=1.0, re_p=0.05, subdivisions=1).swimmer
+    parts = []
+    for part in base.parts:
+        surface = part.surface
+        turned = type(surface)(surface.nodes @ rotation.T, surface.elements, surface.body)
+        parts.append(RigidPart(turned, lambda t, p=part: (np.eye(3), rotation @ p.pose(t)[1] + shift)))
+    return Swimmer(tuple(parts), base.period, base.density, base.viscosity, length=base.length)
+
+
+def test_net_velocity_independent_of_reference_point_and_frame() -> None:
+    angle = 0.7
+    rot = np.array([[1, 0, 0], [0, np.cos(angle), -np.sin(angle)], [0, np.sin(angle), np.cos(angle)]])
+    plain = swim(shifted_two_spheres(np.zeros(3), np.eye(3)), samples=8, workers=1)
+    moved = swim(shifted_two_spheres(np.array([0.3, -0.2, 0.5]), np.eye(3)), samples=8, workers=1)
+    turned = swim(shifted_two_spheres(np.zeros(3), rot), samples=8, workers=1)
+    ref = plain.net_velocity
+    scale = np.abs(ref).max()
+    # same discrete problem up to a rigid change of coordinates: measured 2e-12 (shift), 2e-10 (turn)
+    assert np.abs(moved.net_velocity - ref).max() < 1e-7 * scale
+    assert np.abs(turned.net_velocity - rot @ ref).max() < 1e-7 * scale
+    assert np.abs(moved.net_velocity_per_re_p - plain.net_velocity_per_re_p).max() < 1e-7 * scale / 0.05
