@@ -21,8 +21,9 @@ SUPPORTED = tuple(CURVED_FORMATS) + tuple(FLAT_FORMATS)
 def format_for(path: str | os.PathLike) -> str:
     """The meshio format name for ``path``'s extension; ValueError if unsupported.
 
-    ``.xdmf`` is not offered: meshio 5.3's XDMF writer imports h5py even
-    for inline XML data, and h5py is not a dependency of this project.
+    Single meshes only: an ``.xdmf`` time series of a moving swimmer is
+    read by :func:`bem.timeseries.read_frames` (node displacements per
+    step), not written here.
     """
     ext = Path(path).suffix.lower()
     fmt = CURVED_FORMATS.get(ext) or FLAT_FORMATS.get(ext)

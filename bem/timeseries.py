@@ -1,0 +1,339 @@
+"""Swimmers from a time series of meshes over one period, and back (DESIGN section 3).
+
+A stroke given as files is K shapes at the equispaced times ``t_k = k T / K``
+of one period (the first shape is not repeated at the end), all with the same
+elements in the same order.  :func:`read_frames` reads and checks them (a
+numbered sequence of mesh files, or an XDMF time series);
+:func:`swimmer_from_frames` turns them into a :class:`bem.swimmer.Swimmer`:
+every closed component whose nodes move rigidly (best-fit rigid transform,
+residual at round-off) becomes a :class:`bem.swimmer.RigidPart`, the others
+one :class:`bem.swimmer.DeformingPart`.  :func:`write_frames` exports any
+swimmer's stroke (e.g. a built-in) in the same form.
+
+Every motion between the samples is the trigonometric interpolant of the K
+samples (:class:`bem.dynamics.TrigSeries`): exact for strokes whose Fourier
+content stays below K/2 harmonics, spectrally accurate for smooth ones.
+"""
+from __future__ import annotations
+
+import glob
+import os
+import re
+from collections.abc import Sequence
+from pathlib import Path
+
+import meshio
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+import meshes
+from bem.dynamics import TrigSeries
+from bem.geometry import Surface
+from bem.mesh_io import MeshError, load_surface
+from bem.swimmer import DeformingPart, RigidPart, Swimmer
+
+MIN_FRAMES = 4
+"""Fewest frames of a period (as :meth:`bem.swimmer.Swimmer.sample` needs K >= 4)."""
+
+XDMF_DISPLACEMENT = "displacement"
+"""Point-data name of an XDMF time series' node displacement: frame positions are ``points + displacement``."""
+
+Frames = list[tuple[str, Surface]]
+
+
+# ---------------------------------------------------------------------------
+# Reading
+
+def _natural_key(path: str) -> list:
+    """Sort key that orders ``frame_2`` before ``frame_10`` (numbers compared as integers)."""
+    return [int(part) if part.isdigit() else part for part in re.split(r"(\d+)", path)]
+
+
+def _files_in(directory: str) -> list[str]:
+    """The mesh files (extensions of :data:`meshes.SUPPORTED`) of one folder, one extension only."""
+    files = [os.path.join(directory, f) for f in os.listdir(directory)
+             if not f.startswith(".") and Path(f).suffix.lower() in meshes.SUPPORTED
+             and os.path.isfile(os.path.join(directory, f))]
+    extensions = sorted({Path(f).suffix.lower() for f in files})
+    if len(extensions) > 1:
+        raise MeshError(f"{directory}: mixes {', '.join(extensions)} files: keep one time series per "
+                        "folder, or give a glob pattern such as 'frame_*.vtu'")
+    return sorted(files, key=_natural_key)
+
+
+def _xdmf_frames(path: str) -> Frames:
+    """Frames of an XDMF temporal collection: fixed cells, positions ``points + displacement``."""
+    try:
+        with meshio.xdmf.TimeSeriesReader(path) as reader:
+            points, cells = reader.read_points_cells()
+            steps = [reader.read_data(k) for k in range(reader.num_steps)]
+    except MeshError:
+        raise
+    except Exception as failure:  # any reader failure becomes one line naming the file
+        reason = " ".join(str(failure).split()) or type(failure).__name__
+        raise MeshError(f"{path}: unreadable XDMF time series ({reason[:120]}): write it with "
+                        "meshio.xdmf.TimeSeriesWriter (one mesh, a temporal collection of steps)") from None
+    times = np.array([t for t, _, _ in steps])
+    if len(times) >= 2:
+        spacing = np.diff(times)
+        if np.abs(spacing - spacing.mean()).max() > 1e-6 * abs(spacing.mean()) or spacing.mean() <= 0:
+            raise MeshError(f"{path}: step times are not equispaced and increasing ({times[:5]}...): a period "
+                            "must be sampled at t_k = t_0 + k T / K")
+    frames = []
+    for k, (t, point_data, _) in enumerate(steps):
+        name = f"{path} (step {k}, t = {t:.6g})"
+        if XDMF_DISPLACEMENT not in point_data:
+            raise MeshError(f"{name}: no point data '{XDMF_DISPLACEMENT}': write each frame's node positions "
+                            f"as point data '{XDMF_DISPLACEMENT}' (x = points + {XDMF_DISPLACEMENT})")
+        positions = np.asarray(points, float) + np.asarray(point_data[XDMF_DISPLACEMENT], float)
+        frames.append((name, load_surface(meshio.Mesh(positions, cells), name=name).surface))
+    return frames
+
+
+_ROTATIONS = np.array([[0, 1, 2, 3, 4, 5], [1, 2, 0, 4, 5, 3], [2, 0, 1, 5, 3, 4]])
+"""The three ``triangle6`` node orders of one element with the same orientation (cyclic corners)."""
+
+
+def _check_frames(frames: Sequence[tuple[str, Surface]], source: str) -> Frames:
+    """At least :data:`MIN_FRAMES` frames, all with the elements and body split of the first.
+
+    An element whose corners are a cyclic rotation of frame 0's (what
+    :func:`bem.mesh_io.load_surface` makes of an inward frame written with
+    another reversed node order) is the same element: the frames come back
+    with frame 0's elements.
+    """
+    if len(frames) < MIN_FRAMES:
+        raise MeshError(f"{source}: {len(frames)} frame(s), need at least {MIN_FRAMES}: give the shapes at "
+                        "K >= 4 equispaced times of one period")
+    first_name, first = frames[0]
+    same = [(first_name, first)]
+    for name, surface in frames[1:]:
+        if surface.n_elements != first.n_elements:
+            what = f"{surface.n_elements} elements vs {first.n_elements}"
+        else:
+            equal = (surface.elements[:, None, :] == first.elements[:, _ROTATIONS]).all(axis=2).any(axis=1)
+            changed = np.flatnonzero(~equal | (surface.body != first.body))
+            if not changed.size:
+                same.append((name, Surface(surface.nodes, first.elements, first.body)))
+                continue
+            what = f"element {changed[0]} changed" + (f", {changed.size} in all" if changed.size > 1 else "")
+        raise MeshError(f"{name}: connectivity differs from {first_name} ({what}): every frame of a time "
+                        "series must have the same elements in the same order; re-export with fixed "
+                        "connectivity")
+    return same
+
+
+def read_frames(source: str | os.PathLike | Sequence[str | os.PathLike]) -> Frames:
+    """Read and check the K shapes of one period.
+
+    Parameters
+    ----------
+    source : str, os.PathLike or sequence of them
+        * a folder: all its mesh files (one extension among
+          :data:`meshes.SUPPORTED`), ordered naturally by the numbers in
+          their names (``frame_2`` before ``frame_10``);
+        * a glob pattern, e.g. ``"run/frame_*.vtu"``, ordered the same way;
+        * a list of paths, in the order given;
+        * an ``.xdmf`` temporal collection (``meshio.xdmf.TimeSeriesReader``,
+          needs h5py for HDF5 data): one mesh, and per step the point data
+          ``"displacement"`` (:data:`XDMF_DISPLACEMENT`), frame positions
+          ``points + displacement``; steps must be equispaced in time.
+
+    Returns
+    -------
+    list of (name, Surface)
+        One entry per frame, in time order: the file name (for XDMF,
+        ``"<file> (step k, t = ...)"``) and the checked surface.
+
+    Raises
+    ------
+    MeshError
+        One line naming the file: any defect :func:`bem.mesh_io.load_surface`
+        finds in a frame (open, overlapping, ...); a frame whose elements or
+        body split differ from the first frame's (corners may differ by a
+        cyclic rotation, as after :func:`bem.mesh_io.load_surface` turned an
+        inward frame outward); fewer than four frames.
+
+    Notes
+    -----
+    Flat formats (STL, OBJ, PLY, OFF) store no edge nodes; STL stores
+    single-precision coordinates, which makes rigid motion look like a
+    deformation at ``rigid_tolerance = 1e-9`` (see :func:`swimmer_from_frames`).
+    """
+    if isinstance(source, (str, os.PathLike)):
+        text = os.fspath(source)
+        if text.lower().endswith(".xdmf"):
+            if not os.path.isfile(text):
+                raise MeshError(f"{text}: no such file: check the path")
+            frames = _xdmf_frames(text)
+        else:
+            paths = _files_in(text) if os.path.isdir(text) else sorted(glob.glob(text), key=_natural_key)
+            frames = [(p, load_surface(p).surface) for p in paths]
+        name = text
+    else:
+        paths = [os.fspath(p) for p in source]
+        frames = [(p, load_surface(p).surface) for p in paths]
+        name = paths[0] if paths else "<empty list>"
+    return _check_frames(frames, name)
+
+
+# ---------------------------------------------------------------------------
+# Rigid-motion detection and interpolation
+
+def _best_fit(reference: np.ndarray, moved: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
+    """Rigid transform ``moved ~ reference Rot^T + d`` of least squares (Kabsch 1976).
+
+    reference, moved : (n, 3).  Returns ``Rot`` (3, 3), ``d`` (3,) and the
+    largest node residual ``max |moved - (Rot X + d)|``.  The rotation is
+    the orthogonal Procrustes solution of the centred sets
+    (``scipy.spatial.transform.Rotation.align_vectors``, an SVD with the
+    determinant fixed to +1).
+    """
+    c0, c1 = reference.mean(axis=0), moved.mean(axis=0)
+    rotation, _ = Rotation.align_vectors(moved - c1, reference - c0)
+    rot = rotation.as_matrix()
+    d = c1 - rot @ c0
+    residual = np.linalg.norm(moved - (reference @ rot.T + d), axis=1).max()
+    return rot, d, float(residual)
+
+
+def _nearest_rotation(matrix: np.ndarray) -> np.ndarray:
+    """The rotation closest to ``matrix`` (3, 3) in the Frobenius norm: the orthogonal polar factor
+    ``U diag(1, 1, det(U V^T)) V^T`` of ``matrix = U S V^T`` (Higham, Functions of Matrices, 2008, sec 8.1)."""
+    u, _, vt = np.linalg.svd(matrix)
+    u[:, 2] *= np.sign(np.linalg.det(u @ vt))
+    return u @ vt
+
+
+class _InterpolatedMotion:
+    """Pose ``t -> (Rot(t), d(t))`` through K sampled poses of one period.
+
+    The rotation entries and the path of the body's node centroid
+    ``c(t) = Rot c_0 + d`` are interpolated trigonometrically (so the
+    interpolant does not depend on where the coordinate origin is), the
+    rotation is projected on the nearest rotation, and
+    ``d(t) = c(t) - Rot(t) c_0``.  At the samples it returns the sampled poses.
+    """
+
+    def __init__(self, rotations: np.ndarray, offsets: np.ndarray, centroid: np.ndarray, period: float) -> None:
+        self.centroid = centroid
+        paths = np.einsum("kij,j->ki", rotations, centroid) + offsets
+        self.series = TrigSeries.from_samples(np.concatenate([rotations.reshape(-1, 9), paths], axis=1), period)
+
+    def __call__(self, t: float) -> tuple[np.ndarray, np.ndarray]:
+        values = self.series(float(t))
+        rot = _nearest_rotation(values[:9].reshape(3, 3))
+        return rot, values[9:] - rot @ self.centroid
+
+
+def _body_surface(surface: Surface, nodes: np.ndarray, bodies: np.ndarray) -> tuple[Surface, np.ndarray]:
+    """The elements of ``bodies`` with their nodes renumbered and bodies numbered 0, 1, ...;
+    also the original index of each kept node."""
+    keep = np.isin(surface.body, bodies)
+    used, inverse = np.unique(surface.elements[keep], return_inverse=True)
+    body = np.searchsorted(bodies, surface.body[keep])
+    return Surface(nodes[used], inverse.reshape(-1, 6), body), used
+
+
+def swimmer_from_frames(frames: Sequence[tuple[str, Surface]], period: float, density: float,
+                        viscosity: float = 1.0, free: np.ndarray | None = None,
+                        gravity: np.ndarray | None = None, length: float | None = None,
+                        reference_point: Sequence[float] = (0.0, 0.0, 0.0),
+                        rigid_tolerance: float = 1e-9) -> Swimmer:
+    """A swimmer whose stroke passes through the K given shapes.
+
+    Parameters
+    ----------
+    frames : sequence of (name, Surface)
+        The shapes at ``t_k = k T / K``, k = 0 .. K-1, over exactly one
+        period: frame 0 is at t = 0 and is **not** repeated at the end
+        (as :func:`read_frames` returns them).  K >= 4, identical elements.
+    period : float
+        T of the stroke.
+    density, viscosity, free, gravity, length
+        As :class:`bem.swimmer.Swimmer` (None: its defaults: all six DOF
+        free, no gravity, equal-volume radius).
+    reference_point : (3,)
+        P in file coordinates; body-frame coordinates are the file
+        coordinates minus P, so the resistance, thrust and net velocity are
+        those of P.
+    rigid_tolerance : float
+        A closed component is rigid if the largest node residual of its
+        best-fit rigid transform from frame 0 to every frame is below this
+        times its size (the diagonal of its bounding box at t = 0).  The
+        default suits double-precision files; single-precision ones (STL)
+        need about 1e-6.
+
+    Returns
+    -------
+    Swimmer
+        One :class:`bem.swimmer.RigidPart` per rigid component, in body
+        order (reference surface: the component at t = 0; pose: the
+        trigonometric interpolant of the K best-fit poses, re-orthonormalised
+        to an exact rotation), then one :class:`bem.swimmer.DeformingPart`
+        holding every deforming component (node positions: the
+        trigonometric interpolant of the K sampled positions).
+    """
+    frames = _check_frames(frames, frames[0][0] if frames else "<no frames>")
+    origin = np.asarray(reference_point, float).reshape(3)
+    first = frames[0][1]
+    positions = np.array([surface.nodes for _, surface in frames]) - origin  # (K, n, 3)
+    parts, deforming = [], []
+    for b in range(first.n_bodies):
+        reference, used = _body_surface(first, positions[0], np.array([b]))
+        size = np.linalg.norm(np.ptp(reference.nodes, axis=0))
+        poses = [_best_fit(reference.nodes, x[used]) for x in positions]
+        if max(residual for _, _, residual in poses) > rigid_tolerance * size:
+            deforming.append(b)
+            continue
+        rotations = np.array([rot for rot, _, _ in poses])
+        offsets = np.array([d for _, d, _ in poses])
+        parts.append(RigidPart(reference, _InterpolatedMotion(rotations, offsets, reference.nodes.mean(axis=0),
+                                                              period)))
+    if deforming:
+        surface, used = _body_surface(first, positions[0], np.array(deforming))
+        trajectory = TrigSeries.from_samples(positions[:, used], period)
+        parts.append(DeformingPart(surface.elements, lambda t: trajectory(float(t)), bodies=surface.body))
+    defaults_replaced = {}
+    if free is not None:
+        defaults_replaced["free"] = free
+    if gravity is not None:
+        defaults_replaced["gravity"] = gravity
+    return Swimmer(tuple(parts), period, density, viscosity, length=length, **defaults_replaced)
+
+
+# ---------------------------------------------------------------------------
+# Writing
+
+def write_frames(swimmer: Swimmer, samples: int, pattern: str) -> list[str]:
+    """Write the shapes ``swimmer.shape(t_k).surface`` at ``t_k = k T / K``, k = 0 .. K-1.
+
+    Parameters
+    ----------
+    swimmer : Swimmer
+    samples : int
+        K >= 4 frames over one period (t = T is not written: it is frame 0).
+    pattern : str
+        File name with a ``{k}`` field, e.g. ``"out/frame_{k:03d}.vtu"``; the
+        extension picks the format (:func:`meshes.write`, atomic; ``.vtu``,
+        ``.msh``, ``.vtk`` keep the curved elements).  Body-frame coordinates
+        (P at the origin).
+
+    Returns
+    -------
+    list of str
+        The paths written, in time order.
+    """
+    if samples < MIN_FRAMES:
+        raise ValueError(f"samples must be at least {MIN_FRAMES}, got {samples}")
+    try:
+        paths = [pattern.format(k=k) for k in range(samples)]
+    except (KeyError, IndexError, ValueError) as failure:
+        raise ValueError(f"pattern {pattern!r} is not a format string with one field {{k}} ({failure}): "
+                         "write e.g. 'out/frame_{k:03d}.vtu'") from None
+    if len(set(paths)) != samples:
+        raise ValueError(f"pattern {pattern!r} gives the same name to different frames: put a {{k}} field in "
+                         "it, e.g. 'out/frame_{k:03d}.vtu'")
+    for k, path in enumerate(paths):
+        meshes.write(swimmer.shape(swimmer.period * k / samples).surface, path)
+    return paths

@@ -1,0 +1,196 @@
+"""Swimmers read from a time series of meshes against the swimmers that wrote them.
+
+Reference: the built-in swimmers of :mod:`bem.builtins` (analytic strokes).
+Exported with ``write_frames`` at K = 8 and read back, a rigid stroke whose
+Fourier content is below K/2 harmonics (the two spheres: ``sin(omega t)``) is
+reproduced to round-off, so the sampled resistance, thrust and first-order
+slope must agree to round-off; a deforming stroke is reproduced to the
+trigonometric interpolation error of its node positions (measured below).
+Kinematics checks use strokes whose pose is an exact trigonometric polynomial.
+"""
+from __future__ import annotations
+
+import meshio
+import numpy as np
+import pytest
+
+import meshes
+from bem.builtins import deforming_sphere, two_spheres
+from bem.mesh_io import MeshError
+from bem.swim import swim
+from bem.swimmer import DeformingPart, RigidPart, Swimmer
+from bem.timeseries import read_frames, swimmer_from_frames, write_frames
+from bem.towed import transfer
+
+K = 8
+
+
+def _rot_z(angle: float) -> np.ndarray:
+    c, s = np.cos(angle), np.sin(angle)
+    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
+def _read_back(swimmer: Swimmer, pattern: str, samples: int = K, **options) -> Swimmer:
+    frames = read_frames(write_frames(swimmer, samples, pattern))
+    return swimmer_from_frames(frames, swimmer.period, swimmer.density, swimmer.viscosity,
+                               length=swimmer.length, **options)
+
+
+def _relative(a: np.ndarray, b: np.ndarray) -> float:
+    return float(np.abs(a - b).max() / np.abs(b).max())
+
+
+@pytest.fixture(scope="module")
+def pair():
+    """The built-in two-sphere swimmer (2 x 80 elements) and its swim at K = 8."""
+    builtin = two_spheres(subdivisions=1, re_p=0.01).swimmer
+    return builtin, swim(builtin, K, workers=1)
+
+
+@pytest.mark.parametrize("ext", ["vtu", "msh"])
+def test_two_spheres_read_back_swims_like_the_builtin(pair, tmp_path, ext: str) -> None:
+    builtin, expected = pair
+    swimmer = _read_back(builtin, str(tmp_path / f"frame_{{k:03d}}.{ext}"))
+    assert [type(p) for p in swimmer.parts] == [RigidPart, RigidPart]
+    got = swim(swimmer, K, workers=1)
+    e, g = expected.sampled.samples, got.sampled.samples
+    # measured (vtu and msh alike): R 2.4e-15, thrust 3.2e-12 (round-off of the 4th-order difference
+    # of the poses, ~1e-16 |d| / (1e-4 T)), slope 6.3e-13
+    assert _relative(g.resistance, e.resistance) < 1e-10
+    assert _relative(g.thrust, e.thrust) < 1e-10
+    assert _relative(got.net_velocity_per_re_p, expected.net_velocity_per_re_p) < 1e-8
+
+
+def test_deforming_sphere_read_back_gives_the_same_slope(tmp_path) -> None:
+    builtin = deforming_sphere(subdivisions=1).swimmer
+    swimmer = _read_back(builtin, str(tmp_path / "f{k}.vtu"))
+    assert [type(p) for p in swimmer.parts] == [DeformingPart]
+    expected, got = swim(builtin, K, workers=1), swim(swimmer, K, workers=1)
+    e, g = expected.sampled.samples, got.sampled.samples
+    # Same shapes at the samples: R to round-off (measured 6e-15).  The node velocities come from the
+    # interpolant of 8 samples instead of the analytic stroke (alpha0 has harmonics beyond K/2): thrust
+    # measured 9.3e-9, slope 4.7e-9 (2.1e-10 at K = 16, 2.7e-12 at K = 32); bound 10x the K = 8 values.
+    assert _relative(g.resistance, e.resistance) < 1e-12
+    assert _relative(g.thrust, e.thrust) < 1e-7
+    assert abs(got.net_velocity_per_re_p[2] / expected.net_velocity_per_re_p[2] - 1) < 5e-8
+
+
+def test_reference_point_shifts_the_body_frame(pair, tmp_path) -> None:
+    builtin, expected = pair
+    c = np.array([0.3, -0.2, 0.5])
+    swimmer = _read_back(builtin, str(tmp_path / "frame_{k}.vtu"), reference_point=c)
+    got = swimmer.sample(K, workers=1).samples
+    # R and F_d about c from those about the origin: V_0 = transfer(-c) V_c, exact kinematics,
+    # so the two agree to round-off (measured 1.4e-14 and 5.6e-12)
+    t = transfer(-c)
+    r = np.einsum("ji,kjl,lm->kim", t, expected.sampled.samples.resistance, t)
+    f = expected.sampled.samples.thrust @ t
+    assert _relative(got.resistance, r) < 1e-10
+    assert _relative(got.thrust, f) < 1e-10
+
+
+def test_rigid_and_deforming_bodies_are_split(tmp_path) -> None:
+    """A sphere spinning once per period about an offset axis (pose entries of degree 1, so exact at
+    K = 8) next to a radially pulsing sphere: one rigid part with the analytic pose, one deforming part."""
+    period = 2.0
+    spin = RigidPart(meshes.sphere(1.0, 1, center=(4.0, 0.0, 0.0)),
+                     lambda t: (_rot_z(2 * np.pi * t / period), np.array([0.0, 0.0, 0.3 * np.cos(np.pi * t)])))
+    ball = meshes.sphere(1.0, 1)
+    pulse = DeformingPart(ball.elements, lambda t: ball.nodes * (1 + 0.1 * np.sin(np.pi * t) ** 2))
+    swimmer = Swimmer((pulse, spin), period, 1.0)
+    read = _read_back(swimmer, str(tmp_path / "s{k:02d}.msh"))
+    assert [type(p) for p in read.parts] == [RigidPart, DeformingPart]
+    for t in np.linspace(0, period, 13):
+        rot, _ = read.parts[0].pose(t)
+        assert np.abs(rot.T @ rot - np.eye(3)).max() < 1e-14
+        # degree-1 and degree-2 trigonometric strokes: exact interpolation, round-off only
+        assert np.abs(read.parts[0].nodes(t) - spin.nodes(t)).max() < 1e-12
+        assert np.abs(read.parts[1].nodes(t) - pulse.nodes(t)).max() < 1e-12
+
+
+def test_interpolated_rotation_is_exact_rotation_through_the_samples(tmp_path) -> None:
+    """The rotator's arm angle theta0 + 0.3 sin(omega t) is not band-limited: between samples the
+    interpolated rotation is still orthonormal with det +1, and it passes through the sampled poses."""
+    arm = RigidPart(meshes.sphere(1.0, 1, center=(5.0, 0.0, 0.0)),
+                    lambda t: (_rot_z(0.7 + 0.3 * np.sin(t)), np.zeros(3)))
+    swimmer = Swimmer((arm,), 2 * np.pi, 1.0)
+    read = _read_back(swimmer, str(tmp_path / "r{k}.vtu"))
+    part = read.parts[0]
+    assert isinstance(part, RigidPart)
+    for t in np.linspace(0, 2 * np.pi, 41):
+        rot, _ = part.pose(t)
+        assert np.abs(rot.T @ rot - np.eye(3)).max() < 1e-14 and np.linalg.det(rot) > 0
+    for k in range(K):
+        t = 2 * np.pi * k / K
+        assert np.abs(part.nodes(t) - arm.nodes(t)).max() < 1e-12
+
+
+def test_natural_order_directory_glob_and_xdmf(pair, tmp_path, monkeypatch) -> None:
+    builtin, _ = pair
+    monkeypatch.chdir(tmp_path)  # meshio 5.3's TimeSeriesWriter puts the .h5 file in the working folder
+    shapes = [builtin.shape(builtin.period * k / 12).surface for k in range(12)]
+    (tmp_path / "run").mkdir()
+    write_frames(builtin, 12, str(tmp_path / "run" / "frame_{k}.vtu"))  # frame_2 must come before frame_10
+    with meshio.xdmf.TimeSeriesWriter(tmp_path / "run.xdmf") as writer:
+        writer.write_points_cells(shapes[0].nodes, [("triangle6", shapes[0].elements)])
+        for k, shape in enumerate(shapes):
+            writer.write_data(builtin.period * k / 12, point_data={"displacement": shape.nodes - shapes[0].nodes})
+    for source in (tmp_path / "run", str(tmp_path / "run" / "frame_*.vtu"), tmp_path / "run.xdmf"):
+        frames = read_frames(source)
+        assert len(frames) == 12
+        for (_, surface), shape in zip(frames, shapes):
+            assert np.array_equal(surface.elements, shape.elements)
+            assert np.abs(surface.nodes - shape.nodes).max() < 1e-14
+
+
+def test_inward_frames_are_turned_outward_alike(pair, tmp_path) -> None:
+    """Frames 1.. written inward with another reversal (corners 1, 0, 2) than load_surface's (0, 2, 1):
+    turned outward, their elements are a cyclic rotation of frame 0's, which is the same element."""
+    builtin, _ = pair
+    paths = write_frames(builtin, K, str(tmp_path / "f{k}.vtu"))
+    outward = read_frames(paths)
+    for path in paths[1:]:
+        mesh = meshio.read(path)
+        meshio.write(path, meshio.Mesh(mesh.points, [("triangle6", mesh.cells[0].data[:, [1, 0, 2, 3, 5, 4]])]))
+    inward = read_frames(paths)
+    for (_, a), (_, b) in zip(inward, outward):
+        assert np.array_equal(a.elements, b.elements) and np.array_equal(a.nodes, b.nodes)
+
+
+def test_bad_time_series_name_the_file(pair, tmp_path) -> None:
+    builtin, _ = pair
+    paths = write_frames(builtin, K, str(tmp_path / "frame_{k:03d}.vtu"))
+    frame = meshio.read(paths[5])
+    cells = frame.cells[0].data
+    meshio.write(paths[5], meshio.Mesh(frame.points, [("triangle6", np.roll(cells, 1, axis=0))]))
+    with pytest.raises(MeshError, match=r"^\S*frame_005\.vtu: connectivity differs from \S*frame_000\.vtu "
+                                        r"\(element 0 changed.*re-export with fixed connectivity$"):
+        read_frames(paths)
+    meshes.write(meshes.sphere(1.0, 2), paths[5])
+    with pytest.raises(MeshError, match=r"frame_005\.vtu: connectivity differs .*\(320 elements vs 160\)"):
+        read_frames(paths)
+    meshio.write(paths[5], meshio.Mesh(frame.points, [("triangle6", cells[1:])]))  # a hole
+    with pytest.raises(MeshError, match=r"frame_005\.vtu: surface not closed"):
+        read_frames(paths)
+    with pytest.raises(MeshError, match=r"3 frame\(s\), need at least 4"):
+        read_frames(paths[:3])
+    with pytest.raises(MeshError, match=r"0 frame\(s\)"):
+        read_frames(str(tmp_path / "nothing_*.vtu"))
+    with pytest.raises(ValueError, match=r"\{k\}"):
+        write_frames(builtin, K, str(tmp_path / "same.vtu"))
+
+
+def test_bad_xdmf_series_name_the_file(pair, tmp_path, monkeypatch) -> None:
+    builtin, _ = pair
+    monkeypatch.chdir(tmp_path)
+    shape = builtin.shape(0.0).surface
+    for name, times, field in (("uneven.xdmf", [0.0, 1.0, 2.0, 4.0], "displacement"),
+                               ("nofield.xdmf", [0.0, 1.0, 2.0, 3.0], "u")):
+        with meshio.xdmf.TimeSeriesWriter(name) as writer:
+            writer.write_points_cells(shape.nodes, [("triangle6", shape.elements)])
+            for t in times:
+                writer.write_data(t, point_data={field: np.zeros_like(shape.nodes)})
+    with pytest.raises(MeshError, match=r"^uneven\.xdmf: step times are not equispaced"):
+        read_frames("uneven.xdmf")
+    with pytest.raises(MeshError, match=r"^nofield\.xdmf \(step 0, t = 0\): no point data 'displacement'"):
+        read_frames("nofield.xdmf")
