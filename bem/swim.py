@@ -11,7 +11,7 @@ lab frame.
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -59,11 +59,16 @@ def swim(swimmer: Swimmer, samples: int = 32, workers: int | None = None,
     periods : most periods the finite-Re_p integration may take to reach the periodic state.
     """
     start = time.perf_counter()
-    sampled = swimmer.sample(samples, workers=workers, cache_dir=cache_dir, progress=progress)
-    data = sampled.samples
     re_p = swimmer.re_p
+    # The inertial data (mass, inertia, H') are proportional to the density: sample at Re_p = 1
+    # when the swimmer has none, so that the first-order slope exists, and scale back.
+    reference = swimmer if re_p > 0 else swimmer.with_re_p(1.0)
+    sampled = reference.sample(samples, workers=workers, cache_dir=cache_dir, progress=progress)
+    data = sampled.samples
+    if re_p == 0:
+        data = replace(data, mass=0.0, inertia=0 * data.inertia, internal_momentum=0 * data.internal_momentum)
     stokes = dynamics.stokes_limit(data)
-    first = None if np.any(swimmer.gravity) else dynamics.first_order(data, re_p if re_p > 0 else 1.0)
+    first = None if np.any(swimmer.gravity) else dynamics.first_order(sampled.samples, reference.re_p)
     finite = dynamics.finite_inertia(data, re_p, periods=periods) if re_p > 0 else None
     final = finite if finite is not None else stokes
     return SwimResult(

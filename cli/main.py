@@ -9,14 +9,14 @@ from __future__ import annotations
 import argparse
 import sys
 
-from cli import mesh, resistance
+from cli import mesh, resistance, swim
 
 
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
-        prog="bem", description="Boundary element Stokes flow: resistance of rigid bodies, meshes.")
+        prog="bem", description="Boundary element Stokes flow: dense swimmers, resistance of rigid bodies, meshes.")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
-    for module in (resistance, mesh):
+    for module in (swim, resistance, mesh):
         module.add_parser(sub)
     return parser
 

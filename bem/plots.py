@@ -1,0 +1,145 @@
+"""Figures of a swimmer's motion (``bem swim --plot``).
+
+Drawn with matplotlib's Agg renderer through :class:`matplotlib.figure.Figure`
+(no display, no pyplot state), saved atomically: a temporary file in the
+target folder, then :func:`os.replace`, so an interrupted run leaves no
+half-written image.
+"""
+from __future__ import annotations
+
+import os
+import tempfile
+from collections.abc import Sequence
+from pathlib import Path
+
+import numpy as np
+from matplotlib.figure import Figure
+from scipy.interpolate import CubicSpline
+from scipy.spatial.transform import Rotation
+
+from bem.dynamics import MotionResult, TrigSeries
+from bem.swim import SwimResult
+
+_CURVE_POINTS = 241
+_NEGLIGIBLE = 1e-9  # components below this fraction of the velocity scale are round-off: not drawn
+
+
+def plot_motion(result: SwimResult, component_labels: Sequence[str], path: str | Path) -> None:
+    """Three panels: U(t) and Omega(t) over one period, and the trajectory of P.
+
+    The velocities are those of the finite-Re_p periodic state (the Stokes
+    limit when there is none), body-frame components, drawn as their
+    trigonometric interpolant (the model's own, DESIGN section 4) with the
+    K samples marked; components below 1e-9 of the velocity scale
+    ``max(|U|, l |Omega|)`` are round-off and left out, with
+    ``l = sqrt(tr R_OO / tr R_UU)`` the body's hydrodynamic length (``2a/sqrt3``
+    for a sphere).  The trajectory is the lab path of P over all
+    integrated periods: in the plane of its two largest ranges, or against
+    time when P moves along one axis only; when P does not move (held
+    fixed), the accumulated lab rotation angle against time instead.
+
+    Parameters
+    ----------
+    result : SwimResult
+    component_labels : six legend names of ``(Ux, Uy, Uz, Ox, Oy, Oz)``.
+    path : PNG file to write (replaced atomically).
+    """
+    if len(component_labels) != 6:
+        raise ValueError(f"component_labels must name the six components, got {len(component_labels)}")
+    motion = result.finite if result.finite is not None else result.stokes
+    regime = f"Re_p = {result.re_p:.3g}" if result.finite is not None else "Stokes limit"
+    fig = Figure(figsize=(15.0, 4.6), layout="constrained")
+    ax_u, ax_o, ax_p = fig.subplots(1, 3)
+    arm = _body_length(result.sampled.samples.resistance[0])
+    scale = max(np.abs(motion.v[:, :3]).max(), arm * np.abs(motion.v[:, 3:]).max())
+    _velocity_panel(ax_u, motion, result.period, slice(0, 3), component_labels[:3], _NEGLIGIBLE * scale,
+                    f"translational velocity of P, {regime}", "velocity (length/time)")
+    _velocity_panel(ax_o, motion, result.period, slice(3, 6), component_labels[3:], _NEGLIGIBLE * scale / arm,
+                    f"angular velocity, {regime}", "angular velocity (rad/time)")
+    _trajectory_panel(ax_p, motion, result.period, _NEGLIGIBLE * scale * result.period)
+    net = ", ".join(f"{v:.3g}" for v in result.net_velocity)
+    spin = ", ".join(f"{v:.3g}" for v in result.net_angular_velocity)
+    fig.suptitle(f"{regime}: net velocity <U> = ({net}) length/time, <Omega> = ({spin}) rad/time (lab)")
+    _save_atomically(fig, Path(path))
+
+
+def _body_length(resistance: np.ndarray) -> float:
+    """``sqrt(tr R_OO / tr R_UU)``: the length that turns a rotation rate into a velocity."""
+    return float(np.sqrt(np.trace(resistance[3:, 3:]) / np.trace(resistance[:3, :3])))
+
+
+def _velocity_panel(ax, motion: MotionResult, period: float, block: slice, labels: Sequence[str],
+                    negligible: float, title: str, ylabel: str) -> None:
+    values = motion.v[:, block]
+    t = np.linspace(0.0, period, _CURVE_POINTS)
+    curve = TrigSeries.from_samples(values, period)(t)
+    drawn = 0
+    for c, label in enumerate(labels):
+        if not np.abs(values[:, c]).max() > negligible:
+            continue
+        line, = ax.plot(t / period, curve[:, c], label=label)
+        ax.plot(motion.times / period, values[:, c], "o", color=line.get_color(), markersize=4)
+        drawn += 1
+    if drawn == 0:
+        ax.text(0.5, 0.5, "zero (below 1e-9 of the velocity scale)", ha="center", va="center",
+                transform=ax.transAxes)
+    else:
+        ax.legend(title="body frame (dots: samples)", fontsize="small")
+    ax.axhline(0.0, color="0.6", linewidth=0.6)
+    ax.set_xlim(0.0, 1.0)
+    ax.set_xlabel("t / T")
+    ax.set_ylabel(ylabel)
+    ax.set_title(title, fontsize="medium")
+    ax.grid(alpha=0.3)
+
+
+def _trajectory_panel(ax, motion: MotionResult, period: float, negligible: float) -> None:
+    """Path of P (a cubic spline through the samples, for display), or the rotation when P stays put."""
+    positions, times = motion.positions, motion.trajectory_times / period
+    fine = np.linspace(times[0], times[-1], _CURVE_POINTS * motion.periods)
+    ranges = np.ptp(positions, axis=0)
+    order = np.argsort(ranges)[::-1]
+    names = "xyz"
+    if not ranges[order[0]] > negligible:
+        steps = np.einsum("nij,nkj->nik", motion.orientations[1:], motion.orientations[:-1])
+        angle = np.vstack([np.zeros(3), np.cumsum(Rotation.from_matrix(steps).as_rotvec(), axis=0)])
+        axis = int(np.argmax(np.ptp(angle, axis=0)))
+        ax.plot(fine, CubicSpline(times, angle[:, axis])(fine))
+        ax.plot(times, angle[:, axis], "o", markersize=3)
+        ax.set_ylabel(f"accumulated rotation about lab {names[axis]} (rad)")
+        net = motion.net_angular_velocity[axis] * period
+        ax.set_title(f"P does not move: orientation of the body\nnet rotation per period {net:.4g} rad",
+                     fontsize="medium")
+        ax.set_xlabel("t / T")
+    elif not ranges[order[1]] > 1e-6 * ranges[order[0]]:
+        axis = order[0]
+        ax.plot(fine, CubicSpline(times, positions[:, axis])(fine))
+        ax.plot(times, positions[:, axis], "o", markersize=3)
+        ax.set_ylabel(f"{names[axis]}_P (length)")
+        net = motion.net_velocity[axis] * period
+        ax.set_title(f"trajectory of P (lab): along {names[axis]} only\nnet displacement per period "
+                     f"{net:.4g} length", fontsize="medium")
+        ax.set_xlabel("t / T")
+    else:
+        i, j = sorted(order[:2])
+        path = CubicSpline(times, positions[:, [i, j]])(fine)
+        ax.plot(path[:, 0], path[:, 1])
+        ax.plot(positions[0, i], positions[0, j], "o", label="start")
+        ax.plot(positions[-1, i], positions[-1, j], "s", label=f"after {motion.periods} periods")
+        ax.set_aspect("equal", adjustable="datalim")
+        ax.set_xlabel(f"{names[i]}_P (length)")
+        ax.set_ylabel(f"{names[j]}_P (length)")
+        ax.set_title("trajectory of P (lab)", fontsize="medium")
+        ax.legend(fontsize="small")
+    ax.grid(alpha=0.3)
+
+
+def _save_atomically(fig: Figure, path: Path) -> None:
+    fd, tmp = tempfile.mkstemp(dir=path.parent, suffix=".png")
+    os.close(fd)
+    try:
+        fig.savefig(tmp, format="png", dpi=110)
+        os.replace(tmp, path)
+    finally:
+        if os.path.exists(tmp):
+            os.remove(tmp)

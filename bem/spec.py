@@ -1,0 +1,291 @@
+"""The ``bem swim`` job file: a TOML spec of a swimmer and its fluid (DESIGN section 6).
+
+A spec names either a time series of meshes (one period, fixed
+connectivity; DESIGN section 3) or one of the paper's built-in swimmers
+(:data:`bem.builtins.BUILTINS`), and the fluid.  Keys (units are the
+user's; nothing is non-dimensionalised)::
+
+    time_series = "frames/*.vtu"   # file, glob pattern or folder, relative to the spec's folder
+    # or
+    example = "two-spheres"        # a built-in; its shape parameters in [parameters]
+
+    density = 0.05                 # body density rho_p ...
+    re_p = 0.01                    # ... or Re_p = rho_p a^2 omega / mu (one of the two)
+    viscosity = 1.0                # mu (default 1)
+    frequency = 1.0                # radian frequency omega = 2 pi / T ...
+    period = 6.283                 # ... or the period T (one of the two)
+    samples = 32                   # K time samples per period (default 32, at least 4)
+    gravity = [0.0, 0.0, -9.81]    # lab-frame acceleration of gravity (default none)
+    # time series only:
+    reference_point = [0, 0, 0]    # P, in the meshes' coordinates (default the origin)
+    free = ["Uz"]                  # free DOF of P among Ux Uy Uz Ox Oy Oz (default all)
+    length = 1.0                   # a in Re_p (default the equal-volume radius)
+
+    [parameters]                   # example only: the paper's names
+    beta = 2.0                     # b/a
+    eps = 0.1
+    amplitude = 1.0                # At = A/a
+    theta0 = 45.0                  # degrees
+    lambda = 10.0                  # L/a
+    radius = 1.0                   # a
+    slip = 0.1                     # squirmer slip amplitude B
+    subdivisions = 3               # sphere mesh resolution
+    elements_per_arm = 1200        # scallop capsule resolution
+
+A time series needs ``period`` or ``frequency`` and ``density`` or ``re_p``;
+a built-in defaults to omega = 1 and its paper's Re_p = 0.01.  ``density`` and
+``re_p`` must be positive: every run reports the Stokes limit (Re_p = 0)
+and the first-order slope beside the finite-Re_p result.  Every unknown,
+mistyped, missing or conflicting key raises :class:`SpecError` with one line
+naming the key and the file.
+"""
+from __future__ import annotations
+
+import inspect
+import math
+import tomllib
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+
+import numpy as np
+
+from bem.builtins import BUILTINS, Builtin
+from bem.swimmer import Swimmer
+
+DOF_NAMES = ("Ux", "Uy", "Uz", "Ox", "Oy", "Oz")
+DEFAULT_SAMPLES = 32
+
+# spec / command-line name -> builder keyword; theta0 is in degrees outside, radians in the builder
+EXAMPLE_PARAMETERS = {"beta": "beta", "eps": "eps", "amplitude": "amplitude", "theta0": "theta0",
+                      "lambda": "lam", "radius": "radius", "slip": "slip", "subdivisions": "subdivisions",
+                      "elements_per_arm": "elements_per_arm"}
+_INTEGER_PARAMETERS = ("subdivisions", "elements_per_arm")
+_POSITIVE_PARAMETERS = ("beta", "eps", "lambda", "radius", "elements_per_arm")
+
+_TOP_KEYS = ("time_series", "example", "parameters", "density", "re_p", "viscosity", "frequency", "period",
+             "samples", "gravity", "reference_point", "free", "length")
+_TIME_SERIES_ONLY = ("reference_point", "free", "length")
+
+
+class SpecError(ValueError):
+    """A swim spec (file or command line) that cannot describe a run; the message is one line."""
+
+
+@dataclass(frozen=True)
+class SwimSpec:
+    """A swim job: the swimmer's source, its fluid and the time sampling.
+
+    Exactly one of ``time_series`` and ``example`` is set; at most one of
+    ``density`` and ``re_p``; ``frequency`` is the radian frequency omega
+    (None: the built-in's default, required for a time series).
+
+    source : where the spec came from (a file path or ``"command line"``), for messages.
+    time_series : absolute path, glob pattern or folder of the frames.
+    example : name in :data:`bem.builtins.BUILTINS`; parameters : its shape
+        parameters by the paper's names (theta0 in degrees).
+    reference_point : (3,) P; free : (6,) bool over ``DOF_NAMES``;
+    gravity : (3,) lab frame; length : a in Re_p (time series only).
+    """
+
+    source: str
+    time_series: str | None = None
+    example: str | None = None
+    parameters: dict = field(default_factory=dict)
+    density: float | None = None
+    re_p: float | None = None
+    viscosity: float = 1.0
+    frequency: float | None = None
+    samples: int = DEFAULT_SAMPLES
+    gravity: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    reference_point: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    free: tuple[bool, ...] = (True,) * 6
+    length: float | None = None
+
+    @property
+    def name(self) -> str:
+        if self.example is not None:
+            values = {**_defaults(self.example), **self.parameters}
+            return f"{self.example} ({', '.join(f'{k} = {v:.6g}' for k, v in values.items())})"
+        return f"time series {self.time_series}"
+
+
+def example_parameters(example: str) -> tuple[str, ...]:
+    """Shape parameters (paper's names, :data:`EXAMPLE_PARAMETERS` keys) the built-in ``example`` takes."""
+    taken = inspect.signature(BUILTINS[example]).parameters
+    return tuple(name for name, keyword in EXAMPLE_PARAMETERS.items() if keyword in taken)
+
+
+def _defaults(example: str) -> dict:
+    """The built-in's default shape parameters by the paper's names (theta0 in degrees)."""
+    signature = inspect.signature(BUILTINS[example]).parameters
+    values = {name: signature[EXAMPLE_PARAMETERS[name]].default for name in example_parameters(example)}
+    if "theta0" in values:
+        values["theta0"] = math.degrees(values["theta0"])
+    return values
+
+
+def check_parameter(name: str, value, where: str) -> float | int:
+    """One example parameter's value, checked (``where`` names it in the error)."""
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise SpecError(f"{where} must be a number, got {value!r}")
+    if name in _INTEGER_PARAMETERS:
+        if not isinstance(value, int) or value < 0:
+            raise SpecError(f"{where} must be a whole number >= 0, got {value!r}")
+    elif not math.isfinite(value):
+        raise SpecError(f"{where} must be finite, got {value!r}")
+    if name in _POSITIVE_PARAMETERS and not value > 0:
+        raise SpecError(f"{where} must be positive, got {value!r}")
+    if name == "theta0" and not 0 < value < 90:
+        raise SpecError(f"{where} (degrees) must lie in (0, 90), got {value!r}")
+    return value
+
+
+def load_spec(path: str | Path) -> SwimSpec:
+    """Read and check the TOML spec at ``path``.
+
+    Raises
+    ------
+    SpecError
+        unreadable file, TOML syntax, unknown / mistyped / missing / conflicting key.
+    """
+    path = Path(path)
+    try:
+        with open(path, "rb") as f:
+            data = tomllib.load(f)
+    except OSError as error:
+        raise SpecError(f"{path}: cannot read the spec: {error.strerror or error}") from None
+    except tomllib.TOMLDecodeError as error:
+        raise SpecError(f"{path}: not valid TOML: {error}") from None
+    where = str(path)
+
+    def fail(key: str, message: str) -> SpecError:
+        return SpecError(f"{where}: key '{key}': {message}")
+
+    for key in data:
+        if key not in _TOP_KEYS:
+            raise fail(key, f"unknown key; the keys are {', '.join(_TOP_KEYS)}")
+
+    def number(key: str) -> float | None:
+        if key not in data:
+            return None
+        value = data[key]
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+            raise fail(key, f"must be a finite number, got {value!r}")
+        if not value > 0:
+            raise fail(key, f"must be positive, got {value!r}")
+        return float(value)
+
+    def vector(key: str, default: tuple) -> tuple:
+        if key not in data:
+            return default
+        value = data[key]
+        if (not isinstance(value, list) or len(value) != 3
+                or any(isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v)
+                       for v in value)):
+            raise fail(key, f"must be three finite numbers [x, y, z], got {value!r}")
+        return tuple(float(v) for v in value)
+
+    def exclusive(a: str, b: str) -> None:
+        if a in data and b in data:
+            raise fail(b, f"conflicts with '{a}': give one of the two")
+
+    exclusive("time_series", "example")
+    exclusive("density", "re_p")
+    exclusive("frequency", "period")
+    if "time_series" not in data and "example" not in data:
+        raise SpecError(f"{where}: missing required key 'time_series' (frames of one period) "
+                        f"or 'example' (one of {', '.join(BUILTINS)})")
+
+    density, re_p = number("density"), number("re_p")
+    viscosity = number("viscosity")
+    frequency = number("frequency")
+    if "period" in data:
+        frequency = 2.0 * math.pi / number("period")
+    samples = data.get("samples", DEFAULT_SAMPLES)
+    if isinstance(samples, bool) or not isinstance(samples, int) or samples < 4:
+        raise fail("samples", f"must be a whole number >= 4, got {samples!r}")
+    common = dict(source=where, density=density, re_p=re_p, viscosity=1.0 if viscosity is None else viscosity,
+                  frequency=frequency, samples=samples, gravity=vector("gravity", (0.0, 0.0, 0.0)))
+
+    if "example" in data:
+        example = data["example"]
+        if example not in BUILTINS:
+            raise fail("example", f"unknown built-in {example!r}; the built-ins are {', '.join(BUILTINS)}")
+        for key in _TIME_SERIES_ONLY:
+            if key in data:
+                raise fail(key, f"applies to time_series specs only (the built-in {example} fixes it)")
+        table = data.get("parameters", {})
+        if not isinstance(table, dict):
+            raise fail("parameters", f"must be a table [parameters], got {table!r}")
+        accepted = example_parameters(example)
+        parameters = {}
+        for key, value in table.items():
+            if key not in accepted:
+                raise fail(f"parameters.{key}", f"{example} does not take it; it takes {', '.join(accepted)}")
+            parameters[key] = check_parameter(key, value, f"{where}: key 'parameters.{key}'")
+        return SwimSpec(example=example, parameters=parameters, **common)
+
+    if "parameters" in data:
+        raise fail("parameters", "applies to example specs only; a time series has no shape parameters")
+    series = data["time_series"]
+    if not isinstance(series, str) or not series:
+        raise fail("time_series", f"must be a path, glob pattern or folder (a string), got {series!r}")
+    if frequency is None:
+        raise SpecError(f"{where}: missing required key 'period' (or 'frequency', omega = 2 pi / period) "
+                        "for a time series")
+    if density is None and re_p is None:
+        raise SpecError(f"{where}: missing required key 'density' (or 're_p') for a time series")
+    free = data.get("free", list(DOF_NAMES))
+    if (not isinstance(free, list) or not free or any(name not in DOF_NAMES for name in free)
+            or len(set(free)) != len(free)):
+        raise fail("free", f"must be a list of distinct names from {' '.join(DOF_NAMES)}, got {free!r}")
+    return SwimSpec(time_series=str(path.parent / series), reference_point=vector("reference_point", (0.0,) * 3),
+                    free=tuple(name in free for name in DOF_NAMES), length=number("length"), **common)
+
+
+def build_swimmer(spec: SwimSpec) -> tuple[Swimmer, Builtin | None]:
+    """The swimmer a spec describes, and the built-in (None for a time series).
+
+    For a built-in, ``density`` replaces the density its ``re_p`` gives (the
+    built-ins take a = ``radius`` as the length in Re_p); ``gravity`` is set
+    on the swimmer.  A time series is read by :mod:`bem.timeseries`.
+
+    Raises
+    ------
+    SpecError
+        the swimmer cannot be built (with the builder's or reader's reason).
+    """
+    if spec.example is not None:
+        kwargs = {EXAMPLE_PARAMETERS[k]: (math.radians(v) if k == "theta0" else v)
+                  for k, v in spec.parameters.items()}
+        kwargs["viscosity"] = spec.viscosity
+        if spec.frequency is not None:
+            kwargs["frequency"] = spec.frequency
+        if spec.re_p is not None:
+            kwargs["re_p"] = spec.re_p
+        try:
+            builtin = BUILTINS[spec.example](**kwargs)
+        except ValueError as error:
+            raise SpecError(f"{spec.source}: {error}") from None
+        swimmer = builtin.swimmer
+        if spec.density is not None:
+            swimmer = replace(swimmer, density=spec.density)
+        swimmer = replace(swimmer, gravity=np.array(spec.gravity))
+        return swimmer, replace(builtin, swimmer=swimmer)
+
+    try:
+        from bem import timeseries
+    except ImportError:
+        raise SpecError(f"{spec.source}: time_series input needs bem.timeseries, which this installation "
+                        "lacks; use an example spec") from None
+    try:
+        frames = timeseries.read_frames(spec.time_series)
+        swimmer = timeseries.swimmer_from_frames(
+            frames, 2.0 * math.pi / spec.frequency, 0.0 if spec.density is None else spec.density,
+            viscosity=spec.viscosity, free=np.array(spec.free), gravity=np.array(spec.gravity),
+            length=spec.length, reference_point=spec.reference_point)
+    except (ValueError, OSError) as error:
+        raise SpecError(f"{spec.source}: time_series {spec.time_series}: {error}") from None
+    if spec.re_p is not None:
+        swimmer = swimmer.with_re_p(spec.re_p)
+    return swimmer, None

@@ -1,0 +1,314 @@
+"""``bem swim [SPEC.toml] [--example NAME --param value ...] [--Re-p X] [--json] [--plot FILE.png] [--out FILE.csv]``.
+
+How a dense swimmer moves: one period of its stroke is sampled at K times
+(one towed BEM solve per distinct shape) and its motion solved three ways
+(DESIGN section 4): the Stokes limit, the first order in Re_p (the slope
+``d<U>/dRe_p``) and finite Re_p integrated to the periodic state.
+
+Without SPEC it runs a built-in of the paper (``--example``, default
+``two-spheres`` with beta = 2, eps = 0.1, At = 1, Re_p = 0.01).  Built-in
+parameters go by the paper's names: ``--beta`` (b/a), ``--eps``,
+``--amplitude`` (At = A/a), ``--theta0`` (degrees), ``--lambda`` (L/a),
+``--slip`` (squirmer B), ``--subdivisions`` / ``--elements-per-arm``
+(resolution); a = omega = mu = 1 unless ``--radius``, ``--frequency``
+(radian), ``--viscosity`` are given; ``--density`` or ``--Re-p`` (not both)
+set the inertia (positive: the Stokes limit is reported with every run).
+SPEC is a TOML file (see :mod:`bem.spec`); with it, ``--Re-p``,
+``--density`` and ``--samples`` override the file.
+
+Net velocities are lab-frame means over one period, starting with the body
+frame aligned with the lab frame, in the units of the input (length/time,
+rad/time).  ``--out`` writes the time series of one period (CSV, body-frame
+components): ``t``, ``Ux..Oz`` (finite Re_p),
+``v0_Ux..v0_Oz`` (Stokes limit) and ``v1_Ux..v1_Oz`` (first-order correction
+at the run's Re_p; absent with gravity).  ``--plot`` draws U(t), Omega(t)
+and the trajectory of P.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import tempfile
+import warnings
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+
+from bem.builtins import BUILTINS, Builtin
+from bem.linalg import ProblemTooLarge
+from bem.spec import (DEFAULT_SAMPLES, DOF_NAMES, SpecError, SwimSpec, build_swimmer, check_parameter,
+                      example_parameters, load_spec)
+from bem.swim import SwimResult, swim
+from bem.swimmer import Swimmer
+
+DEFAULT_EXAMPLE = "two-spheres"
+_SHAPE_OPTIONS = {"beta": "--beta", "eps": "--eps", "amplitude": "--amplitude", "theta0": "--theta0",
+                  "lambda": "--lambda", "radius": "--radius", "slip": "--slip",
+                  "subdivisions": "--subdivisions", "elements_per_arm": "--elements-per-arm"}
+_SHAPE_HELP = {"beta": "b/a, radius ratio of the spheres", "eps": "eps, the paper's small parameter",
+               "amplitude": "At = A/a, stroke amplitude", "theta0": "mean angle theta0 (degrees)",
+               "lambda": "L/a, scallop arm length", "radius": "a, the length scale (default 1)",
+               "slip": "squirmer slip amplitude B", "subdivisions": "sphere mesh subdivisions (resolution)",
+               "elements_per_arm": "scallop capsule elements (resolution)"}
+_FLUID_OPTIONS = {"frequency": "--frequency", "viscosity": "--viscosity"}
+
+
+def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
+    p = subparsers.add_parser("swim", help="net motion of a dense swimmer (Stokes, first order, finite Re_p)",
+                              description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("spec", nargs="?", metavar="SPEC.toml", help="swim spec (default: a built-in example)")
+    p.add_argument("--example", choices=tuple(BUILTINS), help=f"built-in swimmer (default {DEFAULT_EXAMPLE})")
+    for name, option in _SHAPE_OPTIONS.items():
+        kind = int if name in ("subdivisions", "elements_per_arm") else float
+        p.add_argument(option, dest=name, type=kind, help=_SHAPE_HELP[name])
+    p.add_argument("--frequency", type=float, metavar="OMEGA", help="radian frequency omega (default 1)")
+    p.add_argument("--viscosity", type=float, metavar="MU", help="dynamic viscosity (default 1)")
+    inertia = p.add_argument_group("inertia (one of)")
+    inertia.add_argument("--density", type=float, metavar="RHO", help="body density rho_p")
+    inertia.add_argument("--Re-p", dest="re_p", type=float, metavar="X",
+                         help="Re_p = rho_p a^2 omega / mu (default 0.01 for a built-in)")
+    p.add_argument("--samples", type=int, metavar="K", help=f"time samples per period (default {DEFAULT_SAMPLES})")
+    p.add_argument("--workers", type=int, metavar="N", help="processes for the towed solves (default: free cores)")
+    p.add_argument("--cache", metavar="DIR", help="store and reuse each shape's towed solution in DIR")
+    p.add_argument("--quiet", action="store_true", help="no progress bar or status on stderr")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.add_argument("--plot", metavar="FILE.png", help="plot U(t), Omega(t) and the trajectory of P")
+    p.add_argument("--out", metavar="FILE.csv", help="write the time series of one period")
+    p.set_defaults(handler=run)
+    return p
+
+
+def run(args: argparse.Namespace) -> int:
+    try:
+        _check_outputs(args)
+        spec = _spec(args)
+        swimmer, builtin = build_swimmer(spec)
+        if not args.quiet:
+            print(f"bem swim: {spec.name}: {swimmer.shape(0.0).surface.n_elements} elements, "
+                  f"{spec.samples} samples, Re_p = {swimmer.re_p:.4g} ...", file=sys.stderr, flush=True)
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            result = swim(swimmer, spec.samples, workers=args.workers, cache_dir=args.cache,
+                          progress=not args.quiet)
+        for warning in caught:
+            print(f"bem swim: warning: {warning.message}", file=sys.stderr)
+        _write_outputs(result, args)
+    except (ProblemTooLarge, ValueError, OSError) as error:
+        print(f"bem swim: error: {error}", file=sys.stderr)
+        return 2
+    if args.json:
+        print(json.dumps(_record(result, spec, swimmer, builtin, args)))
+    else:
+        print(_table(result, spec, swimmer, builtin))
+        for path, what in ((args.out, "time series"), (args.plot, "plot")):
+            if path is not None:
+                print(f"{what} -> {path}")
+    return 0
+
+
+def _check_outputs(args: argparse.Namespace) -> None:
+    """Refuse unusable output paths and run options before any work is done."""
+    for option, path, suffix in (("--plot", args.plot, ".png"), ("--out", args.out, ".csv")):
+        if path is None:
+            continue
+        if Path(path).suffix.lower() != suffix:
+            raise SpecError(f"{option} {path}: the file must end in {suffix}")
+        if not Path(path).parent.is_dir():
+            raise SpecError(f"{option} {path}: folder {Path(path).parent} does not exist")
+    if args.workers is not None and args.workers < 1:
+        raise SpecError(f"--workers {args.workers}: must be at least 1")
+    if args.samples is not None and args.samples < 4:
+        raise SpecError(f"--samples {args.samples}: must be at least 4")
+
+
+def _positive(value: float | None, option: str) -> float | None:
+    if value is not None and not (np.isfinite(value) and value > 0):
+        raise SpecError(f"{option} {value:g}: must be positive and finite")
+    return value
+
+
+def _spec(args: argparse.Namespace) -> SwimSpec:
+    """The job the command line asks for: SPEC with its overrides, or a built-in."""
+    if args.density is not None and args.re_p is not None:
+        raise SpecError("--density and --Re-p are alternatives: give one")
+    for value, option in ((args.density, "--density"), (args.re_p, "--Re-p")):
+        if value is not None and not (np.isfinite(value) and value > 0):
+            raise SpecError(f"{option} {value:g}: must be positive and finite (the Stokes limit, Re_p = 0, "
+                            "and the first-order slope are reported with every run)")
+    if args.spec is not None:
+        if args.example is not None:
+            raise SpecError(f"give either SPEC ({args.spec}) or --example {args.example}, not both")
+        given = [opt for name, opt in {**_SHAPE_OPTIONS, **_FLUID_OPTIONS}.items() if getattr(args, name) is not None]
+        if given:
+            raise SpecError(f"{given[0]} does not combine with SPEC: set it in {args.spec}")
+        spec = load_spec(args.spec)
+    else:
+        example = args.example or DEFAULT_EXAMPLE
+        accepted = example_parameters(example)
+        wrong = [opt for name, opt in _SHAPE_OPTIONS.items()
+                 if getattr(args, name) is not None and name not in accepted]
+        if wrong:
+            takes = " ".join(_SHAPE_OPTIONS[name] for name in accepted)
+            raise SpecError(f"{' '.join(wrong)} {'does' if len(wrong) == 1 else 'do'} not apply to {example}; "
+                            f"it takes {takes}, and --frequency --viscosity --density/--Re-p --samples")
+        parameters = {name: check_parameter(name, getattr(args, name), _SHAPE_OPTIONS[name])
+                      for name in accepted if getattr(args, name) is not None}
+        viscosity = _positive(args.viscosity, "--viscosity")
+        spec = SwimSpec(source="command line", example=example, parameters=parameters,
+                        viscosity=1.0 if viscosity is None else viscosity,
+                        frequency=_positive(args.frequency, "--frequency"))
+    if args.density is not None or args.re_p is not None:
+        spec = replace(spec, density=args.density, re_p=args.re_p)
+    if args.samples is not None:
+        spec = replace(spec, samples=args.samples)
+    return spec
+
+
+# --------------------------------------------------------------------------
+# output files
+
+
+def _write_outputs(result: SwimResult, args: argparse.Namespace) -> None:
+    """CSV then plot, each atomic; if the plot fails the CSV of this run is removed too."""
+    from bem.plots import plot_motion
+    if args.out is not None:
+        _write_csv(result, Path(args.out))
+    if args.plot is not None:
+        try:
+            plot_motion(result, DOF_NAMES, args.plot)
+        except BaseException:
+            if args.out is not None:
+                os.remove(args.out)
+            raise
+
+
+def _write_csv(result: SwimResult, path: Path) -> None:
+    motion = result.finite if result.finite is not None else result.stokes
+    columns = [motion.times[:, None], motion.v, result.stokes.v]
+    header = ["t", *DOF_NAMES, *(f"v0_{lab}" for lab in DOF_NAMES)]
+    if result.first_order is not None:
+        columns.append(result.first_order.v1)
+        header += [f"v1_{lab}" for lab in DOF_NAMES]
+    fd, tmp = tempfile.mkstemp(dir=path.parent, suffix=".csv")
+    os.close(fd)
+    try:
+        np.savetxt(tmp, np.hstack(columns), delimiter=",", header=",".join(header), comments="", fmt="%.17g")
+        os.replace(tmp, path)
+    finally:
+        if os.path.exists(tmp):
+            os.remove(tmp)
+
+
+# --------------------------------------------------------------------------
+# report
+
+
+def _towed_seconds(result: SwimResult) -> float:
+    return float(sum(r.seconds for r in result.sampled.records))
+
+
+def _relative_difference(slope: float, asymptotic: float | None) -> float | None:
+    if asymptotic is None or asymptotic == 0:
+        return None
+    return float(slope / asymptotic - 1.0)
+
+
+def _record(result: SwimResult, spec: SwimSpec, swimmer: Swimmer, builtin: Builtin | None,
+            args: argparse.Namespace) -> dict:
+    sampled = result.sampled
+    out = {
+        "swimmer": spec.name,
+        "Re_p": result.re_p,
+        "period": result.period,
+        "density": swimmer.density,
+        "viscosity": swimmer.viscosity,
+        "net_velocity": result.net_velocity.tolist(),
+        "net_angular_velocity": result.net_angular_velocity.tolist(),
+        "stokes_net_velocity": result.stokes_net_velocity.tolist(),
+        "stokes_net_angular_velocity": result.stokes_net_angular_velocity.tolist(),
+        "first_order": None if result.net_velocity_per_re_p is None else {
+            "net_velocity_per_Re_p": result.net_velocity_per_re_p.tolist(),
+            "net_angular_velocity_per_Re_p": result.net_angular_velocity_per_re_p.tolist()},
+        "samples": len(sampled.records),
+        "elements": sampled.records[0].elements,
+        "distinct_shapes": sampled.distinct_shapes,
+        "volume_change": sampled.volume_change,
+        "centroid_rate_mismatch": sampled.centroid_rate_mismatch,
+        "finite": None if result.finite is None else {
+            "periods": result.finite.periods, "converged": result.finite.converged,
+            "change": result.finite.change, "relaxation_time": result.finite.relaxation_time},
+        "seconds": result.seconds,
+        "towed_seconds": _towed_seconds(result),
+        "outputs": {"csv": args.out, "plot": args.plot},
+    }
+    if builtin is not None:
+        c = builtin.net_component
+        slope = None if result.first_order is None else _slope(result)[c]
+        out["net_component"] = DOF_NAMES[c]
+        out["asymptotic"] = {"name": builtin.asymptotic_name, "slope": builtin.asymptotic_slope,
+                             "relative_difference": None if slope is None
+                             else _relative_difference(slope, builtin.asymptotic_slope)}
+    return out
+
+
+def _slope(result: SwimResult) -> np.ndarray:
+    """(6,) first-order slope of the lab net motion, ``d<(U, Omega)>/dRe_p``."""
+    return np.concatenate([result.net_velocity_per_re_p, result.net_angular_velocity_per_re_p])
+
+
+def _units(component: int) -> str:
+    return "length/time" if component < 3 else "rad/time"
+
+
+def _table(result: SwimResult, spec: SwimSpec, swimmer: Swimmer, builtin: Builtin | None) -> str:
+    sampled = result.sampled
+    stokes = np.concatenate([result.stokes_net_velocity, result.stokes_net_angular_velocity])
+    finite = np.concatenate([result.net_velocity, result.net_angular_velocity])
+    slope = None if result.first_order is None else _slope(result)
+    lines = [f"swimmer: {spec.name}",
+             f"Re_p: {result.re_p:.6g}   period: {result.period:.6g}   samples: {len(sampled.records)}   "
+             f"elements: {sampled.records[0].elements}   distinct shapes solved: {sampled.distinct_shapes}",
+             f"density: {swimmer.density:.6g}   viscosity: {swimmer.viscosity:.6g}   "
+             f"gravity: ({', '.join(f'{g:g}' for g in swimmer.gravity)})"]
+    if builtin is not None:
+        c, lab = builtin.net_component, DOF_NAMES[builtin.net_component]
+        lines += ["", f"net motion <{lab}> ({_units(c)}, lab frame, mean over one period)",
+                  f"  Stokes limit, Re_p = 0:       {stokes[c]:13.6g}"]
+        if slope is not None:
+            lines.append(f"  first-order slope d<{lab}>/dRe_p: {slope[c]:13.6g}")
+        row = f"  finite Re_p = {result.re_p:<10.4g}      {finite[c]:13.6g}"
+        if slope is not None:
+            linear = slope[c] * result.re_p
+            rel = f" (finite / linear - 1 = {finite[c] / linear - 1:.3g})" if linear != 0 else ""
+            row += f"    slope x Re_p = {linear:.6g}{rel}"
+        lines.append(row)
+        if builtin.asymptotic_slope is not None and slope is not None:
+            rel = _relative_difference(slope[c], builtin.asymptotic_slope)
+            rel_text = "n/a (the asymptotic slope is 0)" if rel is None else f"{rel:+.3g}"
+            lines.append(f"  {builtin.asymptotic_name}: slope {builtin.asymptotic_slope:.6g}; "
+                         f"BEM slope / asymptotic - 1 = {rel_text}")
+    head = "                   " + "".join(f"{lab:>13s}" for lab in DOF_NAMES)
+    lines += ["", "net motion vectors (lab frame; U in length/time, Omega in rad/time)", head,
+              "  Stokes limit     " + "".join(f"{v:13.4g}" for v in stokes)]
+    if slope is not None:
+        lines.append("  d/dRe_p          " + "".join(f"{v:13.4g}" for v in slope))
+    lines.append(f"  Re_p = {result.re_p:<10.4g}" + "".join(f"{v:13.4g}" for v in finite))
+    if result.first_order is None:
+        lines.append("  (no first-order slope with gravity: the weight tilts the body at the same order)")
+    lines += ["", f"checks: volume change over the period {sampled.volume_change:.2e}; centroid rate "
+                  f"(spectral vs Reynolds transport) mismatch {sampled.centroid_rate_mismatch:.2e}"]
+    if result.finite is not None:
+        f = result.finite
+        state = "reached" if f.converged else "NOT reached"
+        lines.append(f"finite Re_p: periodic state {state} after {f.periods} periods (distance {f.change:.2e}), "
+                     f"slowest relaxation time {f.relaxation_time:.3g}")
+    towed = _towed_seconds(result)
+    solved = sum(r.solved for r in sampled.records)
+    overlap = "; parallel solves overlap" if towed > result.seconds else ""
+    lines.append(f"timing: total {result.seconds:.2f} s; towed solves {towed:.2f} s summed over {solved} "
+                 f"solves ({100 * towed / result.seconds:.0f} %{overlap}); rest "
+                 f"{max(result.seconds - towed, 0.0):.2f} s")
+    return "\n".join(lines)
