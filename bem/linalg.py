@@ -10,8 +10,7 @@ Two methods (DESIGN section 5):
   double-precision LU, and says so in the diagnostics.
 * ``"gmres"``: restarted GMRES on all right-hand sides at once (one dense
   matrix-matrix product per iteration), left-preconditioned by the inverse
-  3x3 diagonal blocks or by a preconditioner the caller passes (the factored
-  self blocks of rigid parts, :mod:`bem.swimmer`).
+  3x3 diagonal blocks.
 
 The threaded LU in the OpenBLAS that numpy and scipy ship crashes from
 about n = 21500 on this machine (DESIGN section 5), so ``"auto"`` keeps LU
@@ -20,7 +19,6 @@ below :data:`LU_MAX_UNKNOWNS` and uses GMRES above it.
 from __future__ import annotations
 
 import os
-from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -95,26 +93,18 @@ def check_memory(n_elements: int, method: str = "auto") -> str:
     return method
 
 
-Preconditioner = Callable[[np.ndarray], np.ndarray]
-"""``v (n, c) -> M^-1 v``, an approximate inverse of the matrix applied to columns."""
-
-
-def solve(matrix: np.ndarray, rhs: np.ndarray, method: str = "auto", tol: float = 1e-10,
-          max_iterations: int = 500, preconditioner: Preconditioner | None = None) -> tuple[np.ndarray, SolveInfo]:
+def solve(matrix: np.ndarray, rhs: np.ndarray, method: str = "auto",
+          tol: float = 1e-10, max_iterations: int = 500) -> tuple[np.ndarray, SolveInfo]:
     """Solve ``matrix @ x = rhs`` for all columns of ``rhs``.
 
     matrix : (n, n) float64, Fortran order preferred (not modified).
     rhs : (n, c) float64.
     tol : relative residual at which refinement / GMRES stops.
-    preconditioner : for GMRES; default the inverse 3x3 diagonal blocks.
     """
     method = choose_method(matrix.shape[0], method)
     if method == "lu":
         return _solve_lu(matrix, rhs, tol)
-    if preconditioner is None:
-        inv_blocks = _block_jacobi(matrix)
-        preconditioner = lambda v: _precondition(inv_blocks, v)  # noqa: E731
-    return _solve_gmres(matrix, rhs, tol, max_iterations, preconditioner)
+    return _solve_gmres(matrix, rhs, tol, max_iterations)
 
 
 def _residual(matrix: np.ndarray, x: np.ndarray, rhs: np.ndarray) -> tuple[np.ndarray, float]:
@@ -159,8 +149,8 @@ def _precondition(inv_blocks: np.ndarray, v: np.ndarray) -> np.ndarray:
     return np.einsum("iab,ibc->iac", inv_blocks, v.reshape(n, 3, -1)).reshape(v.shape)
 
 
-def _solve_gmres(matrix: np.ndarray, rhs: np.ndarray, tol: float, max_iterations: int,
-                 precondition: Preconditioner, restart: int = 80) -> tuple[np.ndarray, SolveInfo]:
+def _solve_gmres(matrix: np.ndarray, rhs: np.ndarray, tol: float,
+                 max_iterations: int, restart: int = 80) -> tuple[np.ndarray, SolveInfo]:
     """Left-preconditioned restarted GMRES, all columns advanced together.
 
     Each column has its own Krylov space and Givens rotations (Saad,
@@ -169,15 +159,16 @@ def _solve_gmres(matrix: np.ndarray, rhs: np.ndarray, tol: float, max_iterations
     iteration for all of them.  Convergence is judged on the true,
     unpreconditioned residual at every restart.
     """
+    inv_blocks = _block_jacobi(matrix)
     n, c = rhs.shape
     cols = np.arange(c)
     x = np.zeros((n, c))
     total = 0
     _, rel = _residual(matrix, x, rhs)
     while total < max_iterations and rel > tol:
-        r = precondition(rhs - matrix @ x)
+        r = _precondition(inv_blocks, rhs - matrix @ x)
         beta = np.linalg.norm(r, axis=0)
-        target = 0.1 * tol * np.linalg.norm(precondition(rhs), axis=0)
+        target = 0.1 * tol * np.linalg.norm(_precondition(inv_blocks, rhs), axis=0)
         basis = np.zeros((restart + 1, n, c))
         hess = np.zeros((restart + 1, restart, c))
         cos = np.zeros((restart, c))
@@ -187,7 +178,7 @@ def _solve_gmres(matrix: np.ndarray, rhs: np.ndarray, tol: float, max_iterations
         basis[0] = r / np.where(beta > 0, beta, 1.0)
         k = 0
         while k < restart and total < max_iterations:
-            w = precondition(matrix @ basis[k])
+            w = _precondition(inv_blocks, matrix @ basis[k])
             for i in range(k + 1):  # modified Gram-Schmidt, per column
                 hess[i, k] = np.einsum("nc,nc->c", basis[i], w)
                 w -= basis[i] * hess[i, k]

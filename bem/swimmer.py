@@ -132,14 +132,12 @@ class Shape:
     node_velocity : (n_nodes, 3) shape velocity of the nodes (no slip).
     part_of_body : (K,) which part each body belongs to.
     rigid_velocity : per part ``(omega, d_dot, d)`` for rigid parts, else None.
-    rotations : per part its pose's rotation (identity for deforming parts).
     """
 
     surface: Surface
     node_velocity: np.ndarray
     part_of_body: np.ndarray
     rigid_velocity: tuple
-    rotations: tuple
 
 
 @dataclass(frozen=True)
@@ -242,7 +240,7 @@ class Swimmer:
     def shape(self, t: float) -> Shape:
         """Surface and node velocities at time t."""
         h = _STEP * self.period
-        surfaces, velocities, owner, rigid, rotations = [], [], [], [], []
+        surfaces, velocities, owner, rigid = [], [], [], []
         for k, part in enumerate(self.parts):
             nodes = part.nodes(t)
             body = part.body
@@ -255,24 +253,19 @@ class Swimmer:
                 omega = 0.5 * np.array([w[2, 1] - w[1, 2], w[0, 2] - w[2, 0], w[1, 0] - w[0, 1]])
                 velocities.append(np.cross(omega, nodes - d) + d_dot)
                 rigid.append((omega, d_dot, d))
-                rotations.append(rot)
             else:
                 velocities.append(_derivative(part.nodes, t, h))
                 rigid.append(None)
-                rotations.append(np.eye(3))
             owner += [k] * (int(body.max()) + 1)
-        return Shape(concatenate(surfaces), np.concatenate(velocities), np.array(owner), tuple(rigid),
-                     tuple(rotations))
+        return Shape(concatenate(surfaces), np.concatenate(velocities), np.array(owner), tuple(rigid))
 
     def sample(self, samples: int = 32, workers: int | None = None, cache_dir: str | Path | None = None,
                progress: bool = False) -> SampledSwimmer:
         """Solve the towed problem on K = ``samples`` equispaced shapes of one period.
 
-        workers : processes for the towed solves of deforming swimmers
-            (default: the number of free cores, one thread each; 1 solves in
-            this process with all threads).  A swimmer made only of rigid
-            parts is solved in this process with :class:`RigidBlocks`, which
-            is faster than separate processes.
+        workers : processes for the towed solves (default: the number of
+            free cores, one thread each; 1 solves in this process with all
+            threads).
         cache_dir : if given, each distinct shape's resistance and tractions
             are stored there (``<hash>.npz``) and reused by later runs: an
             interrupted run resumes without recomputing.
@@ -286,12 +279,8 @@ class Swimmer:
         keys = [_geometry_key(s.surface) for s in shapes]
         distinct = list(dict.fromkeys(keys))
         first_of = {k: keys.index(k) for k in distinct}
-        preconditioners = None
-        if all(isinstance(p, RigidPart) for p in self.parts):
-            blocks = RigidBlocks([len(p.elements) for p in self.parts])
-            preconditioners = {k: blocks.preconditioner(shapes[first_of[k]].rotations) for k in distinct}
         solutions = _solve_shapes({k: shapes[first_of[k]].surface for k in distinct}, self.viscosity,
-                                  workers, cache_dir, progress, preconditioners)
+                                  workers, cache_dir, progress)
         mass = [mass_properties(s.surface, self.density) for s in shapes]
         thrust = np.array([_thrust(self, s, float(t), solutions[k][1]) for s, t, k in zip(shapes, times, keys)])
         resistance = np.array([solutions[k][0] for k in keys])
@@ -329,51 +318,8 @@ def _geometry_key(surface: Surface) -> str:
     return h.hexdigest()
 
 
-class RigidBlocks:
-    """GMRES preconditioner from the rigid parts' own blocks, factored once per stroke.
-
-    The block of the single-layer matrix that couples a rigid part with
-    itself (null-space deflation included) only turns with the part: with
-    ``G(R r) = R G(r) R^T``, ``A_kk(t) = B A_kk(t0) B^T``, ``B`` the block
-    diagonal of ``Rot_k(t) Rot_k(t0)^T``.  The blocks of the first shape
-    solved are LU-factored (single precision) and reused, turned, for every
-    later shape; GMRES handles the coupling between parts, which is weak for
-    well-separated parts (a few iterations).
-
-    sizes : element count of each part, in the order of the swimmer's surface.
-    """
-
-    def __init__(self, sizes: list[int]) -> None:
-        edges = np.concatenate([[0], np.cumsum(sizes)])
-        self.rows = [slice(3 * int(a), 3 * int(b)) for a, b in zip(edges[:-1], edges[1:])]
-        self.factors = None
-        self.reference = None
-
-    def preconditioner(self, rotations: tuple) -> Callable:
-        """For a shape with these part rotations: matrix -> preconditioner."""
-        import scipy.linalg as sla
-
-        def build(matrix: np.ndarray):
-            if self.factors is None:
-                self.factors = [sla.lu_factor(np.asfortranarray(matrix[r, r], dtype=np.float32),
-                                              overwrite_a=True, check_finite=False) for r in self.rows]
-                self.reference = rotations
-            turns = [rot @ ref.T for rot, ref in zip(rotations, self.reference)]
-
-            def apply(v: np.ndarray) -> np.ndarray:
-                out = np.empty_like(v)
-                for r, lu, turn in zip(self.rows, self.factors, turns):
-                    block = v[r].reshape(-1, 3, v.shape[1])
-                    local = np.einsum("ba,nbc->nac", turn, block).reshape(-1, v.shape[1])
-                    y = sla.lu_solve(lu, local.astype(np.float32), check_finite=False).astype(np.float64)
-                    out[r] = np.einsum("ab,nbc->nac", turn, y.reshape(-1, 3, v.shape[1])).reshape(-1, v.shape[1])
-                return out
-            return apply
-        return build
-
-
-def _solve_one(surface: Surface, viscosity: float, preconditioner=None) -> tuple[np.ndarray, np.ndarray, dict]:
-    sol = solve_towed(surface, viscosity=viscosity, center=np.zeros(3), preconditioner=preconditioner)
+def _solve_one(surface: Surface, viscosity: float) -> tuple[np.ndarray, np.ndarray, dict]:
+    sol = solve_towed(surface, viscosity=viscosity, center=np.zeros(3))
     d = sol.diagnostics
     return sol.resistance, sol.traction, {"seconds": sol.seconds, "assembly": d.assembly_seconds,
                                           "solve": d.solve_seconds, "asymmetry": d.asymmetry}
@@ -390,8 +336,7 @@ def free_cores() -> int:
     return max(1, int(round(cores - os.getloadavg()[0])))
 
 
-def _solve_shapes(surfaces: dict, viscosity: float, workers: int | None, cache_dir, progress: bool,
-                  preconditioners: dict | None = None) -> dict:
+def _solve_shapes(surfaces: dict, viscosity: float, workers: int | None, cache_dir, progress: bool) -> dict:
     out = {}
     todo = {}
     cache = Path(cache_dir) if cache_dir is not None else None
@@ -406,7 +351,7 @@ def _solve_shapes(surfaces: dict, viscosity: float, workers: int | None, cache_d
         else:
             todo[key] = surface
     workers = free_cores() if workers is None else max(1, int(workers))
-    workers = min(workers, len(todo)) if todo and preconditioners is None else 1
+    workers = min(workers, len(todo)) if todo else 1
     bar = None
     if progress and todo:
         from tqdm import tqdm
@@ -430,7 +375,7 @@ def _solve_shapes(surfaces: dict, viscosity: float, workers: int | None, cache_d
     if workers == 1:
         for key, surface in todo.items():
             if key not in out:
-                store(key, _solve_one(surface, viscosity, None if preconditioners is None else preconditioners[key]))
+                store(key, _solve_one(surface, viscosity))
     if bar is not None:
         bar.close()
     return out

@@ -25,7 +25,6 @@ a point just inside its largest element).
 from __future__ import annotations
 
 import time
-from collections.abc import Callable
 from dataclasses import dataclass, replace
 
 import numpy as np
@@ -127,22 +126,19 @@ def rigid_velocities(points: np.ndarray, center: np.ndarray) -> np.ndarray:
 
 
 def solve_towed(surface: Surface, viscosity: float = 1.0, center: np.ndarray | None = None,
-                method: str = "auto", quadrature: QuadratureOptions | None = None,
-                preconditioner: Callable[[np.ndarray], linalg.Preconditioner] | None = None) -> TowedSolution:
+                method: str = "auto", quadrature: QuadratureOptions | None = None) -> TowedSolution:
     """Tractions and resistance of the rigid bodies of ``surface``.
 
     ``center`` defaults to the volume centroid of all bodies together.
-    ``method`` is "auto", "lu" or "gmres" (:mod:`bem.linalg`).
-    ``preconditioner``, if given, maps the assembled (deflated) matrix to a
-    GMRES preconditioner, and the solve is GMRES.  Tractions come back in
-    the element order of ``surface``.
+    ``method`` is "auto", "lu" or "gmres" (:mod:`bem.linalg`).  Tractions
+    come back in the element order of ``surface``.
     """
     if viscosity <= 0 or not np.isfinite(viscosity):
         raise ValueError(f"viscosity must be positive and finite, got {viscosity}")
     order = np.argsort(surface.body, kind="stable")
     if np.any(order != np.arange(order.size)):  # the solve wants each body's elements contiguous
         by_body = Surface(surface.nodes, surface.elements[order], surface.body[order])
-        sol = solve_towed(by_body, viscosity, center, method, quadrature, preconditioner)
+        sol = solve_towed(by_body, viscosity, center, method, quadrature)
         back = np.argsort(order)
         return replace(sol, surface=surface, traction=sol.traction[back], grand_traction=sol.grand_traction[back])
     start = time.perf_counter()
@@ -163,11 +159,7 @@ def solve_towed(surface: Surface, viscosity: float = 1.0, center: np.ndarray | N
     for k in range(k_bodies):
         on = body == k
         rhs[on, :, 6 * k:6 * k + 6] = rigid_velocities(disc.collocation[on], vols.centroid[k])
-    if preconditioner is not None:
-        x, info = linalg.solve(matrix, rhs.reshape(3 * n, -1), method="gmres",
-                               preconditioner=preconditioner(matrix))
-    else:
-        x, info = linalg.solve(matrix, rhs.reshape(3 * n, -1), method=method)
+    x, info = linalg.solve(matrix, rhs.reshape(3 * n, -1), method=method)
     del matrix
     solved = time.perf_counter()
     density = (8.0 * np.pi * viscosity) * x.reshape(n, 3, -1)

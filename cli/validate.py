@@ -1,0 +1,106 @@
+"""``bem validate [CASE ...] [--quick | --full] [--out DIR]``.
+
+Runs the paper's cases with the BEM and sets each against the printed closed
+form, ERRATA's corrected form and the reduced model (validation/<case>.py):
+one table per case with the relative differences, the observed convergence
+rate in eps and a verdict that states every disagreement.  Without CASE all
+cases run.  ``--quick`` (default) is coarse (320 elements per sphere, 16
+samples per period); ``--full`` is finer (1280 elements, 32 samples) and
+shows progress.  Every towed solve is cached under ``DIR/cache`` (a
+temporary directory without --out): rerunning after an interruption reuses
+them.  ``--out DIR`` writes ``DIR/report.md`` and PNG figures.
+"""
+from __future__ import annotations
+
+import argparse
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+from validation import bem_cases, figures
+from validation.report import Table, markdown, verdicts, write_report
+
+PRESETS = {
+    "quick": dict(settings=dict(subdivisions=2, samples=16, capsule_elements=600),
+                  sweeps={"two-spheres": dict(epss=(0.1, 0.05, 0.025)), "rotator": dict(epss=(0.1, 0.05)),
+                          "deforming-sphere": dict(epss=(0.2, 0.1)), "deformed-drag": dict(epss=(0.3, 0.2, 0.1)),
+                          "squirmer": dict(re_ps=(0.01, 1.0)), "scallop": dict(lams=(10.0, 20.0)),
+                          "scallop-angles": dict(theta0s_deg=(15.0, 28.52, 45.0)), "rigid": {}},
+                  re_ps=(0.01, 0.1, 1.0, 10.0)),
+    "full": dict(settings=dict(subdivisions=3, samples=32, capsule_elements=2000),
+                 sweeps={"two-spheres": dict(epss=(0.2, 0.1, 0.05, 0.025)),
+                         "rotator": dict(epss=(0.2, 0.1, 0.05)), "deforming-sphere": dict(epss=(0.3, 0.2, 0.1)),
+                         "deformed-drag": dict(epss=(0.3, 0.2, 0.1, 0.05)),
+                         "squirmer": dict(re_ps=(0.01, 1.0, 10.0)), "scallop": dict(lams=(10.0, 20.0, 40.0)),
+                         "scallop-angles": dict(theta0s_deg=(10.0, 20.0, 28.52, 37.0, 45.0, 60.0)),
+                         "rigid": {}},
+                 re_ps=(0.01, 0.03, 0.1, 0.3, 1.0, 3.0, 10.0)),
+}
+_EXPECTED_POWER = {"two-spheres": 2.0, "rotator": 3.0, "deforming-sphere": 3.0}
+"""Power of eps in d<net>/dRe_p: eq 3.8 (eps^2), eq 4.9 (eps^3), eq 6.18 (eps^3)."""
+
+
+def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
+    p = subparsers.add_parser("validate", help="BEM against the paper's closed forms",
+                              description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("cases", nargs="*", metavar="CASE",
+                   help=f"cases to run (default all): {', '.join(bem_cases.CASES)}")
+    level = p.add_mutually_exclusive_group()
+    level.add_argument("--quick", action="store_true", help="coarse run, under 10 minutes (default)")
+    level.add_argument("--full", action="store_true", help="fine run with progress, cached and resumable")
+    p.add_argument("--out", metavar="DIR", help="write DIR/report.md, figures and the solve cache")
+    p.set_defaults(handler=run)
+    return p
+
+
+def run(args: argparse.Namespace) -> int:
+    unknown = [c for c in args.cases if c not in bem_cases.CASES]
+    if unknown:
+        print(f"bem validate: error: unknown case {', '.join(unknown)}; choose from "
+              f"{', '.join(bem_cases.CASES)}", file=sys.stderr)
+        return 2
+    preset = PRESETS["full" if args.full else "quick"]
+    names = args.cases or list(bem_cases.CASES)
+    out = Path(args.out) if args.out is not None else None
+    with tempfile.TemporaryDirectory(prefix="bem-validate-") as scratch:
+        cache = (out / "cache") if out is not None else Path(scratch)
+        settings = bem_cases.Settings(**preset["settings"], cache_dir=cache, progress=bool(args.full))
+        start = time.perf_counter()
+        tables, pictures = [], []
+        for name in names:
+            print(f"bem validate: {name} ...", file=sys.stderr, flush=True)
+            table = bem_cases.CASES[name](settings, **preset["sweeps"][name])
+            tables.append(table)
+            print(markdown(table), flush=True)
+            if out is not None:
+                pictures += _figures(table, settings, preset, out)
+        seconds = time.perf_counter() - start
+    level = "full" if args.full else "quick"
+    header = (f"`bem validate --{level}`: {settings.subdivisions} icosphere subdivisions "
+              f"({20 * 4**settings.subdivisions} elements per sphere), {settings.samples} samples per "
+              f"period, {settings.capsule_elements} elements per scallop arm; wall time {seconds:.0f} s.")
+    if out is not None:
+        path = write_report(out, tables, pictures, header)
+        print(f"report -> {path}")
+    bad = sum(not ok for t in tables for ok, _ in verdicts(t))
+    print(f"bem validate: {len(tables)} cases in {seconds:.0f} s, {bad} disagreement(s) reported above",
+          file=sys.stderr)
+    return 0
+
+
+def _figures(table: Table, settings: bem_cases.Settings, preset: dict, out: Path) -> list[Path]:
+    """The PNGs of one case (none for cases without a figure)."""
+    name = table.name
+    if name in _EXPECTED_POWER:
+        paths = [figures.slope_against_eps(table, _EXPECTED_POWER[name], out / f"{name}-slope.png")]
+        if name == "two-spheres":
+            re_ps, nets, slope = bem_cases.linear_range(settings, preset["re_ps"])
+            paths.append(figures.net_against_re_p(re_ps, nets, slope, out / "two-spheres-re_p.png"))
+        return paths
+    if name == "scallop-angles":
+        sweep = preset["sweeps"][name]["theta0s_deg"]
+        return [figures.scallop_angle(table, sweep, out / "scallop-f.png")]
+    if name == "deformed-drag":
+        return [figures.drag_against_eps(table, out / "deformed-drag.png")]
+    return []

@@ -1,0 +1,107 @@
+"""`bem validate`: table structure, verdicts, rates, report and figure files.
+
+BEM runs here are tiny (80 elements per sphere, 8 samples per period); the
+physics checks use tolerances measured at that resolution.
+"""
+from __future__ import annotations
+
+import argparse
+import math
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from cli import validate
+from validation import bem_cases, figures
+from validation.report import Row, Table, form_verdict, markdown, observed_rates, write_report
+
+TINY = bem_cases.Settings(subdivisions=1, samples=8)
+
+
+@pytest.fixture(scope="module")
+def two_spheres_table() -> Table:
+    return bem_cases.two_spheres(TINY, epss=(0.1, 0.05))
+
+
+def test_observed_rate_of_a_power_law_is_its_power() -> None:
+    """d = 3 eps^2 exactly: every two-point rate is 2 to round-off."""
+    sweep = [(e, 3.0 * e**2) for e in (0.2, 0.1, 0.05)]
+    assert np.allclose(observed_rates(sweep), [2.0, 2.0], rtol=0, atol=1e-12)
+
+
+def test_two_spheres_table_structure_and_convergence(two_spheres_table: Table) -> None:
+    """Two spheres, beta = 2: BEM -> ERRATA two-term form at O(eps^2) relative (ERRATA);
+    at 80 elements and 8 samples the measured differences are 0.133 and 0.028 (rate 2.26,
+    bound: expected 2 minus RATE_SLACK); the printed eq 3.7 stays 65-71 % off (rate < 0)."""
+    t = two_spheres_table
+    assert [r.eps for r in t.rows] == [0.1, 0.05]
+    assert t.forms() == ("printed", "corrected", "reduced")
+    for r in t.rows:
+        assert r.bem > 0  # the smaller sphere leads (ERRATA: for every beta > 1)
+    d = [t.difference(r, "corrected") for r in t.rows]
+    assert d[1] < d[0] < 0.2
+    rate = t.rates("corrected")[0]
+    assert rate > 2.0 - 0.5
+    ok, sentence = form_verdict(t, "corrected")
+    assert ok and "approaches" in sentence
+    ok, sentence = form_verdict(t, "printed")
+    assert not ok and "DISAGREES" in sentence
+    # mesh-error tolerance = change from 20 to 80 elements per sphere, measured 0.020
+    assert 0 < t.tolerance < 0.05
+
+
+def test_verdict_flags_a_deliberately_wrong_formula(two_spheres_table: Table) -> None:
+    """A corrected form 1.5x too large is off by ~50 % at every eps (rate ~0): it must be refuted."""
+    wrong = replace(two_spheres_table, rows=tuple(replace(r, corrected=1.5 * r.corrected)
+                                                  for r in two_spheres_table.rows))
+    ok, sentence = form_verdict(wrong, "corrected")
+    assert not ok and "DISAGREES" in sentence
+    assert "**DISAGREEMENT**" in markdown(wrong)
+
+
+def test_single_point_verdict_uses_the_tolerance() -> None:
+    """Without an eps sweep a form agrees only within the tolerance."""
+    t = Table("x", "x", "q", (Row("p", None, 1.0, corrected=1.0005, printed=1.1),), tolerance=1e-3)
+    assert form_verdict(t, "corrected")[0]
+    assert not form_verdict(t, "printed")[0]
+    assert math.isclose(t.difference(t.rows[0], "printed"), 0.1)
+
+
+def test_bad_tables_are_refused() -> None:
+    with pytest.raises(ValueError, match="eps > 0"):
+        Table("x", "x", "q", (Row("p", None, 1.0, corrected=1.0),), tolerance=0.0, expected_order=2.0)
+    with pytest.raises(ValueError, match="no rows"):
+        Table("x", "x", "q", (), tolerance=0.0)
+
+
+def test_squirmer_has_no_net_motion() -> None:
+    """Eq 2.4: reciprocal slip gives <U> = 0 at every Re_p; BEM mean below 1e-6 of the amplitude."""
+    t = bem_cases.squirmer(TINY, re_ps=(1.0,))
+    assert t.difference(t.rows[0], "corrected") < 1e-6
+    assert all(ok for ok, _ in (form_verdict(t, f) for f in t.forms()))
+
+
+def test_report_and_figures_are_written(tmp_path: Path, two_spheres_table: Table) -> None:
+    """report.md holds the table and links the PNGs, which exist and are PNG files."""
+    png = figures.slope_against_eps(two_spheres_table, 2.0, tmp_path / "slope.png")
+    re_png = figures.net_against_re_p(np.array([0.01, 1.0]), np.array([1e-5, 1e-3]), 1e-3, tmp_path / "re.png")
+    path = write_report(tmp_path, [two_spheres_table], [png, re_png], "test header")
+    text = path.read_text()
+    assert "Two spheres on a line" in text and "| eps=0.05 |" in text and "](slope.png)" in text
+    for p in (png, re_png):
+        assert p.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_cli_smoke(tmp_path: Path, capsys) -> None:
+    """`bem validate squirmer --out DIR` (quick preset) writes report.md and exits 0;
+    an unknown case exits 2 with a one-line error."""
+    parser = argparse.ArgumentParser()
+    validate.add_parser(parser.add_subparsers())
+    args = parser.parse_args(["validate", "squirmer", "--out", str(tmp_path)])
+    assert args.handler(args) == 0
+    assert (tmp_path / "report.md").exists()
+    bad = parser.parse_args(["validate", "nonesuch"])
+    assert bad.handler(bad) == 2
+    assert "unknown case nonesuch" in capsys.readouterr().err

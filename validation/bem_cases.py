@@ -1,0 +1,332 @@
+"""The BEM side of the validation: each case run over a sweep, as :class:`report.Table`.
+
+The compared quantity of a swimmer case is the first-order slope
+``d<net>/dRe_p`` at Re_p = 0 (``SwimResult.net_velocity_per_re_p`` or
+``net_angular_velocity_per_re_p``, component ``Builtin.net_component``), in
+dimensional units with ``a = omega = mu = 1``; the closed forms are put in
+the same units by each case module's ``dimensional``.  Every towed solve is
+cached in ``Settings.cache_dir`` (a rerun resumes without recomputing).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+
+import meshes
+from bem import builtins
+from bem.swim import SwimResult, swim
+from bem.towed import solve_towed
+from validation import deforming_sphere as ref_deforming
+from validation import references
+from validation import rotator as ref_rotator
+from validation import scallop as ref_scallop
+from validation import squirmer as ref_squirmer
+from validation import two_spheres as ref_two_spheres
+from validation.report import Row, Table
+
+RE_P = 0.01
+"""Re_p of every swimmer run: the slope is computed at Re_p = 0 by the first-order
+solution, so this only sets the finite-Re_p integration shown alongside."""
+
+
+@dataclass(frozen=True)
+class Settings:
+    """Resolution and bookkeeping of the BEM runs.
+
+    subdivisions : icosphere level of each sphere (``20 * 4**s`` elements).
+    samples : shapes per period.
+    capsule_elements : elements per scallop arm.
+    cache_dir : where towed solves are stored (None: not stored).
+    progress : progress bars on stderr.
+    workers : processes for deforming swimmers (1: this process).
+    """
+
+    subdivisions: int = 2
+    samples: int = 16
+    capsule_elements: int = 600
+    cache_dir: Path | None = None
+    progress: bool = False
+    workers: int = 1
+
+    def __post_init__(self) -> None:
+        if self.subdivisions < 0:
+            raise ValueError(f"subdivisions must be >= 0, got {self.subdivisions}")
+        if self.samples < 8 or self.samples % 2:
+            raise ValueError(f"samples must be an even number >= 8, got {self.samples}")
+
+
+def _run(builtin: builtins.Builtin, settings: Settings) -> tuple[float, SwimResult, str]:
+    """Slope ``d<net>/dRe_p`` of a built-in swimmer, the run and a one-line description."""
+    result = swim(builtin.swimmer, settings.samples, workers=settings.workers,
+                  cache_dir=settings.cache_dir, progress=settings.progress)
+    slope = np.concatenate([result.net_velocity_per_re_p, result.net_angular_velocity_per_re_p])
+    elements = result.sampled.records[0].elements
+    detail = (f"{elements} el, {settings.samples} samples, {result.sampled.distinct_shapes} shapes, "
+              f"{result.seconds:.1f} s")
+    return float(slope[builtin.net_component]), result, detail
+
+
+def mesh_error(slope_at: Callable[[int], float], settings: Settings, fine: float) -> float:
+    """BEM discretisation error estimate ``|v(s) - v(s-1)| / |v(s)|``: the change from one
+    icosphere level coarser (an overestimate for a convergent method of order > 1).
+    ``slope_at(subdivisions)`` recomputes the value; ``fine`` is the value at ``settings``."""
+    return abs(fine - slope_at(max(settings.subdivisions - 1, 0))) / abs(fine)
+
+
+def _sweep_note(epss) -> str:
+    return "eps = " + ", ".join(f"{e:g}" for e in epss)
+
+
+def _sweep_mesh_error(case, epss, rows, settings: Settings) -> float:
+    """:func:`mesh_error` of the slope at the largest eps of a sweep."""
+    coarse = replace(settings, progress=False)
+    return mesh_error(lambda sub: _run(case(epss[0], sub), coarse)[0], settings, rows[0].bem)
+
+
+def two_spheres(settings: Settings, epss=(0.1, 0.05), beta: float = 2.0,
+                amplitude: float = 1.0) -> Table:
+    """Eq 3.7/3.8: ``d<W>/dRe_p`` of two spheres on a line, BEM vs ERRATA's two-term form.
+
+    printed: eq 3.7; corrected: ERRATA's two-term form for exact hydrodynamics
+    (relative remainder O(eps^2)); reduced: the all-orders reflections model
+    (exact through the eps^4 term of ``<W1~>``).
+    """
+    def case(eps, sub):
+        return builtins.two_spheres(beta, eps, amplitude, RE_P, subdivisions=sub)
+
+    rows = []
+    for eps in epss:
+        bem, _, detail = _run(case(eps, settings.subdivisions), settings)
+
+        def dim(w1, eps=eps):
+            return ref_two_spheres.dimensional(w1, eps, 1.0)
+
+        rows.append(Row(f"eps={eps:g}", eps, bem,
+                        printed=dim(ref_two_spheres.printed(beta, eps, amplitude)),
+                        corrected=dim(ref_two_spheres.corrected_two_term(beta, eps, amplitude)),
+                        reduced=dim(ref_two_spheres.first_order_slope(beta, eps, amplitude, "reflections")),
+                        detail=detail))
+    return Table("two-spheres", f"Two spheres on a line (eq 3.7, 3.8), beta = {beta:g}, At = {amplitude:g}",
+                 "d<W>/dRe_p, a = omega = 1 (positive: the smaller sphere leads)", tuple(rows),
+                 tolerance=_sweep_mesh_error(case, epss, rows, settings), expected_order=2.0,
+                 notes=(f"{_sweep_note(epss)}; corrected = ERRATA two-term form (exact hydrodynamics, "
+                        "remainder O(eps^5) in <W1~>, i.e. relative O(eps^2)); reduced = point-force "
+                        "reflections model of validation/two_spheres.py.",
+                        f"one-term ERRATA form at the smallest eps: "
+                        f"{ref_two_spheres.dimensional(ref_two_spheres.corrected(beta, epss[-1], amplitude), epss[-1], 1.0):.6g}."))
+
+
+def rotator(settings: Settings, epss=(0.1, 0.05), beta: float = 2.0, theta0_deg: float = 45.0,
+            amplitude: float = 1.0) -> Table:
+    """Eq 4.8/4.9: ``d<Omega>/dRe_p`` of two spheres on a circle, BEM vs ERRATA's one-term
+    form (relative remainder O(eps)) and the point-force reduced model."""
+    theta0 = np.radians(theta0_deg)
+    def case(eps, sub):
+        return builtins.rotator(beta, eps, amplitude, theta0, RE_P, subdivisions=sub)
+
+    rows = []
+    for eps in epss:
+        bem, _, detail = _run(case(eps, settings.subdivisions), settings)
+
+        def dim(w1, eps=eps):
+            return ref_rotator.dimensional(w1, eps, 1.0)
+
+        rows.append(Row(f"eps={eps:g}", eps, bem,
+                        printed=dim(ref_rotator.printed(beta, eps, theta0, amplitude)),
+                        corrected=dim(ref_rotator.corrected(beta, eps, theta0, amplitude)),
+                        reduced=dim(ref_rotator.first_order_slope(beta, eps, theta0, amplitude)),
+                        detail=detail))
+    return Table("rotator", f"Two spheres on a circle (eq 4.8, 4.9), beta = {beta:g}, "
+                 f"theta0 = {theta0_deg:g} deg, At = {amplitude:g}",
+                 "d<Omega_z>/dRe_p, omega = 1 (positive: sphere a leads)", tuple(rows),
+                 tolerance=_sweep_mesh_error(case, epss, rows, settings), expected_order=1.0,
+                 notes=(f"{_sweep_note(epss)}; corrected = ERRATA eq 4.8 (leading order, relative "
+                        "remainder O(eps)); the BEM spheres turn with their arms, an O(eps^2) effect "
+                        "the paper leaves out.",))
+
+
+def deforming_sphere(settings: Settings, epss=(0.2, 0.1)) -> Table:
+    """Eq 6.17/6.18: ``d<U>/dRe_p = -(2/405) eps^3`` for ``alpha1 = sin^2 tau``; printed and
+    ERRATA agree, next term relative O(eps^2); reduced: the all-order Lamb model."""
+    def case(eps, sub):
+        return builtins.deforming_sphere(eps, RE_P, subdivisions=sub)
+
+    rows = []
+    for eps in epss:
+        bem, _, detail = _run(case(eps, settings.subdivisions), settings)
+
+        def dim(u1, eps=eps):
+            return ref_deforming.dimensional(u1, eps, 1.0)
+
+        rows.append(Row(f"eps={eps:g}", eps, bem, printed=dim(ref_deforming.printed(eps)),
+                        corrected=dim(ref_deforming.corrected(eps)),
+                        reduced=dim(ref_deforming.first_order_slope(eps, forms="lamb")), detail=detail))
+    return Table("deforming-sphere", "Deforming sphere, alpha1 = sin^2 tau (eq 6.17, 6.18)",
+                 "d<U_z>/dRe_p, a = omega = 1", tuple(rows),
+                 tolerance=_sweep_mesh_error(case, epss, rows, settings),
+                 expected_order=2.0,
+                 notes=(f"{_sweep_note(epss)}; printed = corrected = -(2/405) eps^3 (ERRATA: right, "
+                        "next term O(eps^5)); reduced = Lamb-series model of validation/deforming_sphere.py.",))
+
+
+def deformed_drag(settings: Settings, epss=(0.3, 0.2, 0.1)) -> Table:
+    """Eq 6.13: drag factor ``K = F / (6 pi mu U a)`` of the shape at ``alpha1 = 1``, as
+    ``(K - 1) / eps^2``; printed ``-1/3 - 7/15``, ERRATA ``1/15`` (constant volume).
+
+    The BEM value is ``K(eps) / K(0)`` on the same mesh moved radially (the sphere's
+    own discretisation error cancels); ``K`` is even in eps (mirror symmetry), so the
+    relative remainder of ERRATA's form is O(eps^2)."""
+    def shape(eps, sub):
+        case = builtins.deforming_sphere(eps, RE_P, subdivisions=sub)
+        return case.swimmer.shape(case.swimmer.period / 4).surface  # alpha1 = sin^2(pi/2) = 1
+
+    def drag_correction(eps, sub):
+        sphere = solve_towed(shape(1e-12, sub)).resistance[2, 2]
+        sol = solve_towed(shape(eps, sub))
+        return (sol.resistance[2, 2] / sphere - 1.0) / eps**2, sol
+
+    rows = []
+    for eps in epss:
+        bem, sol = drag_correction(eps, settings.subdivisions)
+        p = float(ref_deforming.volume_radius_shift(np.array(eps)))
+        lamb = ref_deforming.LambSolver().drag_factor(lambda e, p=p, x=eps: p + x * e)
+        rows.append(Row(f"eps={eps:g}", eps, bem, printed=-1.0 / 3.0 - 7.0 / 15.0, corrected=1.0 / 15.0,
+                        reduced=(lamb - 1.0) / eps**2,
+                        detail=f"{sol.surface.n_elements} el, {sol.seconds:.1f} s"))
+    return Table("deformed-drag", "Drag of the deformed sphere at alpha1 = 1 (eq 6.13)",
+                 "(K - 1) / eps^2, K = F_z / (-6 pi mu a U)", tuple(rows),
+                 tolerance=mesh_error(lambda sub: drag_correction(epss[0], sub)[0], settings, rows[0].bem),
+                 expected_order=2.0,
+                 notes=("printed: eq 6.13 with alpha0 = -alpha1/3; corrected: ERRATA "
+                        "1 + eps^2 alpha1^2/15; reduced: Lamb-series collocation on the exact shape.",))
+
+
+def squirmer(settings: Settings, re_ps=(0.01, 1.0), slip: float = 0.1) -> Table:
+    """Eq 2.4/2.5: reciprocal squirming, ``<U> = 0`` at every Re_p (here the finite-Re_p
+    mean itself, not the slope).  Differences are divided by the stroke's velocity
+    amplitude ``(2/3) slip``."""
+    rows = []
+    for re_p in re_ps:
+        case = builtins.squirmer(slip, re_p, subdivisions=settings.subdivisions)
+        _, result, detail = _run(case, settings)
+        reduced, _ = ref_squirmer.reduced_model(lambda tau: slip * np.cos(tau), None, re_p)
+        rows.append(Row(f"Re_p={re_p:g}", None, float(result.net_velocity[2]),
+                        printed=ref_squirmer.printed()[0], corrected=ref_squirmer.corrected()[0],
+                        reduced=ref_squirmer.dimensional(reduced), detail=detail))
+    return Table("squirmer", f"Reciprocal squirmer B1 = {slip:g} cos tau (eq 2.4, 2.5)",
+                 "<U_z>, a = omega = 1", tuple(rows), tolerance=_ZERO_TOLERANCE, scale=2.0 / 3.0 * slip,
+                 notes=("the BEM mean is an equispaced-sample average of a periodic state; its "
+                        "error is the transient left by the finite-Re_p integration.",))
+
+
+def scallop(settings: Settings, lams=(10.0, 20.0), theta0_deg: float = 28.52, eps: float = 0.1) -> Table:
+    """Eq 5.5/5.6: ``d<W>/dRe_p`` of the two-capsule scallop against resistive-force
+    theory (printed: eq 5.5, factor 2 off; corrected: ERRATA; reduced: eq 5.3).
+    RFT neglects the arm interaction and the hinge and is good to O(1/ln lambda):
+    the table states the ratio BEM/RFT and its trend with ln(lambda) rather than a
+    pass at a tolerance."""
+    theta0 = np.radians(theta0_deg)
+    rows = []
+    for lam in lams:
+        case = builtins.scallop(eps, theta0, lam, RE_P, elements_per_arm=settings.capsule_elements)
+        bem, _, detail = _run(case, settings)
+
+        def dim(w1, lam=lam):
+            return ref_scallop.dimensional(w1, 1.0, lam)
+
+        rows.append(Row(f"lambda={lam:g}", None, bem, printed=dim(ref_scallop.printed(theta0, eps, lam)),
+                        corrected=dim(ref_scallop.corrected(theta0, eps, lam)),
+                        reduced=dim(ref_scallop.first_order_slope(theta0, eps, lam)),
+                        detail=detail + f", ratio BEM/RFT {bem / dim(ref_scallop.corrected(theta0, eps, lam)):.3g}"))
+    return Table("scallop", f"Scallop, theta0 = {theta0_deg:g} deg, eps = {eps:g} (eq 5.5, 5.6)",
+                 "d<W>/dRe_p, a = omega = 1 (positive: the hinge leads)", tuple(rows),
+                 tolerance=_RFT_TOLERANCE,
+                 notes=("RFT is an O(1/ln lambda) approximation: the tolerance is "
+                        f"{_RFT_TOLERANCE:g}, the size of 1/ln(10); a disagreement here measures RFT, "
+                        "the hinge gap and the arm interaction together.",))
+
+
+def scallop_angles(settings: Settings, theta0s_deg=(15.0, 28.52, 45.0), lam: float = 10.0,
+                   eps: float = 0.1) -> Table:
+    """``d<W>/dRe_p`` against theta0 at fixed lambda (eq 5.6: maximum of f at 28.52 deg).
+    The BEM maximiser is the vertex of the parabola through the largest BEM point and
+    its two neighbours, reported only when that point is interior to the sweep."""
+    rows = []
+    for deg in theta0s_deg:
+        theta0 = np.radians(deg)
+        case = builtins.scallop(eps, theta0, lam, RE_P, elements_per_arm=settings.capsule_elements)
+        bem, _, detail = _run(case, settings)
+        rows.append(Row(f"theta0={deg:g} deg", None, bem,
+                        printed=ref_scallop.dimensional(ref_scallop.printed(theta0, eps, lam), 1.0, lam),
+                        corrected=ref_scallop.dimensional(ref_scallop.corrected(theta0, eps, lam), 1.0, lam),
+                        reduced=ref_scallop.dimensional(ref_scallop.first_order_slope(theta0, eps, lam), 1.0, lam),
+                        detail=detail))
+    best = int(np.argmax([r.bem for r in rows]))
+    if 0 < best < len(rows) - 1:
+        x = np.array(theta0s_deg[best - 1:best + 2], float)
+        c2, c1, _ = np.polyfit(x, [r.bem for r in rows[best - 1:best + 2]], 2)
+        note = (f"BEM maximiser (parabola through the largest point and its neighbours): "
+                f"{-c1 / (2 * c2):.2f} deg; eq 5.6: {np.degrees(ref_scallop.theta_max_printed()):.2f} deg")
+    else:
+        note = (f"**the BEM maximum over the sampled angles is at the edge, theta0 = "
+                f"{theta0s_deg[best]:g} deg**: no interior maximum to compare with eq 5.6's "
+                f"{np.degrees(ref_scallop.theta_max_printed()):.2f} deg (the default hinge gap grows "
+                "as theta0 shrinks, which RFT does not model)")
+    return Table("scallop-angles", f"Scallop against theta0, lambda = {lam:g}, eps = {eps:g} (eq 5.6)",
+                 "d<W>/dRe_p, a = omega = 1", tuple(rows), tolerance=_RFT_TOLERANCE,
+                 notes=(note, "tolerance as in the scallop table (RFT is O(1/ln lambda))."))
+
+
+def rigid_references(settings: Settings) -> Table:
+    """Towed rigid bodies against exact resistance: sphere (Stokes), prolate spheroid
+    2:1 (Chwang & Wu), triaxial ellipsoid 1:2:3 (Oberbeck/Jeffery), two spheres b = 2a at
+    centre distance 5a (Jeffrey & Onishi)."""
+    rows = []
+    sphere = solve_towed(meshes.sphere(1.0, settings.subdivisions), center=np.zeros(3))
+    exact = references.sphere_resistance(1.0)
+    rows += [Row(f"sphere {lab}", None, sphere.resistance[i, i], corrected=exact[i, i],
+                 detail=f"{sphere.surface.n_elements} el") for i, lab in ((0, "R_UU"), (3, "R_OO"))]
+    elements = 20 * 4**settings.subdivisions * 2
+    for axes, ref, name in (((1.0, 1.0, 2.0), references.spheroid_resistance(2.0, 1.0), "prolate 1:1:2"),
+                            ((1.0, 2.0, 3.0), references.ellipsoid_resistance((1.0, 2.0, 3.0)), "ellipsoid 1:2:3")):
+        sol = solve_towed(meshes.ellipsoid(axes, elements=elements), center=np.zeros(3))
+        rows += [Row(f"{name} R[{i},{i}]", None, sol.resistance[i, i], corrected=ref[i, i],
+                     detail=f"{sol.surface.n_elements} el") for i in (0, 2, 3, 5)]
+    pair = solve_towed(meshes.two_spheres_line(1.0, 2.0, 5.0, settings.subdivisions))
+    jo = references.two_sphere_resistance(1.0, 2.0, 5.0)
+    rows += [Row(f"two spheres b=2a, d=5a, grand R[{i},{j}]", None, pair.grand_resistance[i, j],
+                 corrected=jo[i, j], detail=f"{pair.surface.n_elements} el")
+             for i, j in ((2, 2), (2, 8), (0, 0), (5, 5))]
+    return Table("rigid", "Rigid bodies against exact resistance", "resistance entries, mu = 1",
+                 tuple(rows), tolerance=_RIGID_TOLERANCE,
+                 notes=("corrected = the exact reference (validation/references.py); tolerance "
+                        f"{_RIGID_TOLERANCE:g}: tests/test_towed.py measures 5.2e-4 for two spheres at "
+                        "320 elements each and order ~3 convergence.",))
+
+
+def linear_range(settings: Settings, re_ps=(0.01, 0.1, 1.0, 10.0), eps: float = 0.1,
+                 beta: float = 2.0) -> tuple[np.ndarray, np.ndarray, float]:
+    """``<W>`` of two spheres against Re_p (finite-Re_p periodic state) and the first-order
+    slope: (re_ps (k,), net velocities (k,), slope).  With a cache every Re_p reuses the
+    same towed solves (the geometry does not depend on Re_p)."""
+    nets, slope = [], None
+    for re_p in re_ps:
+        case = builtins.two_spheres(beta, eps, 1.0, re_p, subdivisions=settings.subdivisions)
+        s, result, _ = _run(case, settings)
+        nets.append(float(result.net_velocity[2]))
+        slope = s if slope is None else slope
+    return np.asarray(re_ps, float), np.array(nets), float(slope)
+
+
+_RIGID_TOLERANCE = 1e-3
+_RFT_TOLERANCE = 0.4
+# Zero net motion: the residual transient of the finite-Re_p integration, relative to
+# the stroke amplitude; dynamics integrates to the periodic state to ~1e-8.
+_ZERO_TOLERANCE = 1e-6
+
+CASES = {"rigid": rigid_references, "squirmer": squirmer, "two-spheres": two_spheres,
+         "rotator": rotator, "deforming-sphere": deforming_sphere, "deformed-drag": deformed_drag,
+         "scallop": scallop, "scallop-angles": scallop_angles}
