@@ -263,9 +263,10 @@ class Swimmer:
                progress: bool = False) -> SampledSwimmer:
         """Solve the towed problem on K = ``samples`` equispaced shapes of one period.
 
-        workers : processes for the towed solves (default: the number of
-            free cores, one thread each; 1 solves in this process with all
-            threads).
+        workers : processes for the towed solves (default: one per core
+            this process may use, each single-threaded; measured 1.25x
+            faster than one process with two threads on two cores; 1 solves
+            in this process with all threads).
         cache_dir : if given, each distinct shape's resistance and tractions
             are stored there (``<hash>.npz``) and reused by later runs: an
             interrupted run resumes without recomputing.
@@ -331,9 +332,8 @@ def _single_thread_worker() -> None:
 
 
 def free_cores() -> int:
-    """Cores not busy now: the cores available minus the 1-minute load average."""
-    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1
-    return max(1, int(round(cores - os.getloadavg()[0])))
+    """Cores this process may run on (its CPU affinity)."""
+    return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1
 
 
 def _solve_shapes(surfaces: dict, viscosity: float, workers: int | None, cache_dir, progress: bool) -> dict:
