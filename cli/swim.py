@@ -308,7 +308,7 @@ def _table(result: SwimResult, spec: SwimSpec, swimmer: Swimmer, builtin: Builti
     towed = _towed_seconds(result)
     solved = sum(r.solved for r in sampled.records)
     overlap = "; parallel solves overlap" if towed > result.seconds else ""
-    lines.append(f"timing: total {result.seconds:.2f} s; towed solves {towed:.2f} s summed over {solved} "
-                 f"solves ({100 * towed / result.seconds:.0f} %{overlap}); rest "
-                 f"{max(result.seconds - towed, 0.0):.2f} s")
+    lines.append(f"timing: total {result.seconds:.2f} s: sampling {sampled.seconds:.2f} s (towed solves "
+                 f"{towed:.2f} s summed over {solved} solves{overlap}), dynamics and the rest "
+                 f"{result.seconds - sampled.seconds:.2f} s")
     return "\n".join(lines)
