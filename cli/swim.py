@@ -71,7 +71,7 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
     inertia.add_argument("--Re-p", dest="re_p", type=float, metavar="X",
                          help="Re_p = rho_p a^2 omega / mu (default 0.01 for a built-in)")
     p.add_argument("--samples", type=int, metavar="K", help=f"time samples per period (default {DEFAULT_SAMPLES})")
-    p.add_argument("--workers", type=int, metavar="N", help="processes for the towed solves (default: free cores)")
+    p.add_argument("--workers", type=int, metavar="N", help="processes for the towed solves (default: one per core)")
     p.add_argument("--cache", metavar="DIR", help="store and reuse each shape's towed solution in DIR")
     p.add_argument("--quiet", action="store_true", help="no progress bar or status on stderr")
     p.add_argument("--json", action="store_true", help="print one JSON object")
