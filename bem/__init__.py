@@ -3,6 +3,9 @@
 Library entry points (DESIGN section 6):
 
 * :func:`resistance` - resistance matrix and tractions of rigid bodies.
+* :class:`Swimmer` (with :class:`RigidPart`, :class:`DeformingPart`) and
+  ``swimmer.net_velocity(samples)`` - how a deforming dense body moves
+  (:mod:`bem.swim`); the paper's swimmers are in :mod:`bem.builtins`.
 """
 from __future__ import annotations
 
@@ -16,6 +19,8 @@ import trimesh
 
 from bem.geometry import Surface
 from bem.mesh_io import LoadedSurface, MeshError, load_surface
+from bem.swim import SwimResult, swim
+from bem.swimmer import DeformingPart, RigidPart, Swimmer
 from bem.towed import TowedSolution, solve_towed
 
 MeshLike = Union[str, os.PathLike, trimesh.Trimesh, meshio.Mesh, tuple, Surface]
@@ -52,4 +57,5 @@ def resistance(mesh: MeshLike, viscosity: float = 1.0, center: np.ndarray | None
     return solve_towed(surface, viscosity=viscosity, center=center, method=method)
 
 
-__all__ = ["resistance", "Surface", "TowedSolution", "MeshError", "LoadedSurface", "load_surface"]
+__all__ = ["resistance", "Surface", "TowedSolution", "MeshError", "LoadedSurface", "load_surface",
+           "Swimmer", "RigidPart", "DeformingPart", "SwimResult", "swim"]

@@ -109,23 +109,38 @@ def rotator(beta: float = 2.0, eps: float = 0.1, amplitude: float = 1.0, theta0:
     return Builtin("rotator", swimmer, 5, slope, "ERRATA eq 4.8/4.9 <Omega> (point forces)")
 
 
+def scallop_gap(smallest_theta: float, clearance: float = 1.0, radius: float = 1.0) -> float:
+    """Hinge gap that leaves ``clearance`` between the scallop arms at half-angle ``smallest_theta``.
+
+    Inverse of :func:`meshes.scallop_clearance`, ``2 (gap/2 + a) sin theta - 2 a = clearance``:
+    ``gap = 2 ((a + clearance/2) / sin theta - a)`` (same length unit as ``radius``).
+    A stroke whose smallest half-angle is ``smallest_theta`` keeps at least ``clearance``.
+    """
+    if not 0.0 < smallest_theta < np.pi / 2:
+        raise ValueError(f"scallop: smallest half-angle must be in (0, 90) deg, got {np.degrees(smallest_theta):.4g}")
+    if not clearance > 0:
+        raise ValueError(f"scallop: clearance must be > 0, got {clearance}")
+    return 2.0 * ((radius + clearance / 2) / np.sin(smallest_theta) - radius)
+
+
 def scallop(eps: float = 0.1, theta0: float = np.radians(28.52), lam: float = 10.0, re_p: float = 0.01,
             radius: float = 1.0, frequency: float = 1.0, viscosity: float = 1.0, gap: float | None = None,
             elements_per_arm: int = 1200) -> Builtin:
     """Two capsules (radius a, tip-to-tip length ``L = lam a``) hinged at P with opening
     half-angle ``theta = theta0 + eps sin(omega t)`` (paper sec 3.3), axes along
     ``(+-sin theta, 0, -cos theta)``.  The hinge is left open by ``gap`` (each near tip at
-    gap/2 from P; default: one radius of clearance at the smallest angle), so the arms never
-    touch.  Only ``U_z`` is free (positive: the hinge leads).  The asymptotic slope is the
+    gap/2 from P; default: one radius of clearance at the smallest angle, :func:`scallop_gap`),
+    so the arms never touch.  The default grows as theta0 - eps shrinks: a sweep over theta0
+    must pass one fixed ``gap``.  Only ``U_z`` is free (positive: the hinge leads).  The asymptotic slope is the
     paper's resistive-force result (ERRATA eq 5.5), which neglects arm interactions and the hinge."""
     a = radius
     length = lam * a
     smallest = theta0 - eps
-    if not 0 < smallest and theta0 + eps < np.pi / 2:
+    if not (0 < smallest and theta0 + eps < np.pi / 2):
         raise ValueError(f"scallop: theta0 +- eps must stay in (0, 90) deg, got {np.degrees(theta0):.4g} +- "
                          f"{np.degrees(eps):.4g}")
     if gap is None:
-        gap = 2.0 * (1.5 * a / np.sin(smallest) - a)
+        gap = scallop_gap(smallest, a, a)
     arm = meshes.capsule(a, length, elements_per_arm, center=(0.0, 0.0, -(gap / 2 + length / 2)))
     mirror = meshes.swimmers.mirrored_x(arm)
 
