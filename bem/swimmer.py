@@ -48,7 +48,7 @@ from pathlib import Path
 import numpy as np
 
 from bem.dynamics import PeriodSamples
-from bem.geometry import Surface, concatenate, sample as sample_surface, shape_functions
+from bem.geometry import Surface, SurfaceSamples, concatenate, sample as sample_surface, shape_functions
 from bem.mass import mass_properties
 from bem.quadrature import gauss_triangle
 from bem.towed import solve_towed
@@ -283,11 +283,12 @@ class Swimmer:
         solutions = _solve_shapes({k: shapes[first_of[k]].surface for k in distinct}, self.viscosity,
                                   workers, cache_dir, progress)
         mass = [mass_properties(s.surface, self.density) for s in shapes]
-        thrust = np.array([_thrust(self, s, float(t), solutions[k][1]) for s, t, k in zip(shapes, times, keys)])
+        motion = [_surface_motion(s) for s in shapes]
+        thrust = np.array([_thrust(self, m, float(t), solutions[k][1]) for m, t, k in zip(motion, times, keys)])
         resistance = np.array([solutions[k][0] for k in keys])
         centroid = np.array([m.centroid for m in mass])
         inertia = np.array([m.inertia for m in mass])
-        internal = np.array([_internal_momentum(self, s, m) for s, m in zip(shapes, mass)])
+        internal = np.array([_internal_momentum(self, s, mo, m) for s, mo, m in zip(shapes, motion, mass)])
         e = np.eye(6)[:, self.free]
         total_mass = mass[0].mass
         period_samples = PeriodSamples(self.period, resistance, thrust, total_mass, centroid, inertia,
@@ -306,7 +307,7 @@ class Swimmer:
                                         info["seconds"] if solved else 0.0,
                                         info["assembly"] if solved else 0.0,
                                         info["solve"] if solved else 0.0, info["asymmetry"]))
-        mismatch = _centroid_rate_mismatch(shapes, mass, self.period)
+        mismatch = _centroid_rate_mismatch(motion, mass, self.period)
         return SampledSwimmer(period_samples, tuple(records), len(distinct), volume_change, mismatch,
                               time.perf_counter() - start)
 
@@ -413,13 +414,29 @@ def _save(path: Path, result: tuple) -> None:
 
 
 _RULE = gauss_triangle(8)
+_RULE_SHAPE = shape_functions(_RULE.s, _RULE.t)  # (q, 6)
 
 
-def _deformation_velocity(swimmer: Swimmer, shape: Shape, t: float):
-    """u' at the degree-8 rule points of every element, with the samples: (points, weights, normals, u')."""
-    smp = sample_surface(shape.surface, _RULE)
-    n = shape_functions(_RULE.s, _RULE.t)  # (q, 6)
-    u = np.einsum("qk,mkd->mqd", n, shape.node_velocity[shape.surface.elements])
+@dataclass(frozen=True)
+class _SurfaceMotion:
+    """A shape's degree-8 rule samples and its shape velocity (no slip) there, (m, q, 3)."""
+
+    samples: SurfaceSamples
+    velocity: np.ndarray
+
+
+def _surface_motion(shape: Shape) -> _SurfaceMotion:
+    velocity = np.einsum("qk,mkd->mqd", _RULE_SHAPE, shape.node_velocity[shape.surface.elements])
+    return _SurfaceMotion(sample_surface(shape.surface, _RULE), velocity)
+
+
+def _thrust(swimmer: Swimmer, motion: _SurfaceMotion, t: float, traction: np.ndarray) -> np.ndarray:
+    """``F_d = int T^T u' dS`` with the element-constant tractions ``T`` (N, 3, 6).
+
+    u' is the shape velocity plus each part's tangential slip.
+    """
+    smp = motion.samples
+    u = motion.velocity.copy()
     offset = 0
     for part in swimmer.parts:
         m = len(part.elements)
@@ -430,21 +447,25 @@ def _deformation_velocity(swimmer: Swimmer, shape: Shape, t: float):
             slip -= np.einsum("pd,pd->p", slip, nrm)[:, None] * nrm  # tangential by definition
             u[offset:offset + m] += slip.reshape(m, -1, 3)
         offset += m
-    return smp, u
-
-
-def _thrust(swimmer: Swimmer, shape: Shape, t: float, traction: np.ndarray) -> np.ndarray:
-    """``F_d = int T^T u' dS`` with the element-constant tractions ``T`` (N, 3, 6)."""
-    smp, u = _deformation_velocity(swimmer, shape, t)
     integral = np.einsum("mq,mqd->md", smp.weights, u)  # int_E u' dS per element
     return np.einsum("mdc,md->c", traction, integral)
 
 
-def _internal_momentum(swimmer: Swimmer, shape: Shape, mass) -> np.ndarray:
-    """H' about the centre of mass: exact for rigid parts, affine interior model for deforming ones."""
+_LEVI_CIVITA = np.zeros((3, 3, 3))
+_LEVI_CIVITA[0, 1, 2] = _LEVI_CIVITA[1, 2, 0] = _LEVI_CIVITA[2, 0, 1] = 1.0
+_LEVI_CIVITA[0, 2, 1] = _LEVI_CIVITA[2, 1, 0] = _LEVI_CIVITA[1, 0, 2] = -1.0
+
+
+def _internal_momentum(swimmer: Swimmer, shape: Shape, motion: _SurfaceMotion, mass) -> np.ndarray:
+    """H' about the centre of mass: exact for rigid parts, affine interior model for deforming ones.
+
+    Slip moves no mass and is left out.  For a deforming body b the fit
+    ``u' ~ a + B (x - x_b)`` (area-weighted least squares over its surface)
+    gives ``H'_b = m_b (x_b - x_G) x a + eps_ijk B_kl J_jl``, J its second
+    moment about its centroid.
+    """
     surface = shape.surface
     h = np.zeros(3)
-    smp = None
     for b in range(surface.n_bodies):
         part = shape.part_of_body[b]
         mb = swimmer.density * mass.body_volume[b]
@@ -456,35 +477,26 @@ def _internal_momentum(swimmer: Swimmer, shape: Shape, mass) -> np.ndarray:
             inertia_b = np.trace(j) * np.eye(3) - j
             h += mb * np.cross(arm, velocity) + inertia_b @ omega
             continue
-        if smp is None:
-            smp = sample_surface(surface, _RULE)
-            n = shape_functions(_RULE.s, _RULE.t)
-            u = np.einsum("qk,mkd->mqd", n, shape.node_velocity[surface.elements])
         on = surface.body == b
-        x = smp.points[on].reshape(-1, 3) - mass.body_centroid[b]
-        w = np.sqrt(smp.weights[on].reshape(-1))
+        x = motion.samples.points[on].reshape(-1, 3) - mass.body_centroid[b]
+        w = np.sqrt(motion.samples.weights[on].reshape(-1))
         design = np.concatenate([np.ones((x.shape[0], 1)), x], axis=1) * w[:, None]
-        coef, *_ = np.linalg.lstsq(design, u[on].reshape(-1, 3) * w[:, None], rcond=None)
+        coef, *_ = np.linalg.lstsq(design, motion.velocity[on].reshape(-1, 3) * w[:, None], rcond=None)
         a, b_mat = coef[0], coef[1:].T  # u' ~ a + B (x - x_b)
-        eps = np.zeros((3, 3, 3))
-        eps[0, 1, 2] = eps[1, 2, 0] = eps[2, 0, 1] = 1.0
-        eps[0, 2, 1] = eps[2, 1, 0] = eps[1, 0, 2] = -1.0
-        h += mb * np.cross(arm, a) + np.einsum("ijk,kl,jl->i", eps, b_mat, j)
+        h += mb * np.cross(arm, a) + np.einsum("ijk,kl,jl->i", _LEVI_CIVITA, b_mat, j)
     return h
 
 
-def _centroid_rate_mismatch(shapes: list[Shape], mass: list, period: float) -> float:
-    """Spectral derivative of the centroid against Reynolds transport (DESIGN section 3)."""
+def _centroid_rate_mismatch(motion: list[_SurfaceMotion], mass: list, period: float) -> float:
+    """Spectral derivative of the centroid against Reynolds transport ``(1/V) int x (u'.n) dS``."""
     from bem.dynamics import TrigSeries
     centroid = np.array([m.centroid for m in mass])
-    times = period * np.arange(len(shapes)) / len(shapes)
+    times = period * np.arange(len(motion)) / len(motion)
     spectral = TrigSeries.from_samples(centroid, period)(times, derivative=1)
     transport = []
-    for s, m in zip(shapes, mass):
-        smp = sample_surface(s.surface, _RULE)
-        n = shape_functions(_RULE.s, _RULE.t)
-        u = np.einsum("qk,mkd->mqd", n, s.node_velocity[s.surface.elements])
-        flux = np.einsum("mqd,mqd->mq", u, smp.normals) * smp.weights
+    for mo, m in zip(motion, mass):
+        smp = mo.samples
+        flux = np.einsum("mqd,mqd->mq", mo.velocity, smp.normals) * smp.weights
         transport.append(np.einsum("mq,mqd->d", flux, smp.points) / m.volume)
     transport = np.array(transport)
     scale = np.abs(transport).max()

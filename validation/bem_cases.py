@@ -38,7 +38,8 @@ class Settings:
 
     subdivisions : icosphere level of each sphere (``20 * 4**s`` elements).
     samples : shapes per period.
-    capsule_elements : elements per scallop arm.
+    capsule_elements : elements per scallop arm at lambda = 10 (:func:`capsule_elements`
+        scales it with the arm area for other lambda).
     cache_dir : where towed solves are stored (None: not stored).
     progress : progress bars on stderr.
     workers : processes for deforming swimmers (1: this process).
@@ -222,62 +223,132 @@ def squirmer(settings: Settings, re_ps=(0.01, 1.0), slip: float = 0.1) -> Table:
                         "error is the transient left by the finite-Re_p integration.",))
 
 
-def scallop(settings: Settings, lams=(10.0, 20.0), theta0_deg: float = 28.52, eps: float = 0.1) -> Table:
+SCALLOP_EPS = 0.1
+"""Stroke amplitude of every scallop run (radians)."""
+SCALLOP_SMALLEST_THETA0_DEG = 20.0
+"""Smallest theta0 of the angle sweep: below it one fixed gap would exceed the arm length
+(the arms need ``gap > 2a (1/sin(theta0 - eps) - 1)``, 10.4 a at 15 deg)."""
+SCALLOP_GAP = builtins.scallop_gap(np.radians(SCALLOP_SMALLEST_THETA0_DEG) - SCALLOP_EPS, clearance=0.5)
+"""The one hinge gap (units of a) of the lambda and theta0 sweeps: clearance a/2 between
+the arms at the smallest half-angle of the theta0 sweep, 20 deg - eps (8.14 a)."""
+
+
+def capsule_elements(settings: Settings, lam: float) -> int:
+    """Elements per arm: ``settings.capsule_elements`` at lambda = 10, scaled with the arm
+    area ``2 pi a L`` (proportional to lambda) so that the element size stays the same."""
+    return int(round(settings.capsule_elements * lam / 10.0))
+
+
+def _scallop_row(settings: Settings, label: str, theta0: float, lam: float, eps: float,
+                 gap: float) -> Row:
+    """One scallop run as a row: BEM against eq 5.5 (printed), ERRATA, eq 5.3 (reduced)."""
+    case = builtins.scallop(eps, theta0, lam, RE_P, gap=gap, elements_per_arm=capsule_elements(settings, lam))
+    bem, _, detail = _run(case, settings)
+
+    def dim(w1):
+        return ref_scallop.dimensional(w1, 1.0, lam)
+
+    corrected = dim(ref_scallop.corrected(theta0, eps, lam))
+    return Row(label, None, bem, printed=dim(ref_scallop.printed(theta0, eps, lam)), corrected=corrected,
+               reduced=dim(ref_scallop.first_order_slope(theta0, eps, lam)),
+               detail=f"{detail}, gap {gap:.3g} a, ratio BEM/RFT {bem / corrected:.3f}")
+
+
+def _ratios(rows) -> np.ndarray:
+    """BEM / ERRATA eq 5.5 of each row."""
+    return np.array([r.bem / r.corrected for r in rows])
+
+
+def scallop(settings: Settings, lams=(10.0, 20.0, 40.0), theta0_deg: float = 28.52,
+            eps: float = SCALLOP_EPS, gap: float = SCALLOP_GAP) -> Table:
     """Eq 5.5/5.6: ``d<W>/dRe_p`` of the two-capsule scallop against resistive-force
-    theory (printed: eq 5.5, factor 2 off; corrected: ERRATA; reduced: eq 5.3).
-    RFT neglects the arm interaction and the hinge and is good to O(1/ln lambda):
-    the table states the ratio BEM/RFT and its trend with ln(lambda) rather than a
-    pass at a tolerance."""
+    theory (printed: eq 5.5, factor 2 off; corrected: ERRATA; reduced: eq 5.3) for
+    several lambda at one hinge gap.
+
+    RFT neglects the arm interaction and the hinge and is good to O(1/ln lambda): the
+    table states the ratio BEM/RFT, the least-squares ``c`` of ``ratio = 1 + c / ln(lambda)``
+    and ``(ratio - 1) ln(lambda)`` per point (constant if that law holds), rather than a
+    pass at a tolerance.  Mesh check: lambda[0] again with half the elements per arm."""
     theta0 = np.radians(theta0_deg)
-    rows = []
-    for lam in lams:
-        case = builtins.scallop(eps, theta0, lam, RE_P, elements_per_arm=settings.capsule_elements)
-        bem, _, detail = _run(case, settings)
-
-        def dim(w1, lam=lam):
-            return ref_scallop.dimensional(w1, 1.0, lam)
-
-        rows.append(Row(f"lambda={lam:g}", None, bem, printed=dim(ref_scallop.printed(theta0, eps, lam)),
-                        corrected=dim(ref_scallop.corrected(theta0, eps, lam)),
-                        reduced=dim(ref_scallop.first_order_slope(theta0, eps, lam)),
-                        detail=detail + f", ratio BEM/RFT {bem / dim(ref_scallop.corrected(theta0, eps, lam)):.3g}"))
-    return Table("scallop", f"Scallop, theta0 = {theta0_deg:g} deg, eps = {eps:g} (eq 5.5, 5.6)",
-                 "d<W>/dRe_p, a = omega = 1 (positive: the hinge leads)", tuple(rows),
+    rows = [_scallop_row(settings, f"lambda={lam:g}", theta0, lam, eps, gap) for lam in lams]
+    ratios = _ratios(rows)
+    x = 1.0 / np.log(np.asarray(lams, float))
+    c = float(np.sum(x * (ratios - 1)) / np.sum(x * x))
+    misfit = float(np.max(np.abs(1 + c * x - ratios)))
+    coarse = replace(settings, capsule_elements=settings.capsule_elements // 2, progress=False)
+    half = _scallop_row(coarse, "", theta0, lams[0], eps, gap).bem
+    return Table("scallop", f"Scallop, theta0 = {theta0_deg:g} deg, eps = {eps:g}, gap = {gap:.3g} a "
+                 "(eq 5.5, 5.6)", "d<W>/dRe_p, a = omega = 1 (positive: the hinge leads)", tuple(rows),
                  tolerance=_RFT_TOLERANCE,
-                 notes=("RFT is an O(1/ln lambda) approximation: the tolerance is "
+                 notes=("ratio BEM/RFT (ERRATA eq 5.5): " + ", ".join(
+                            f"{r:.3f} at lambda = {lam:g} (gap/L = {gap / lam:.2f})" for lam, r in zip(lams, ratios)),
+                        f"fit ratio = 1 + c / ln(lambda): c = {c:.3f} (largest misfit {misfit:.3f}); "
+                        "(ratio - 1) ln(lambda) per lambda: "
+                        + ", ".join(f"{(r - 1) / xi:.3f}" for r, xi in zip(ratios, x))
+                        + " (a constant would confirm the 1/ln(lambda) law; the fixed gap also "
+                          "shrinks relative to L as lambda grows, see the scallop-gap table).",
+                        f"mesh check: lambda = {lams[0]:g} with {capsule_elements(coarse, lams[0])} instead of "
+                        f"{capsule_elements(settings, lams[0])} elements per arm changes the BEM value by "
+                        f"{abs(half / rows[0].bem - 1):.2g} (relative).",
+                        "RFT is an O(1/ln lambda) approximation: the tolerance is "
                         f"{_RFT_TOLERANCE:g}, the size of 1/ln(10); a disagreement here measures RFT, "
-                        "the hinge gap and the arm interaction together.",))
+                        "the hinge gap and the arm interaction together."))
 
 
-def scallop_angles(settings: Settings, theta0s_deg=(15.0, 28.52, 45.0), lam: float = 10.0,
-                   eps: float = 0.1) -> Table:
-    """``d<W>/dRe_p`` against theta0 at fixed lambda (eq 5.6: maximum of f at 28.52 deg).
-    The BEM maximiser is the vertex of the parabola through the largest BEM point and
-    its two neighbours, reported only when that point is interior to the sweep."""
-    rows = []
-    for deg in theta0s_deg:
-        theta0 = np.radians(deg)
-        case = builtins.scallop(eps, theta0, lam, RE_P, elements_per_arm=settings.capsule_elements)
-        bem, _, detail = _run(case, settings)
-        rows.append(Row(f"theta0={deg:g} deg", None, bem,
-                        printed=ref_scallop.dimensional(ref_scallop.printed(theta0, eps, lam), 1.0, lam),
-                        corrected=ref_scallop.dimensional(ref_scallop.corrected(theta0, eps, lam), 1.0, lam),
-                        reduced=ref_scallop.dimensional(ref_scallop.first_order_slope(theta0, eps, lam), 1.0, lam),
-                        detail=detail))
-    best = int(np.argmax([r.bem for r in rows]))
-    if 0 < best < len(rows) - 1:
-        x = np.array(theta0s_deg[best - 1:best + 2], float)
-        c2, c1, _ = np.polyfit(x, [r.bem for r in rows[best - 1:best + 2]], 2)
-        note = (f"BEM maximiser (parabola through the largest point and its neighbours): "
-                f"{-c1 / (2 * c2):.2f} deg; eq 5.6: {np.degrees(ref_scallop.theta_max_printed()):.2f} deg")
+def scallop_gaps(settings: Settings, gaps=(4.0, 6.0, SCALLOP_GAP), theta0_deg: float = 28.52,
+                 lam: float = 10.0, eps: float = SCALLOP_EPS) -> Table:
+    """The hinge gap's effect: ``d<W>/dRe_p`` at fixed theta0 and lambda for several gaps,
+    with the least-squares line ``ratio = r0 + s gap/L`` (RFT has no gap: r0 is the ratio
+    extrapolated to a closed hinge, outside the range the arms allow)."""
+    theta0 = np.radians(theta0_deg)
+    rows = [_scallop_row(settings, f"gap={g:.3g}a", theta0, lam, eps, g) for g in gaps]
+    ratios = _ratios(rows)
+    slope, r0 = np.polyfit(np.asarray(gaps, float) / lam, ratios, 1)
+    touching = 2.0 * (1.0 / np.sin(theta0 - eps) - 1.0)
+    return Table("scallop-gap", f"Scallop against the hinge gap, theta0 = {theta0_deg:g} deg, "
+                 f"lambda = {lam:g}, eps = {eps:g}", "d<W>/dRe_p, a = omega = 1", tuple(rows),
+                 tolerance=_RFT_TOLERANCE,
+                 notes=("ratio BEM/RFT: " + ", ".join(f"{r:.3f} at gap/L = {g / lam:.3f}"
+                                                      for g, r in zip(gaps, ratios)),
+                        f"least-squares line: ratio = {r0:.3f} + {slope:.3f} gap/L; the arms touch below "
+                        f"gap = {touching:.3g} a (gap/L = {touching / lam:.2f}) at theta0 - eps, so "
+                        f"{r0:.3f} is an extrapolation.",
+                        "tolerance as in the scallop table (RFT is O(1/ln lambda))."))
+
+
+def angle_of_maximum(theta0s_deg, values) -> float | None:
+    """Vertex (deg) of the parabola through the largest value and its two neighbours;
+    None when the largest value is at an end of the sweep (sorted by angle)."""
+    x = np.asarray(theta0s_deg, float)
+    order = np.argsort(x)
+    x, y = x[order], np.asarray(values, float)[order]
+    best = int(np.argmax(y))
+    if not 0 < best < len(x) - 1:
+        return None
+    c2, c1, _ = np.polyfit(x[best - 1:best + 2], y[best - 1:best + 2], 2)
+    return float(-c1 / (2 * c2))
+
+
+def scallop_angles(settings: Settings, theta0s_deg=(20.0, 25.0, 28.52, 32.0, 36.0, 45.0),
+                   lam: float = 10.0, eps: float = SCALLOP_EPS, gap: float = SCALLOP_GAP) -> Table:
+    """``d<W>/dRe_p`` against theta0 at fixed lambda and ONE hinge gap (eq 5.6: f, hence the
+    RFT slope, peaks at 28.52 deg); the BEM maximiser is :func:`angle_of_maximum`."""
+    rows = [_scallop_row(settings, f"theta0={deg:g} deg", np.radians(deg), lam, eps, gap)
+            for deg in theta0s_deg]
+    peak = angle_of_maximum(theta0s_deg, [r.bem for r in rows])
+    paper = np.degrees(ref_scallop.theta_max_printed())
+    if peak is None:
+        best = theta0s_deg[int(np.argmax([r.bem for r in rows]))]
+        note = (f"**the BEM maximum over the sampled angles is at the edge, theta0 = {best:g} deg**: "
+                f"no interior maximum to compare with the paper's {paper:.2f} deg")
     else:
-        note = (f"**the BEM maximum over the sampled angles is at the edge, theta0 = "
-                f"{theta0s_deg[best]:g} deg**: no interior maximum to compare with eq 5.6's "
-                f"{np.degrees(ref_scallop.theta_max_printed()):.2f} deg (the default hinge gap grows "
-                "as theta0 shrinks, which RFT does not model)")
-    return Table("scallop-angles", f"Scallop against theta0, lambda = {lam:g}, eps = {eps:g} (eq 5.6)",
-                 "d<W>/dRe_p, a = omega = 1", tuple(rows), tolerance=_RFT_TOLERANCE,
-                 notes=(note, "tolerance as in the scallop table (RFT is O(1/ln lambda))."))
+        note = (f"BEM position of the maximum (parabola through the largest point and its two "
+                f"neighbours): {peak:.2f} deg; paper (maximum of f, eq 5.6): {paper:.2f} deg")
+    return Table("scallop-angles", f"Scallop against theta0, lambda = {lam:g}, eps = {eps:g}, "
+                 f"gap = {gap:.3g} a (eq 5.6)", "d<W>/dRe_p, a = omega = 1", tuple(rows),
+                 tolerance=_RFT_TOLERANCE,
+                 notes=(note, "ratio BEM/RFT: " + ", ".join(f"{r:.3f}" for r in _ratios(rows)),
+                        "tolerance as in the scallop table (RFT is O(1/ln lambda))."))
 
 
 def rigid_references(settings: Settings) -> Table:
@@ -329,4 +400,4 @@ _ZERO_TOLERANCE = 1e-6
 
 CASES = {"rigid": rigid_references, "squirmer": squirmer, "two-spheres": two_spheres,
          "rotator": rotator, "deforming-sphere": deforming_sphere, "deformed-drag": deformed_drag,
-         "scallop": scallop, "scallop-angles": scallop_angles}
+         "scallop": scallop, "scallop-gap": scallop_gaps, "scallop-angles": scallop_angles}
