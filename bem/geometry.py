@@ -18,6 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from bem import kernels
 from bem.quadrature import TriangleRule, gauss_triangle
 
 
@@ -147,16 +148,14 @@ def sample(surface: Surface, rule: TriangleRule) -> SurfaceSamples:
     ``rule.s, rule.t, rule.w`` are either (q,), the same rule on every
     element, or (m, q), one rule per element.
     """
-    x = surface.element_nodes()
-    s, t, w = (np.broadcast_to(a, (surface.n_elements, a.shape[-1])) for a in (rule.s, rule.t, rule.w))
-    n = shape_functions(s, t)
-    ds, dt = shape_derivatives(s, t)
-    points = np.matmul(n, x)
-    xs = np.matmul(ds, x)
-    xt = np.matmul(dt, x)
-    cross = np.cross(xs, xt)
-    jac = np.linalg.norm(cross, axis=-1)
-    return SurfaceSamples(points, w * jac, cross / jac[..., None])
+    m = surface.n_elements
+    s, t, w = (np.ascontiguousarray(np.broadcast_to(a, (m, a.shape[-1])), dtype=np.float64)
+               for a in (rule.s, rule.t, rule.w))
+    points = np.empty((m, s.shape[1], 3))
+    weights = np.empty((m, s.shape[1]))
+    normals = np.empty((m, s.shape[1], 3))
+    kernels.map_points(np.ascontiguousarray(surface.element_nodes()), s, t, w, points, weights, normals)
+    return SurfaceSamples(points, weights, normals)
 
 
 def metric_factors(surface: Surface, s: float, t: float) -> np.ndarray:

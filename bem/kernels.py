@@ -277,3 +277,25 @@ def single_layer_at(points, density, elem_nodes, far_pts, far_w, centers, radii,
                 velocity[m, 1, c] += g[3] * q0 + g[1] * q1 + g[4] * q2
                 velocity[m, 2, c] += g[5] * q0 + g[4] * q1 + g[2] * q2
                 pressure[m, c] += p[0] * q0 + p[1] * q1 + p[2] * q2
+
+
+@njit(cache=True, parallel=True)
+def map_points(elem_nodes, s, t, w, points, weights, normals):
+    """Isoparametric map at per-element parametric points.
+
+    elem_nodes : (m, 6, 3); s, t, w : (m, q) points and weights on the
+    reference triangle.  Writes ``points`` (m, q, 3), ``weights`` (m, q)
+    ``= w |x_s x x_t|`` and unit ``normals`` (m, q, 3).
+    """
+    for e in prange(elem_nodes.shape[0]):
+        nodes = elem_nodes[e]
+        for q in range(s.shape[1]):
+            x0, x1, x2, j0, j1, j2 = _map(nodes, s[e, q], t[e, q])
+            jac = np.sqrt(j0 * j0 + j1 * j1 + j2 * j2)
+            points[e, q, 0] = x0
+            points[e, q, 1] = x1
+            points[e, q, 2] = x2
+            weights[e, q] = w[e, q] * jac
+            normals[e, q, 0] = j0 / jac
+            normals[e, q, 1] = j1 / jac
+            normals[e, q, 2] = j2 / jac
