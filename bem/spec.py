@@ -7,6 +7,9 @@ user's; nothing is non-dimensionalised)::
 
     time_series = "frames/*.vtu"   # file, glob pattern or folder, relative to the spec's folder
     # or
+    mesh = "body.stl"              # one mesh: rigid bodies fixed in the body frame (no stroke;
+                                   # e.g. sedimentation under gravity)
+    # or
     example = "two-spheres"        # a built-in; its shape parameters in [parameters]
 
     density = 0.05                 # body density rho_p ...
@@ -50,7 +53,8 @@ from pathlib import Path
 import numpy as np
 
 from bem.builtins import BUILTINS, Builtin
-from bem.swimmer import Swimmer
+from bem.mesh_io import load_surface
+from bem.swimmer import RigidPart, Swimmer
 
 DOF_NAMES = ("Ux", "Uy", "Uz", "Ox", "Oy", "Oz")
 DEFAULT_SAMPLES = 32
@@ -62,7 +66,7 @@ EXAMPLE_PARAMETERS = {"beta": "beta", "eps": "eps", "amplitude": "amplitude", "t
 _INTEGER_PARAMETERS = ("subdivisions", "elements_per_arm")
 _POSITIVE_PARAMETERS = ("beta", "eps", "lambda", "radius", "elements_per_arm")
 
-_TOP_KEYS = ("time_series", "example", "parameters", "density", "re_p", "viscosity", "frequency", "period",
+_TOP_KEYS = ("time_series", "mesh", "example", "parameters", "density", "re_p", "viscosity", "frequency", "period",
              "samples", "gravity", "reference_point", "free", "length")
 _TIME_SERIES_ONLY = ("reference_point", "free", "length")
 
@@ -75,12 +79,13 @@ class SpecError(ValueError):
 class SwimSpec:
     """A swim job: the swimmer's source, its fluid and the time sampling.
 
-    Exactly one of ``time_series`` and ``example`` is set; at most one of
+    Exactly one of ``time_series``, ``mesh`` and ``example`` is set; at most one of
     ``density`` and ``re_p``; ``frequency`` is the radian frequency omega
     (None: the built-in's default, required for a time series).
 
     source : where the spec came from (a file path or ``"command line"``), for messages.
     time_series : absolute path, glob pattern or folder of the frames.
+    mesh : absolute path of a single mesh of rigid bodies.
     example : name in :data:`bem.builtins.BUILTINS`; parameters : its shape
         parameters by the paper's names (theta0 in degrees).
     reference_point : (3,) P; free : (6,) bool over ``DOF_NAMES``;
@@ -89,6 +94,7 @@ class SwimSpec:
 
     source: str
     time_series: str | None = None
+    mesh: str | None = None
     example: str | None = None
     parameters: dict = field(default_factory=dict)
     density: float | None = None
@@ -106,6 +112,8 @@ class SwimSpec:
         if self.example is not None:
             values = {**_defaults(self.example), **self.parameters}
             return f"{self.example} ({', '.join(f'{k} = {v:.6g}' for k, v in values.items())})"
+        if self.mesh is not None:
+            return f"rigid bodies {self.mesh}"
         return f"time series {self.time_series}"
 
 
@@ -190,10 +198,12 @@ def load_spec(path: str | Path) -> SwimSpec:
             raise fail(b, f"conflicts with '{a}': give one of the two")
 
     exclusive("time_series", "example")
+    exclusive("time_series", "mesh")
+    exclusive("mesh", "example")
     exclusive("density", "re_p")
     exclusive("frequency", "period")
-    if "time_series" not in data and "example" not in data:
-        raise SpecError(f"{where}: missing required key 'time_series' (frames of one period) "
+    if "time_series" not in data and "example" not in data and "mesh" not in data:
+        raise SpecError(f"{where}: missing required key 'time_series' (frames of one period), 'mesh' "
                         f"or 'example' (one of {', '.join(BUILTINS)})")
 
     density, re_p = number("density"), number("re_p")
@@ -227,9 +237,13 @@ def load_spec(path: str | Path) -> SwimSpec:
 
     if "parameters" in data:
         raise fail("parameters", "applies to example specs only; a time series has no shape parameters")
-    series = data["time_series"]
+    key = "time_series" if "time_series" in data else "mesh"
+    series = data[key]
     if not isinstance(series, str) or not series:
-        raise fail("time_series", f"must be a path, glob pattern or folder (a string), got {series!r}")
+        raise fail(key, f"must be a path{', glob pattern or folder' if key == 'time_series' else ''} "
+                        f"(a string), got {series!r}")
+    if key == "mesh" and frequency is None:
+        common["frequency"] = frequency = 1.0  # no stroke: the period only sets the sampling
     if frequency is None:
         raise SpecError(f"{where}: missing required key 'period' (or 'frequency', omega = 2 pi / period) "
                         "for a time series")
@@ -239,7 +253,8 @@ def load_spec(path: str | Path) -> SwimSpec:
     if (not isinstance(free, list) or not free or any(name not in DOF_NAMES for name in free)
             or len(set(free)) != len(free)):
         raise fail("free", f"must be a list of distinct names from {' '.join(DOF_NAMES)}, got {free!r}")
-    return SwimSpec(time_series=str(path.parent / series), reference_point=vector("reference_point", (0.0,) * 3),
+    source = {key: str(path.parent / series)}
+    return SwimSpec(**source, reference_point=vector("reference_point", (0.0,) * 3),
                     free=tuple(name in free for name in DOF_NAMES), length=number("length"), **common)
 
 
@@ -273,6 +288,15 @@ def build_swimmer(spec: SwimSpec) -> tuple[Swimmer, Builtin | None]:
         swimmer = replace(swimmer, gravity=np.array(spec.gravity))
         return swimmer, replace(builtin, swimmer=swimmer)
 
+    if spec.mesh is not None:
+        try:
+            surface = load_surface(spec.mesh).surface.translated(-np.array(spec.reference_point))
+            swimmer = Swimmer((RigidPart(surface),), 2.0 * math.pi / spec.frequency,
+                              0.0 if spec.density is None else spec.density, viscosity=spec.viscosity,
+                              free=np.array(spec.free), gravity=np.array(spec.gravity), length=spec.length)
+        except (ValueError, OSError) as error:
+            raise SpecError(f"{spec.source}: mesh {spec.mesh}: {error}") from None
+        return (swimmer.with_re_p(spec.re_p) if spec.re_p is not None else swimmer), None
     try:
         from bem import timeseries
     except ImportError:

@@ -185,3 +185,18 @@ def test_bad_options_one_line_error_exit_2(capsys, tmp_path, argv, phrase) -> No
     lines = err.strip().splitlines()
     assert len(lines) == 1 and phrase in lines[0], err
     assert not csv.exists()
+
+
+def test_mesh_spec_sediments_at_stokes_velocity(tmp_path, capsys):
+    """A spec naming one mesh: rigid bodies without a stroke; under gravity a sphere must fall at
+    2 rho a^2 g / (9 mu) (320 curved elements: drag 6.6e-5 and volume 1.4e-4 off, measured 7.8e-5)."""
+    import meshes
+    meshes.write(meshes.sphere(1.0, 2), str(tmp_path / "ball.vtu"))
+    spec = tmp_path / "fall.toml"
+    spec.write_text('mesh = "ball.vtu"\ndensity = 2.0\nviscosity = 1.0\ngravity = [0.0, 0.0, -0.5]\n'
+                    'samples = 4\n')
+    code, out, err = run(capsys, str(spec), "--json", "--quiet", "--workers", "1")
+    assert code == 0, err
+    record = json.loads(out)
+    terminal = 2 * 2.0 * 0.5 / 9
+    assert abs(-record["net_velocity"][2] / terminal - 1) < 1e-3
