@@ -5,10 +5,14 @@ form, ERRATA's corrected form and the reduced model (validation/<case>.py):
 one table per case with the relative differences, the observed convergence
 rate in eps and a verdict that states every disagreement.  Without CASE all
 cases run.  ``--quick`` (default) is coarse (320 elements per sphere, 16
-samples per period); ``--full`` is finer (1280 elements, 32 samples) and
-shows progress.  Every towed solve is cached under ``DIR/cache`` (a
-temporary directory without --out): rerunning after an interruption reuses
-them.  ``--out DIR`` writes ``DIR/report.md`` and PNG figures.
+samples per period, 600 elements per scallop arm at lambda = 10): measured
+4 min (237 s) on 2 cores.  ``--full`` is finer (1280 elements per sphere, 32
+samples, 800 elements per arm at lambda = 10, longer sweeps) and shows
+progress: expected about 25-30 min (estimated from measured single runs: 40 s
+per two-spheres point, 27 s per lambda = 40 scallop shape; not run
+end to end).  Every towed solve is cached under ``DIR/cache`` (a temporary
+directory without --out): rerunning after an interruption reuses them.
+``--out DIR`` writes ``DIR/report.md`` and PNG figures.
 """
 from __future__ import annotations
 
@@ -25,18 +29,32 @@ PRESETS = {
     "quick": dict(settings=dict(subdivisions=2, samples=16, capsule_elements=600),
                   sweeps={"two-spheres": dict(epss=(0.1, 0.05, 0.025)), "rotator": dict(epss=(0.1, 0.05)),
                           "deforming-sphere": dict(epss=(0.2, 0.1)), "deformed-drag": dict(epss=(0.3, 0.2, 0.1)),
-                          "squirmer": dict(re_ps=(0.01, 1.0)), "scallop": dict(lams=(10.0, 20.0)),
-                          "scallop-angles": dict(theta0s_deg=(15.0, 28.52, 45.0)), "rigid": {}},
+                          "squirmer": dict(re_ps=(0.01, 1.0)), "scallop": dict(lams=(10.0, 20.0, 40.0)),
+                          "scallop-gap": dict(gaps=(4.0, 6.0, bem_cases.SCALLOP_GAP)),
+                          "scallop-angles": dict(theta0s_deg=(20.0, 25.0, 28.52, 32.0, 36.0, 45.0)),
+                          "rigid": {}},
                   re_ps=(0.01, 0.1, 1.0, 10.0)),
-    "full": dict(settings=dict(subdivisions=3, samples=32, capsule_elements=2000),
+    "full": dict(settings=dict(subdivisions=3, samples=32, capsule_elements=800),
                  sweeps={"two-spheres": dict(epss=(0.2, 0.1, 0.05, 0.025)),
                          "rotator": dict(epss=(0.2, 0.1, 0.05)), "deforming-sphere": dict(epss=(0.3, 0.2, 0.1)),
                          "deformed-drag": dict(epss=(0.3, 0.2, 0.1, 0.05)),
                          "squirmer": dict(re_ps=(0.01, 1.0, 10.0)), "scallop": dict(lams=(10.0, 20.0, 40.0)),
-                         "scallop-angles": dict(theta0s_deg=(10.0, 20.0, 28.52, 37.0, 45.0, 60.0)),
+                         "scallop-gap": dict(gaps=(4.0, 5.0, 6.0, 7.0, bem_cases.SCALLOP_GAP)),
+                         "scallop-angles": dict(theta0s_deg=(20.0, 22.5, 25.0, 27.0, 28.52, 30.0, 32.0,
+                                                             36.0, 45.0, 60.0)),
                          "rigid": {}},
                  re_ps=(0.01, 0.03, 0.1, 0.3, 1.0, 3.0, 10.0)),
 }
+"""Resolutions and sweeps.  ``capsule_elements`` is per arm at lambda = 10 and scales with
+lambda (arm area).  --full uses 800: lambda = 40 then has 6400 elements (19200 unknowns,
+LU, measured 27 s per shape); 1200 would pass the LU limit and one GMRES shape took over 4 min."""
+
+
+def settings(level: str, cache_dir: Path) -> bem_cases.Settings:
+    """The :class:`bem_cases.Settings` of a preset (``"quick"`` or ``"full"``); --full shows progress."""
+    return bem_cases.Settings(**PRESETS[level]["settings"], cache_dir=cache_dir, progress=level == "full")
+
+
 _EXPECTED_POWER = {"two-spheres": 2.0, "rotator": 3.0, "deforming-sphere": 3.0}
 """Power of eps in d<net>/dRe_p: eq 3.8 (eps^2), eq 4.9 (eps^3), eq 6.18 (eps^3)."""
 
@@ -47,8 +65,8 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
     p.add_argument("cases", nargs="*", metavar="CASE",
                    help=f"cases to run (default all): {', '.join(bem_cases.CASES)}")
     level = p.add_mutually_exclusive_group()
-    level.add_argument("--quick", action="store_true", help="coarse run, under 10 minutes (default)")
-    level.add_argument("--full", action="store_true", help="fine run with progress, cached and resumable")
+    level.add_argument("--quick", action="store_true", help="coarse run, about 4 minutes on 2 cores (default)")
+    level.add_argument("--full", action="store_true", help="fine run with progress, cached and resumable; about 25-30 minutes")
     p.add_argument("--out", metavar="DIR", help="write DIR/report.md, figures and the solve cache")
     p.set_defaults(handler=run)
     return p
@@ -60,26 +78,27 @@ def run(args: argparse.Namespace) -> int:
         print(f"bem validate: error: unknown case {', '.join(unknown)}; choose from "
               f"{', '.join(bem_cases.CASES)}", file=sys.stderr)
         return 2
-    preset = PRESETS["full" if args.full else "quick"]
+    level = "full" if args.full else "quick"
+    preset = PRESETS[level]
     names = args.cases or list(bem_cases.CASES)
     out = Path(args.out) if args.out is not None else None
     with tempfile.TemporaryDirectory(prefix="bem-validate-") as scratch:
         cache = (out / "cache") if out is not None else Path(scratch)
-        settings = bem_cases.Settings(**preset["settings"], cache_dir=cache, progress=bool(args.full))
+        run_settings = settings(level, cache)
         start = time.perf_counter()
         tables, pictures = [], []
         for name in names:
             print(f"bem validate: {name} ...", file=sys.stderr, flush=True)
-            table = bem_cases.CASES[name](settings, **preset["sweeps"][name])
+            table = bem_cases.CASES[name](run_settings, **preset["sweeps"][name])
             tables.append(table)
             print(markdown(table), flush=True)
             if out is not None:
-                pictures += _figures(table, settings, preset, out)
+                pictures += _figures(table, run_settings, preset, out)
         seconds = time.perf_counter() - start
-    level = "full" if args.full else "quick"
-    header = (f"`bem validate --{level}`: {settings.subdivisions} icosphere subdivisions "
-              f"({20 * 4**settings.subdivisions} elements per sphere), {settings.samples} samples per "
-              f"period, {settings.capsule_elements} elements per scallop arm; wall time {seconds:.0f} s.")
+    header = (f"`bem validate --{level}`: {run_settings.subdivisions} icosphere subdivisions "
+              f"({20 * 4**run_settings.subdivisions} elements per sphere), {run_settings.samples} samples "
+              f"per period, {run_settings.capsule_elements} elements per scallop arm at lambda = 10 "
+              f"(proportional to lambda); wall time {seconds:.0f} s.")
     if out is not None:
         path = write_report(out, tables, pictures, header)
         print(f"report -> {path}")
@@ -100,7 +119,8 @@ def _figures(table: Table, settings: bem_cases.Settings, preset: dict, out: Path
         return paths
     if name == "scallop-angles":
         sweep = preset["sweeps"][name]["theta0s_deg"]
-        return [figures.scallop_angle(table, sweep, out / "scallop-f.png")]
+        peak = bem_cases.angle_of_maximum(sweep, [r.bem for r in table.rows])
+        return [figures.scallop_angle(table, sweep, out / "scallop-f.png", peak)]
     if name == "deformed-drag":
         return [figures.drag_against_eps(table, out / "deformed-drag.png")]
     return []

@@ -13,6 +13,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+import meshes
+from bem import builtins
+from bem.swim import swim
 from cli import validate
 from validation import bem_cases, figures
 from validation.report import Row, Table, form_verdict, markdown, observed_rates, write_report
@@ -90,8 +93,57 @@ def test_report_and_figures_are_written(tmp_path: Path, two_spheres_table: Table
     path = write_report(tmp_path, [two_spheres_table], [png, re_png], "test header")
     text = path.read_text()
     assert "Two spheres on a line" in text and "| eps=0.05 |" in text and "](slope.png)" in text
-    for p in (png, re_png):
+    drag = Table("deformed-drag", "d", "q", tuple(Row(f"eps={e}", e, 0.066, printed=-0.8, corrected=1 / 15,
+                                                      reduced=0.065) for e in (0.3, 0.1)),
+                 tolerance=0.05, expected_order=2.0)
+    scallop = Table("scallop-angles", "s", "q", tuple(Row(f"theta0={d}", None, 0.9 * d, corrected=d)
+                                                      for d in (20.0, 28.52, 45.0)), tolerance=0.4)
+    more = [figures.drag_against_eps(drag, tmp_path / "drag.png"),
+            figures.scallop_angle(scallop, (20.0, 28.52, 45.0), tmp_path / "f.png", 27.0)]
+    for p in (png, re_png, *more):
         assert p.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_rerun_with_the_same_cache_solves_nothing(tmp_path: Path) -> None:
+    """Issue point 5: a second run with the same cache dir reads every towed solve from disk
+    (no SampleRecord solved, no cache file added or rewritten) and gives identical numbers."""
+    cached = replace(TINY, cache_dir=tmp_path)
+    first = bem_cases.two_spheres(cached, epss=(0.1,))
+    files = {f.name: f.stat().st_mtime_ns for f in tmp_path.iterdir()}
+    assert files  # the first run stored its solves
+    second = bem_cases.two_spheres(cached, epss=(0.1,))
+    assert {f.name: f.stat().st_mtime_ns for f in tmp_path.iterdir()} == files
+    assert second.rows[0].bem == first.rows[0].bem and second.tolerance == first.tolerance
+    case = builtins.two_spheres(2.0, 0.1, 1.0, bem_cases.RE_P, subdivisions=TINY.subdivisions)
+    again = swim(case.swimmer, TINY.samples, workers=1, cache_dir=tmp_path)
+    assert not any(r.solved for r in again.sampled.records)
+    assert again.net_velocity_per_re_p[2] == first.rows[0].bem
+
+
+def test_presets_full_shows_progress_quick_does_not(tmp_path: Path) -> None:
+    """Issue point 5: --full prints progress bars; both presets cache under the given dir."""
+    full, quick = validate.settings("full", tmp_path), validate.settings("quick", tmp_path)
+    assert full.progress and not quick.progress
+    assert full.cache_dir == quick.cache_dir == tmp_path
+
+
+def test_parabola_vertex_of_the_largest_points() -> None:
+    """A parabola through its own samples has its exact vertex (27.3 deg to round-off); a
+    maximum at the end of the sweep has no interior vertex."""
+    angles = (20.0, 25.0, 28.52, 32.0, 45.0)
+    values = [-(x - 27.3) ** 2 for x in angles]
+    assert math.isclose(bem_cases.angle_of_maximum(angles, values), 27.3, abs_tol=1e-9)
+    assert bem_cases.angle_of_maximum(angles, [-x for x in angles]) is None
+
+
+def test_scallop_sweep_gap_and_element_scaling() -> None:
+    """One gap for every scallop run: clearance a/2 (meshes.scallop_clearance) at the smallest
+    half-angle of the theta0 sweep, 20 deg - eps; elements per arm follow the arm area 2 pi a L."""
+    smallest = np.radians(bem_cases.SCALLOP_SMALLEST_THETA0_DEG) - bem_cases.SCALLOP_EPS
+    assert math.isclose(meshes.scallop_clearance(1.0, smallest, bem_cases.SCALLOP_GAP), 0.5, rel_tol=1e-12)
+    assert [bem_cases.capsule_elements(TINY, lam) for lam in (10.0, 20.0, 40.0)] == [600, 1200, 2400]
+    with pytest.raises(ValueError, match="touch"):
+        builtins.scallop(0.1, np.radians(15.0), 10.0, gap=bem_cases.SCALLOP_GAP, elements_per_arm=100)
 
 
 def test_cli_smoke(tmp_path: Path, capsys) -> None:

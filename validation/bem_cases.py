@@ -310,9 +310,13 @@ def scallop_gaps(settings: Settings, gaps=(4.0, 6.0, SCALLOP_GAP), theta0_deg: f
                  tolerance=_RFT_TOLERANCE,
                  notes=("ratio BEM/RFT: " + ", ".join(f"{r:.3f} at gap/L = {g / lam:.3f}"
                                                       for g, r in zip(gaps, ratios)),
-                        f"least-squares line: ratio = {r0:.3f} + {slope:.3f} gap/L; the arms touch below "
+                        f"least-squares line: ratio = {r0:.3f} {slope:+.3f} gap/L; the arms touch below "
                         f"gap = {touching:.3g} a (gap/L = {touching / lam:.2f}) at theta0 - eps, so "
                         f"{r0:.3f} is an extrapolation.",
+                        "RFT with each arm starting gap/2 from the hinge scales thrust and inertial "
+                        "forcing of eq 5.3 alike by 1 + gap/L, so it would make the ratio grow with "
+                        "the gap; a falling ratio is the arm interaction (it changes how R_zz varies "
+                        "with theta, which sets the first-order mean).",
                         "tolerance as in the scallop table (RFT is O(1/ln lambda))."))
 
 

@@ -40,8 +40,10 @@ def slope_against_eps(table: Table, power: float, path: str | Path) -> Path:
         ax.plot(eps, [abs(r.value(form)) for r in rows], marker=".", label=FORM_LABELS[form], **_STYLE[form])
     bem = np.abs([r.bem for r in rows])
     ax.plot(eps, bem, "ko", label="BEM")
-    ax.plot(eps, bem[0] * (eps / eps[0]) ** power, color="0.6", lw=0.8, label=f"slope {power:g}")
-    ax.set(xscale="log", yscale="log", xlabel="eps", ylabel="|<net>| / Re_p", title=table.title)
+    ax.plot(eps, bem[0] * (eps / eps[0]) ** power, color="0.5", lw=2, alpha=0.5,
+            label=f"expected slope eps^{power:g}")
+    ax.set(xscale="log", yscale="log", xlabel="eps", ylabel="|d<net>/dRe_p|  (a = omega = 1)",
+           title=table.title)
     ax.title.set_fontsize(8)
     ax.legend(fontsize=8)
     return _save(fig, path)
@@ -49,27 +51,37 @@ def slope_against_eps(table: Table, power: float, path: str | Path) -> Path:
 
 def net_against_re_p(re_ps: np.ndarray, nets: np.ndarray, slope: float, path: str | Path,
                      title: str = "Two spheres: <W> against Re_p") -> Path:
-    """``|<U>|`` of the finite-Re_p periodic state against Re_p, with the linear law
-    ``slope * Re_p``: the Re_p range where the first-order result holds."""
-    fig, ax = plt.subplots(figsize=(5, 4))
+    """Top: ``|<W>|`` of the finite-Re_p periodic state against Re_p, with the linear law
+    ``slope * Re_p``.  Bottom: ``<W> / (slope Re_p)``, which is 1 where the first-order
+    result holds (the band marks 5 %)."""
+    fig, (top, bottom) = plt.subplots(2, 1, figsize=(5, 5.5), sharex=True,
+                                      gridspec_kw=dict(height_ratios=(2, 1)))
     grid = np.geomspace(re_ps.min(), re_ps.max(), 50)
-    ax.plot(grid, abs(slope) * grid, color="tab:blue", label="first order: slope x Re_p")
-    ax.plot(re_ps, np.abs(nets), "ko", label="BEM, finite Re_p")
-    ax.set(xscale="log", yscale="log", xlabel="Re_p", ylabel="|<U>|", title=title)
-    ax.legend(fontsize=8)
+    top.plot(grid, abs(slope) * grid, color="tab:blue", label="first order: (d<W>/dRe_p) Re_p")
+    top.plot(re_ps, np.abs(nets), "ko", label="BEM, finite Re_p")
+    top.set(xscale="log", yscale="log", ylabel="|<W>|  (a = omega = 1)", title=title)
+    top.legend(fontsize=8)
+    bottom.axhspan(0.95, 1.05, color="tab:blue", alpha=0.15, lw=0)
+    bottom.axhline(1.0, color="tab:blue", lw=1)
+    bottom.plot(re_ps, nets / (slope * re_ps), "ko-")
+    bottom.set(xscale="log", xlabel="Re_p", ylabel="<W> / (first order)")
     return _save(fig, path)
 
 
-def scallop_angle(table: Table, theta0s_deg, path: str | Path) -> Path:
+def scallop_angle(table: Table, theta0s_deg, path: str | Path, bem_peak_deg: float | None = None) -> Path:
     """``f(theta0)`` (eq 5.6) with the BEM points ``f(theta0) BEM / corrected`` (ERRATA eq 5.5
-    is proportional to f, so this is the BEM's f), at the angles ``theta0s_deg`` of the rows."""
+    is proportional to f, so this is the BEM's f), at the angles ``theta0s_deg`` of the rows;
+    vertical lines at the paper's maximiser (28.52 deg) and the BEM's (``bem_peak_deg``)."""
     fig, ax = plt.subplots(figsize=(5, 4))
     grid = np.linspace(1.0, 89.0, 300)
-    ax.plot(grid, ref_scallop.f(np.radians(grid)), color="tab:blue", label="f(theta0), eq 5.6")
+    ax.plot(grid, ref_scallop.f(np.radians(grid)), color="tab:blue", label="f(theta0), eq 5.6 (RFT)")
     theta = np.radians(np.asarray(theta0s_deg, float))
     bem = [ref_scallop.f(t) * r.bem / r.corrected for t, r in zip(theta, table.rows)]
-    ax.plot(theta0s_deg, bem, "ko", label="BEM")
-    ax.axvline(np.degrees(ref_scallop.theta_max_printed()), color="0.6", lw=0.8, label="28.52 deg")
+    ax.plot(theta0s_deg, bem, "ko", label="BEM: f x BEM / RFT")
+    paper = np.degrees(ref_scallop.theta_max_printed())
+    ax.axvline(paper, color="tab:blue", lw=0.8, ls=":", label=f"RFT maximum {paper:.2f} deg")
+    if bem_peak_deg is not None:
+        ax.axvline(bem_peak_deg, color="k", lw=0.8, ls="--", label=f"BEM maximum {bem_peak_deg:.1f} deg")
     ax.set(xlabel="theta0 (deg)", ylabel="f", title=table.title)
     ax.title.set_fontsize(8)
     ax.legend(fontsize=8)
@@ -77,13 +89,28 @@ def scallop_angle(table: Table, theta0s_deg, path: str | Path) -> Path:
 
 
 def drag_against_eps(table: Table, path: str | Path) -> Path:
-    """``(K - 1)/eps^2`` of the deformed sphere against eps: printed, ERRATA, Lamb, BEM."""
+    """Deformed-sphere drag factor ``K = 1 + c eps^2`` against eps (left: K of every form;
+    right: ``c = (K - 1)/eps^2`` without the printed form, which is off the scale)."""
     rows = sorted(table.rows, key=lambda r: r.eps)
     eps = np.array([r.eps for r in rows])
-    fig, ax = plt.subplots(figsize=(5, 4))
+    fig, (left, right) = plt.subplots(1, 2, figsize=(9, 4))
+    fine = np.linspace(0.0, eps.max(), 50)
     for form in table.forms():
-        ax.plot(eps, [r.value(form) for r in rows], marker=".", label=FORM_LABELS[form], **_STYLE[form])
-    ax.plot(eps, [r.bem for r in rows], "ko", label="BEM")
-    ax.set(xlabel="eps", ylabel="(K - 1) / eps^2", title="Deformed sphere drag (eq 6.13)")
-    ax.legend(fontsize=8)
+        c = np.array([r.value(form) for r in rows])
+        left.plot(eps, 1 + c * eps**2, marker=".", label=FORM_LABELS[form], **_STYLE[form])
+        if form != "printed":
+            right.plot(eps, c, marker=".", label=FORM_LABELS[form], **_STYLE[form])
+    bem = np.array([r.bem for r in rows])
+    left.plot(eps, 1 + bem * eps**2, "ko", label="BEM")
+    left.plot(fine, np.ones_like(fine), color="0.6", lw=0.8, label="sphere, K = 1")
+    right.plot(eps, bem, "ko", label="BEM")
+    printed = [r.printed for r in rows if r.printed is not None]
+    if printed:
+        right.text(0.03, 0.05, f"printed eq 6.13: (K - 1)/eps^2 = {printed[0]:.3g} (off scale)",
+                   transform=right.transAxes, fontsize=8, color=_STYLE["printed"]["color"])
+    left.set(xlabel="eps", ylabel="K = F / (6 pi mu a U)", title="Deformed sphere drag, alpha1 = 1 (eq 6.13)")
+    right.set(xlabel="eps", ylabel="(K - 1) / eps^2", title="its eps^2 coefficient")
+    for ax in (left, right):
+        ax.title.set_fontsize(9)
+        ax.legend(fontsize=8)
     return _save(fig, path)
