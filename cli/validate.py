@@ -8,9 +8,7 @@ cases run.  ``--quick`` (default) is coarse (320 elements per sphere, 16
 samples per period, 600 elements per scallop arm at lambda = 10): measured
 4 min (237 s) on 2 cores.  ``--full`` is finer (1280 elements per sphere, 32
 samples, 800 elements per arm at lambda = 10, longer sweeps) and shows
-progress: expected about 25-30 min (estimated from measured single runs: 40 s
-per two-spheres point, 27 s per lambda = 40 scallop shape; not run
-end to end).  Every towed solve is cached under ``DIR/cache`` (a temporary
+progress: measured 17 min (1044 s) end to end on 2 cores.  Every towed solve is cached under ``DIR/cache`` (a temporary
 directory without --out): rerunning after an interruption reuses them.
 ``--out DIR`` writes ``DIR/report.md`` and PNG figures.
 """
@@ -66,7 +64,7 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
                    help=f"cases to run (default all): {', '.join(bem_cases.CASES)}")
     level = p.add_mutually_exclusive_group()
     level.add_argument("--quick", action="store_true", help="coarse run, about 4 minutes on 2 cores (default)")
-    level.add_argument("--full", action="store_true", help="fine run with progress, cached and resumable; about 25-30 minutes")
+    level.add_argument("--full", action="store_true", help="fine run with progress, cached and resumable; about 17 minutes")
     p.add_argument("--out", metavar="DIR", help="write DIR/report.md, figures and the solve cache")
     p.set_defaults(handler=run)
     return p
