@@ -8,7 +8,8 @@ cases run.  ``--quick`` (default) is coarse (320 elements per sphere, 16
 samples per period, 600 elements per scallop arm at lambda = 10): measured
 4 min (237 s) on 2 cores.  ``--full`` is finer (1280 elements per sphere, 32
 samples, 800 elements per arm at lambda = 10, longer sweeps) and shows
-progress: measured 17 min (1044 s) end to end on 2 cores.  Every towed solve is cached under ``DIR/cache`` (a temporary
+progress: measured 17 min (1044 s) end to end on 2 cores.  Every towed
+solve is cached under ``DIR/cache`` (a temporary
 directory without --out): rerunning after an interruption reuses them.
 ``--out DIR`` writes ``DIR/report.md`` and PNG figures.
 """
