@@ -232,10 +232,3 @@ def body_volumes(surface: Surface) -> BodyVolume:
     volume = np.bincount(surface.body, vol_e, minlength=k)
     moment = np.stack([np.bincount(surface.body, mom_e[:, d], minlength=k) for d in range(3)], axis=1)
     return BodyVolume(volume, moment / volume[:, None])
-
-
-def element_sizes(surface: Surface) -> np.ndarray:
-    """Largest corner-to-corner distance of each element (its diameter), (m,)."""
-    x = surface.element_nodes()[:, :3]
-    d = np.linalg.norm(x[:, [1, 2, 0]] - x, axis=-1)
-    return d.max(axis=1)

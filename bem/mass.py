@@ -3,13 +3,12 @@
 Divergence theorem on the same quadratic elements the flow is solved on
 (DESIGN section 3): for a closed surface with outward normal n,
 
-    int_V 1 dV     = (1/3) int_S x . n dS
-    int_V x_i dV   = (1/4) int_S x_i (x . n) dS
     int_V x_i x_j dV = (1/5) int_S x_i x_j (x . n) dS
 
-since div(x_i x_j x) = 5 x_i x_j.  With ``n dS = x_s x x_t ds dt`` the
+since div(x_i x_j x) = 5 x_i x_j (volume and centroid by the same theorem in
+:func:`bem.geometry.body_volumes`).  With ``n dS = x_s x x_t ds dt`` the
 integrands are polynomials in (s, t) of degree 8 at most, so the degree-8
-rule makes all three exact to round-off (cf. Eberly, "Polyhedral mass
+rule makes every moment exact to round-off (cf. Eberly, "Polyhedral mass
 properties", 2002, for the flat case).
 """
 from __future__ import annotations
@@ -18,7 +17,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from bem.geometry import Surface, sample
+from bem.geometry import Surface, body_volumes, sample
 from bem.quadrature import gauss_triangle
 
 
@@ -45,19 +44,15 @@ class MassProperties:
 
 
 def mass_properties(surface: Surface, density: float = 1.0) -> MassProperties:
+    """Volume and centroid per body from :func:`bem.geometry.body_volumes`, second moments here."""
+    bodies = body_volumes(surface)
+    vol, body_centroid = bodies.volume, bodies.centroid
+    first = vol[:, None] * body_centroid
     smp = sample(surface, gauss_triangle(8))
     x = smp.points
     xn = np.einsum("mqd,mqd->mq", x, smp.normals) * smp.weights  # (x . n) dS
-    k = surface.n_bodies
-    body = surface.body
-    vol = np.bincount(body, xn.sum(axis=1) / 3.0, minlength=k)
-    first_e = np.einsum("mq,mqd->md", xn, x) / 4.0
-    second_e = np.einsum("mq,mqi,mqj->mij", xn, x, x) / 5.0
-    first = np.zeros((k, 3))
-    second = np.zeros((k, 3, 3))
-    np.add.at(first, body, first_e)
-    np.add.at(second, body, second_e)
-    body_centroid = first / vol[:, None]
+    second = np.zeros((surface.n_bodies, 3, 3))
+    np.add.at(second, surface.body, np.einsum("mq,mqi,mqj->mij", xn, x, x) / 5.0)
     body_second = density * (second - vol[:, None, None] * np.einsum("ki,kj->kij", body_centroid, body_centroid))
     total = float(vol.sum())
     centroid = first.sum(axis=0) / total

@@ -41,13 +41,13 @@ import warnings
 from collections.abc import Callable, Sequence
 from concurrent.futures import ProcessPoolExecutor
 from concurrent.futures.process import BrokenProcessPool
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from multiprocessing import get_context
 from pathlib import Path
 
 import numpy as np
 
-from bem.dynamics import PeriodSamples
+from bem.dynamics import PeriodSamples, TrigSeries
 from bem.geometry import Surface, SurfaceSamples, concatenate, sample as sample_surface, shape_functions
 from bem.mass import mass_properties
 from bem.quadrature import gauss_triangle
@@ -229,7 +229,6 @@ class Swimmer:
 
     def with_re_p(self, re_p: float) -> "Swimmer":
         """The same swimmer with the density that gives ``re_p``."""
-        from dataclasses import replace
         return replace(self, density=re_p * self.viscosity / (self.reference_length ** 2 * self.omega))
 
     def net_velocity(self, samples: int = 32, **options) -> "SwimResult":
@@ -489,7 +488,6 @@ def _internal_momentum(swimmer: Swimmer, shape: Shape, motion: _SurfaceMotion, m
 
 def _centroid_rate_mismatch(motion: list[_SurfaceMotion], mass: list, period: float) -> float:
     """Spectral derivative of the centroid against Reynolds transport ``(1/V) int x (u'.n) dS``."""
-    from bem.dynamics import TrigSeries
     centroid = np.array([m.centroid for m in mass])
     times = period * np.arange(len(motion)) / len(motion)
     spectral = TrigSeries.from_samples(centroid, period)(times, derivative=1)
