@@ -6,10 +6,10 @@ Library entry points (bem/DESIGN.md section 6):
 * :func:`bem.flow.towed_flow` - velocity and pressure of the fluid around
   the towed bodies at any points.
 * :class:`Swimmer` (with :class:`RigidPart`, :class:`DeformingPart`) and
-  :func:`swim` - how a deforming dense body moves (:mod:`bem.swim`); the
+  :func:`swim` - how a deforming dense body moves (:mod:`bem.swimming`); the
   paper's swimmers are built in :mod:`validation.paper_swimmers`.
 * :func:`sweep` - the net motion over a grid of parameters on a Dask
-  cluster (:mod:`bem.sweep`).
+  cluster (:mod:`bem.sweeps`).
 """
 from __future__ import annotations
 
@@ -17,7 +17,10 @@ import importlib
 import os
 from typing import TYPE_CHECKING, Any, Union
 
-if TYPE_CHECKING:  # for annotations; the names of _LAZY are imported on first use (PEP 562)
+# Nothing heavy is imported with the package (``bem --help`` stays fast): the names of _LAZY are
+# imported on first use (PEP 562).  No module is named like a function it exports (``bem.swimming``
+# holds ``swim``), so importing a module never replaces the function.
+if TYPE_CHECKING:  # for annotations
     import meshio
     import numpy as np
     import trimesh
@@ -25,17 +28,14 @@ if TYPE_CHECKING:  # for annotations; the names of _LAZY are imported on first u
     from bem.flow import FlowField, towed_flow
     from bem.geometry import Surface
     from bem.mesh_io import LoadedSurface, MeshError, load_surface
+    from bem.sweeps import sweep
     from bem.swimmer import DeformingPart, RigidPart, Swimmer
+    from bem.swimming import SwimResult, swim
     from bem.towed import TowedSolution
 
     MeshLike = Union[str, os.PathLike, trimesh.Trimesh, meshio.Mesh, tuple, Surface]
 
-# Imported here, not on first use: a function named like its module must be bound after the module is
-# loaded, or `bem.swim` would become the module once anything imports `bem.swim`.
-from bem.swim import SwimResult, swim  # noqa: E402
-from bem.sweep import sweep  # noqa: E402
-
-_LAZY = {"FlowField": "bem.flow", "towed_flow": "bem.flow", "Surface": "bem.geometry",
+_LAZY = {"SwimResult": "bem.swimming", "swim": "bem.swimming", "sweep": "bem.sweeps", "FlowField": "bem.flow", "towed_flow": "bem.flow", "Surface": "bem.geometry",
          "LoadedSurface": "bem.mesh_io", "MeshError": "bem.mesh_io", "load_surface": "bem.mesh_io",
          "DeformingPart": "bem.swimmer", "RigidPart": "bem.swimmer", "Swimmer": "bem.swimmer",
          "TowedSolution": "bem.towed"}

@@ -1,7 +1,7 @@
 """Checks of library arguments: one-line ``ValueError``s that name the argument and the fix.
 
 Every public function of the project that takes a length, a viscosity, a
-period or a point checks it here, at the door, so the messages read the same
+period, a point or a named choice checks it here, at the door, so the messages read the same
 everywhere.
 """
 from __future__ import annotations
@@ -31,3 +31,14 @@ def point3(name: str, value: Sequence[float]) -> np.ndarray:
     if p.shape != (3,) or not np.all(np.isfinite(p)):
         raise ValueError(f"{name} must be three finite numbers, got {value!r}")
     return p
+
+
+SOLVERS = ("recycled", "direct")
+"""The towed solvers of a swimmer's period (:func:`bem.sampling.sample_period`), the default first."""
+
+
+def one_of(name: str, value: str, choices: Sequence[str]) -> str:
+    """``value``, or ValueError naming the choices if it is not one of them."""
+    if value not in choices:
+        raise ValueError(f"{name} must be one of {', '.join(choices)}, not {value!r}")
+    return value

@@ -7,7 +7,8 @@ documented limits (:data:`bem.towed.INTERIOR_VELOCITY_LIMIT`,
 :class:`NotConvergedWarning` and sets ``success = False``; a computation
 that cannot return numbers at all raises :class:`NumericalFailure`.  The
 command line reports either as one line and exits with status 1 (bad input
-is status 2).
+is status 2).  A problem too large for this machine's memory raises
+:class:`ProblemTooLarge` before any work, with the fix (status 2 too).
 """
 from __future__ import annotations
 
@@ -18,3 +19,7 @@ class NotConvergedWarning(RuntimeWarning):
 
 class NumericalFailure(RuntimeError):
     """A computation failed and has no result (for example the time integrator gave up)."""
+
+
+class ProblemTooLarge(MemoryError):
+    """The dense problem does not fit in this machine's memory (raised before any work)."""

@@ -51,7 +51,7 @@ import numpy as np
 from bem import linalg
 from bem.atomic import atomic_path
 from bem.geometry import Surface
-from bem.linalg import ProblemTooLarge
+from bem.failures import ProblemTooLarge
 from bem.operator import QuadratureOptions, discretise, single_layer_field_and_winding
 from bem.towed import TowedSolution, rigid_velocities
 

@@ -18,7 +18,6 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from bem import kernels
 from bem.quadrature import TriangleRule, gauss_triangle
 
 _MAX_LISTED = 5
@@ -226,6 +225,8 @@ def sample(surface: Surface, rule: TriangleRule) -> SurfaceSamples:
     points = np.empty((m, s.shape[1], 3))
     weights = np.empty((m, s.shape[1]))
     normals = np.empty((m, s.shape[1], 3))
+    from bem import kernels  # numba: loaded on first use, not with the package (bem --help)
+
     kernels.map_points(np.ascontiguousarray(surface.element_nodes()), s, t, w, points, weights, normals)
     return SurfaceSamples(points, weights, normals)
 

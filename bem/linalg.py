@@ -27,17 +27,13 @@ import psutil
 import scipy.linalg as sla
 from scipy.linalg import lapack
 
-from bem.failures import NotConvergedWarning
+from bem.failures import NotConvergedWarning, ProblemTooLarge
 
 LU_MAX_UNKNOWNS = 21000
 """Largest system (3 x elements) solved by LU; GMRES above it."""
 
 TOLERANCE = 1e-10
 """Relative residual at which refinement and GMRES stop, unless a caller asks otherwise."""
-
-
-class ProblemTooLarge(MemoryError):
-    """The dense problem does not fit in this machine's memory."""
 
 
 @dataclass(frozen=True)

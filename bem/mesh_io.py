@@ -12,7 +12,7 @@ element indices are 0-based positions among the triangle cells of the
 input, in input order (point and line cells that Gmsh writes are skipped and
 not counted).
 
-:func:`write` writes a surface in any format of :data:`SUPPORTED`;
+:func:`write` writes a surface in any format of :data:`bem.formats.SUPPORTED`;
 :func:`write_vtu` writes per-element fields on the surface as a ``.vtu`` file
 for ParaView.  Both write atomically (:func:`bem.atomic.atomic_path`).
 """
@@ -31,18 +31,9 @@ import numpy as np
 import trimesh
 
 from bem.atomic import atomic_path
+from bem.formats import FLAT_FORMATS, format_for
 from bem.geometry import MeshError, Surface, mesh_error, real_array
 from bem.mesh_checks import check_surface
-
-# extension -> meshio format; these keep the 6-node ``triangle6`` cells and a
-# "body" cell-data array
-CURVED_FORMATS = {".msh": "gmsh", ".vtu": "vtu", ".vtk": "vtk"}
-# extension -> meshio format; flat triangles only, no cell data
-FLAT_FORMATS = {".stl": "stl", ".obj": "obj", ".ply": "ply", ".off": "off"}
-SUPPORTED = tuple(CURVED_FORMATS) + tuple(FLAT_FORMATS)
-"""Extensions :func:`write` writes (and a folder of frames may hold); any format meshio or
-trimesh reads is accepted by :func:`load_surface`."""
-
 
 @dataclass(frozen=True)
 class LoadedSurface:
@@ -200,21 +191,6 @@ def load_surface(source, name: str | None = None) -> LoadedSurface:
 # ---------------------------------------------------------------------------
 # Writing
 
-def format_for(path: str | os.PathLike) -> str:
-    """The meshio format name for ``path``'s extension; ValueError if unsupported.
-
-    Single meshes only: an ``.xdmf`` time series of a moving swimmer is
-    read by :func:`bem.timeseries.read_frames` (node displacements per
-    step), not written here.
-    """
-    ext = Path(path).suffix.lower()
-    fmt = CURVED_FORMATS.get(ext) or FLAT_FORMATS.get(ext)
-    if fmt is None:
-        raise ValueError(f"cannot write '{path}': extension '{ext}' is not one of "
-                         f"{', '.join(SUPPORTED)}")
-    return fmt
-
-
 def to_meshio(surface: Surface, flat: bool) -> meshio.Mesh:
     """The surface as a meshio mesh.
 
@@ -248,7 +224,7 @@ def write(surface: Surface, path: str | os.PathLike) -> None:
     Raises
     ------
     ValueError
-        For an extension not in :data:`SUPPORTED`.
+        For an extension not in :data:`bem.formats.SUPPORTED`.
     OSError
         If the folder does not exist or is not writable.
     """

@@ -20,7 +20,7 @@ from bem.atomic import atomic_path
 from bem.dynamics import MotionResult, TrigSeries
 from bem.flow import FlowField, Grid
 from bem.geometry import Surface, shape_functions
-from bem.swim import SwimResult
+from bem.swimming import SwimResult
 
 _CURVE_POINTS = 241
 _NEGLIGIBLE = 1e-9  # components below this fraction of the velocity scale are round-off: not drawn

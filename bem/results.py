@@ -1,6 +1,6 @@
 """Views of the result objects for notebooks and pipelines.
 
-:class:`bem.towed.TowedSolution` and :class:`bem.swim.SwimResult` hold
+:class:`bem.towed.TowedSolution` and :class:`bem.swimming.SwimResult` hold
 numpy arrays of every sample and element; their methods ``__repr__``,
 ``to_dict``, ``to_dataframe`` (and ``time_series``, ``to_pyvista``) call the
 functions here:
@@ -32,7 +32,7 @@ if TYPE_CHECKING:
     import pandas
     import pyvista
 
-    from bem.swim import SwimResult
+    from bem.swimming import SwimResult
     from bem.towed import TowedSolution
 
 DOF_NAMES = ("Ux", "Uy", "Uz", "Ox", "Oy", "Oz")

@@ -27,19 +27,18 @@ from pathlib import Path
 
 import numpy as np
 
+from bem.arguments import SOLVERS, one_of
 from bem.batch import shape_key, solve_shapes
 from bem.dynamics import PeriodSamples, TrigSeries
 from bem.geometry import SurfaceSamples, sample as sample_surface, shape_functions
-from bem.linalg import ProblemTooLarge, available_memory
+from bem.failures import ProblemTooLarge
+from bem.linalg import available_memory
 from bem.mesh_checks import check_bodies_apart
 from bem.mass import MassProperties, mass_properties
 from bem.quadrature import gauss_triangle
 from bem.rotations import LEVI_CIVITA
 from bem.stroke_solver import PreconditionedShape, RecycledShape, RigidStroke, ensure_factor, factor_key
 from bem.swimmer import Configuration, RigidPart, Swimmer
-
-SOLVERS = ("recycled", "direct")
-"""The towed-solve strategies of :func:`sample_period`."""
 
 VOLUME_WARNING = 1e-3
 """Largest relative volume change over a period that passes without a warning."""
@@ -52,7 +51,7 @@ weight and shape velocity (250 doubles), plus the nodes and the traction."""
 def check_memory(n_elements: int, samples: int) -> None:
     """Refuse a period whose samples cannot all be held, before any is made.
 
-    Raises :class:`bem.linalg.ProblemTooLarge` naming the fix; the dense
+    Raises :class:`bem.failures.ProblemTooLarge` naming the fix; the dense
     solve's own limit is :func:`bem.linalg.check_memory`.
     """
     need = BYTES_PER_ELEMENT_SAMPLE * n_elements * samples
@@ -143,8 +142,7 @@ def sample_period(swimmer: Swimmer, samples: int = 32, workers: int | None = Non
     """
     if samples < 4:
         raise ValueError(f"samples must be at least 4, got {samples}")
-    if solver not in SOLVERS:
-        raise ValueError(f"solver must be one of {', '.join(SOLVERS)}, not {solver!r}")
+    one_of("solver", solver, SOLVERS)
     check_memory(swimmer.configuration(0.0).surface.n_elements, samples)
     start = time.perf_counter()
     times = swimmer.period * np.arange(samples) / samples

@@ -61,7 +61,7 @@ import numpy as np
 
 from bem import linalg
 from bem.batch import ShapeSolution, shape_key, shape_solution
-from bem.failures import NotConvergedWarning
+from bem.failures import NotConvergedWarning, ProblemTooLarge
 from bem.geometry import Surface, centroids
 from bem.operator import QuadratureOptions, assemble, assemble_block, discretise
 from bem.swimmer import RigidPart
@@ -306,13 +306,13 @@ class RigidStroke:
     def check_memory(self, parts: Sequence[RigidPart]) -> None:
         """Refuse a stroke whose factors (float64 matrix and float32 LU of each reference
         surface) and one sample's cross blocks (float64) cannot fit in the available memory:
-        :class:`bem.linalg.ProblemTooLarge` with a one-line reason and the fix."""
+        :class:`bem.failures.ProblemTooLarge` with a one-line reason and the fix."""
         sizes = [3 * len(p.elements) for p in parts]
         need = (12 * sum((3 * r.n_elements) ** 2 for r in self.references)
                 + 8 * (sum(sizes) ** 2 - sum(m * m for m in sizes)))
         have = linalg.available_memory()
         if need > 0.9 * have:
-            raise linalg.ProblemTooLarge(
+            raise ProblemTooLarge(
                 f"{sum(sizes) // 3} elements in {len(parts)} rigid parts need {need / 2**30:.1f} GiB for the "
                 f"recycled solve but {have / 2**30:.1f} GiB are available: use coarser part meshes")
 

@@ -12,7 +12,7 @@ and either may carry a tangential slip velocity (squirming) that moves no
 mass.  The deformational velocity ``u'`` is the body-frame velocity of the
 surface points (shape motion plus slip).  :meth:`Swimmer.configuration`
 gives the surface and its node velocities at one time; :mod:`bem.sampling`
-samples a period, :mod:`bem.swim` solves the motion.
+samples a period, :mod:`bem.swimming` solves the motion.
 
 Time derivatives of the prescribed motion are taken by a fourth-order
 central difference of the callables with step ``1e-4 T`` (truncation about

@@ -28,7 +28,8 @@ from scipy.spatial.transform import Rotation
 
 from bem.dynamics import TrigSeries
 from bem.geometry import Surface
-from bem.mesh_io import SUPPORTED, MeshError, load_surface, write
+from bem.formats import SUPPORTED
+from bem.mesh_io import MeshError, load_surface, write
 from bem.rotations import nearest_rotation
 from bem.swimmer import DeformingPart, RigidPart, Swimmer
 
@@ -50,7 +51,7 @@ def _natural_key(path: str) -> list:
 
 
 def _files_in(directory: str) -> list[str]:
-    """The mesh files (extensions of :data:`bem.mesh_io.SUPPORTED`) of one folder, one extension only."""
+    """The mesh files (extensions of :data:`bem.formats.SUPPORTED`) of one folder, one extension only."""
     files = [os.path.join(directory, f) for f in os.listdir(directory)
              if not f.startswith(".") and Path(f).suffix.lower() in SUPPORTED
              and os.path.isfile(os.path.join(directory, f))]
@@ -135,7 +136,7 @@ def read_frames(source: str | os.PathLike | Sequence[str | os.PathLike]) -> Fram
     ----------
     source : str, os.PathLike or sequence of them
         * a folder: all its mesh files (one extension among
-          :data:`bem.mesh_io.SUPPORTED`), ordered naturally by the numbers in
+          :data:`bem.formats.SUPPORTED`), ordered naturally by the numbers in
           their names (``frame_2`` before ``frame_10``);
         * a glob pattern, e.g. ``"run/frame_*.vtu"``, ordered the same way;
         * a list of paths, in the order given;

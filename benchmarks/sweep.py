@@ -6,7 +6,7 @@ Two-spheres at ``points`` values of beta from 1.5 to 3 (each one period of
 K samples, one towed solve per distinct shape).  In one run it measures
 
 * the same points one after another in this process (``swim``, workers=1),
-  then the sweep on a fresh LocalCluster (``bem.sweep.run_points``,
+  then the sweep on a fresh LocalCluster (``bem.sweeps.run_points``,
   cluster start-up included), and prints the speed-up;
 * the scheduling overhead per point: the workers' wall time during the
   sweep not spent computing a point, ``(workers x wall - sum of the points'
@@ -27,8 +27,8 @@ import time
 import numpy as np
 
 from bem.batch import free_cores
-from bem.sweep import local_client, run_points
-from bem.swim import swim
+from bem.sweeps import local_client, run_points
+from bem.swimming import swim
 from validation.paper_swimmers import two_spheres
 
 

@@ -2,7 +2,7 @@
 
 For each case the script times one LAPACK float64 LU (``scipy.linalg.lu_factor``)
 of the whole deflated 3N x 3N matrix of the swimmer's shape at t = 0, then
-one period of :func:`bem.swim.swim` (32 samples, default workers and solver,
+one period of :func:`bem.swimming.swim` (32 samples, default workers and solver,
 no cache), and prints the ratio of the two: a figure that carries over between
 machines and loads far better than seconds.  The 1-minute load average is
 printed with every figure (the machine may be shared).
@@ -25,7 +25,7 @@ import numpy as np
 import scipy.linalg as sla
 
 from bem.operator import assemble, discretise
-from bem.swim import swim
+from bem.swimming import swim
 from bem.towed import deflation
 from validation import paper_swimmers
 

@@ -115,7 +115,7 @@ def _check_options(args: argparse.Namespace) -> tuple[int, float] | None:
     """Judge every option before any work; returns the parsed ``--plane`` (axis index, offset).
 
     Raises :class:`OptionError` naming the option, or
-    :class:`bem.linalg.ProblemTooLarge` for a grid too large for memory.
+    :class:`bem.failures.ProblemTooLarge` for a grid too large for memory.
     """
     import numpy as np
 

@@ -30,7 +30,7 @@ import numpy as np
 
 import meshes
 from bem.geometry import Surface
-from bem.mesh_io import CURVED_FORMATS, SUPPORTED, format_for, write
+from bem.formats import CURVED_FORMATS, SUPPORTED, format_for
 from cli import checks
 
 _OPTIONS = {
@@ -138,6 +138,8 @@ def _build(shape: str, o: dict) -> Surface:
 
 def run(args: argparse.Namespace) -> int:
     """Generate ``args.shape`` and write it to ``args.output``; 0 on success, 2 on bad input."""
+    from bem.mesh_io import write  # meshio loads here, not with the options (`bem mesh --help`)
+
     given = {k for k in ("radius", "subdivisions", "semi_axes", "elements", "length", "beta",
                          "distance", "orbit_radius", "theta", "gap", "coefficients")
              if getattr(args, k) is not None}

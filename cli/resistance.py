@@ -14,15 +14,17 @@ import argparse
 import json
 import sys
 import warnings
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 import meshes
-from bem.failures import NotConvergedWarning
-from bem.linalg import ProblemTooLarge, check_memory
-from bem.mesh_io import MeshError, load_surface, write_vtu
-from bem.towed import TowedSolution, solve_towed
+from bem.failures import NotConvergedWarning, ProblemTooLarge
+from bem.geometry import MeshError
 from cli import checks
+
+if TYPE_CHECKING:
+    from bem.towed import TowedSolution
 
 DEFAULT_SUBDIVISIONS = 3
 _LABELS = ("Ux", "Uy", "Uz", "Ox", "Oy", "Oz")
@@ -45,6 +47,11 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
 
 
 def run(args: argparse.Namespace) -> int:
+    # the solver loads here, not with the options: `bem resistance --help` answers at once
+    from bem.linalg import check_memory
+    from bem.mesh_io import load_surface, write_vtu
+    from bem.towed import solve_towed
+
     try:
         checks.output_file("--out", args.out, (".vtu",))
         checks.positive("--viscosity", args.viscosity)

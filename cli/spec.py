@@ -52,8 +52,6 @@ from pathlib import Path
 
 import numpy as np
 
-from bem import linalg, sampling, timeseries
-from bem.mesh_io import load_surface
 from bem.swimmer import DOF_NAMES, RigidPart, Swimmer
 from validation.paper_swimmers import BUILTINS, Builtin, element_count
 
@@ -307,6 +305,10 @@ def build_swimmer(spec: SwimSpec) -> tuple[Swimmer, Builtin | None]:
     SpecError
         the swimmer cannot be built (with the builder's or reader's reason).
     """
+    # the solver's modules load here, not with the command's options (`bem swim --help` stays fast)
+    from bem import linalg, sampling, timeseries
+    from bem.mesh_io import load_surface
+
     if spec.example is not None:
         kwargs = {PARAMETERS[k].keyword: (math.radians(v) if PARAMETERS[k].degrees else v)
                   for k, v in spec.parameters.items()}

@@ -71,7 +71,7 @@ def run(args: argparse.Namespace) -> int:
     from distributed import KilledWorker
 
     from bem.failures import NumericalFailure
-    from bem.sweep import grid_points, run_points
+    from bem.sweeps import grid_points, run_points
     from cli.spec import build_swimmer
 
     start = time.perf_counter()
@@ -222,7 +222,7 @@ def _key(point: dict) -> tuple:
 
 def _client(args: argparse.Namespace):
     """The ``distributed.Client`` of the run: a new local cluster, or the one at ``--scheduler``."""
-    from bem.sweep import local_client
+    from bem.sweeps import local_client
     return local_client(args.workers) if args.scheduler is None else connect(args.scheduler)
 
 

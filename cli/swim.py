@@ -35,21 +35,22 @@ import sys
 import warnings
 from dataclasses import replace
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
+from bem.arguments import SOLVERS
 from bem.atomic import atomic_path
-from bem.batch import compile_kernels
-from bem.failures import NotConvergedWarning, NumericalFailure
-from bem.linalg import ProblemTooLarge
-from bem.sampling import SOLVERS
-from bem.swim import SwimResult, swim
+from bem.failures import NotConvergedWarning, NumericalFailure, ProblemTooLarge
 from bem.swimmer import Swimmer
 from cli import checks
 from cli.spec import (DEFAULT_SAMPLES, DOF_NAMES, PARAMETERS, SpecError, SwimSpec, build_swimmer, check_parameter,
                       example_parameters, load_spec)
 from validation.paper_swimmers import BUILTINS, Builtin
 from validation.report import relative_difference
+
+if TYPE_CHECKING:
+    from bem.swimming import SwimResult
 
 DEFAULT_EXAMPLE = "two-spheres"
 _FLUID_OPTIONS = {"frequency": "--frequency", "viscosity": "--viscosity"}
@@ -97,6 +98,10 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
 
 
 def run(args: argparse.Namespace) -> int:
+    # the solver loads here, not with the options: `bem swim --help` answers at once
+    from bem.batch import compile_kernels
+    from bem.swimming import swim
+
     try:
         _check_outputs(args)
         spec = swim_spec(args)

@@ -5,10 +5,10 @@ form, ERRATA's corrected form and the reduced model (validation/<case>.py):
 one table per case with the relative differences, the observed convergence
 rate in eps and a verdict that states every disagreement.  Without CASE all
 cases run.  ``--quick`` (default) is coarse (320 elements per sphere, 16
-samples per period, 600 elements per scallop arm at lambda = 10): measured
-4 min (237 s) on 2 cores.  ``--full`` is finer (1280 elements per sphere, 32
-samples, 800 elements per arm at lambda = 10, longer sweeps) and shows
-progress: measured 17 min (1044 s) end to end on 2 cores.  Every towed
+samples per period, 600 elements per scallop arm at lambda = 10).  ``--full``
+is finer (1280 elements per sphere, 32 samples, 800 elements per arm at
+lambda = 10, longer sweeps) and shows progress.  The report's header gives
+the wall time of the run.  Every towed
 solve is cached under ``DIR/cache`` (a temporary
 directory without --out): rerunning after an interruption reuses them.
 ``--out DIR`` writes ``DIR/report.md`` and PNG figures.
@@ -21,20 +21,23 @@ import sys
 import tempfile
 import time
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from cli import checks
-from validation import bem_cases, figures
-from validation.presets import EXPECTED_POWER, PRESETS, settings
+from validation.presets import CASE_NAMES, EXPECTED_POWER, PRESETS
 from validation.report import Table, markdown, verdicts, write_report
+
+if TYPE_CHECKING:
+    from validation import bem_cases
 
 def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
     p = subparsers.add_parser("validate", help="BEM against the paper's closed forms",
                               description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("cases", nargs="*", metavar="CASE",
-                   help=f"cases to run (default all): {', '.join(bem_cases.CASES)}")
+                   help=f"cases to run (default all): {', '.join(CASE_NAMES)}")
     level = p.add_mutually_exclusive_group()
-    level.add_argument("--quick", action="store_true", help="coarse run, about 4 minutes on 2 cores (default)")
-    level.add_argument("--full", action="store_true", help="fine run with progress, cached and resumable; about 17 minutes")
+    level.add_argument("--quick", action="store_true", help="coarse run (default)")
+    level.add_argument("--full", action="store_true", help="fine run with progress, cached and resumable")
     p.add_argument("--out", metavar="DIR", help="write DIR/report.md, figures and the solve cache")
     p.add_argument("--json", action="store_true", help="print one JSON object: every case's verdicts")
     p.add_argument("--quiet", action="store_true", help="no status lines on stderr")
@@ -43,10 +46,10 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
 
 
 def run(args: argparse.Namespace) -> int:
-    unknown = [c for c in args.cases if c not in bem_cases.CASES]
+    unknown = [c for c in args.cases if c not in CASE_NAMES]
     if unknown:
         print(f"bem validate: error: unknown case {', '.join(unknown)}; choose from "
-              f"{', '.join(bem_cases.CASES)}", file=sys.stderr)
+              f"{', '.join(CASE_NAMES)}", file=sys.stderr)
         return 2
     try:
         checks.output_folder("--out", args.out)
@@ -56,11 +59,13 @@ def run(args: argparse.Namespace) -> int:
     say = (lambda text: None) if args.quiet else (lambda text: print(text, file=sys.stderr, flush=True))
     level = "full" if args.full else "quick"
     preset = PRESETS[level]
-    names = args.cases or list(bem_cases.CASES)
+    names = args.cases or list(CASE_NAMES)
+    from validation import bem_cases  # the solver loads here, not with the options (`bem validate --help`)
+
     out = Path(args.out) if args.out is not None else None
     with tempfile.TemporaryDirectory(prefix="bem-validate-") as scratch:
         cache = (out / "cache") if out is not None else Path(scratch)
-        run_settings = settings(level, cache)
+        run_settings = bem_cases.preset_settings(level, cache)
         start = time.perf_counter()
         tables, pictures = [], []
         for name in names:
@@ -92,6 +97,7 @@ def run(args: argparse.Namespace) -> int:
 
 def _figures(table: Table, settings: bem_cases.Settings, preset: dict, out: Path) -> list[Path]:
     """The PNGs of one case (none for cases without a figure)."""
+    from validation import bem_cases, figures  # matplotlib on first use
     name = table.name
     if name in EXPECTED_POWER:
         paths = [figures.slope_against_eps(table, EXPECTED_POWER[name], out / f"{name}-slope.png")]

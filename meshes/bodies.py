@@ -11,8 +11,6 @@ from __future__ import annotations
 from collections.abc import Mapping, Sequence
 
 import numpy as np
-import trimesh
-from scipy.special import eval_legendre
 
 from bem.arguments import point3, positive
 from bem.geometry import Surface
@@ -46,6 +44,8 @@ def icosphere(subdivisions: int) -> tuple[np.ndarray, np.ndarray]:
     """
     if int(subdivisions) != subdivisions or subdivisions < 0:
         raise ValueError(f"subdivisions must be an integer >= 0, got {subdivisions}")
+    import trimesh  # heavy: imported on first use, not with the package (bem --help)
+
     mesh = trimesh.creation.icosphere(subdivisions=int(subdivisions), radius=1.0)
     return np.array(mesh.vertices, dtype=float), np.array(mesh.faces, dtype=np.int64)
 
@@ -83,8 +83,10 @@ def sphere(radius: float = 1.0, subdivisions: int = 3,
 def legendre_radius(radius: float, coefficients: Mapping[int, float],
                     cos_theta: np.ndarray) -> np.ndarray:
     """``R(theta) = a (1 + sum_n c_n P_n(cos theta))``, theta measured from +z."""
-    series = sum(c * eval_legendre(n, cos_theta) for n, c in coefficients.items())
-    return radius * (1.0 + series)
+    series = np.zeros(max(coefficients, default=0) + 1)
+    for n, c in coefficients.items():
+        series[n] = c
+    return radius * (1.0 + np.polynomial.legendre.legval(cos_theta, series))
 
 
 def legendre_sphere(radius: float = 1.0,

@@ -15,7 +15,6 @@ from __future__ import annotations
 from typing import Callable
 
 import numpy as np
-from scipy.spatial import ConvexHull
 
 _FSCALE = 1.2       # target length / rms edge length (distmesh's Fscale)
 _DT = 0.2           # pseudo time step (distmesh's deltat)
@@ -32,6 +31,8 @@ def hull_triangles(points: np.ndarray) -> np.ndarray:
     -------
     (m, 3) int, counter-clockwise seen from outside.
     """
+    from scipy.spatial import ConvexHull  # imported on first use (bem --help stays fast)
+
     hull = ConvexHull(points)
     if hull.vertices.size != points.shape[0]:
         raise RuntimeError(f"{points.shape[0] - hull.vertices.size} points are not on the "

@@ -28,7 +28,7 @@ import pytest
 import meshes
 from bem import dynamics
 from bem.mass import mass_properties
-from bem.swim import swim
+from bem.swimming import swim
 from bem.swimmer import RigidPart, Swimmer
 from bem.towed import solve_towed, transfer
 

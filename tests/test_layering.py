@@ -68,10 +68,10 @@ def test_no_import_cycles() -> None:
 
 
 def test_package_functions_are_not_shadowed_by_their_modules() -> None:
-    """`bem.swim` and `bem.sweep` stay the functions after their modules are imported."""
+    """`bem.swim` and `bem.sweep` stay the functions after every module of the package is imported."""
     import importlib
 
     import bem
-    importlib.import_module("bem.swim")
-    importlib.import_module("bem.sweep")
-    assert callable(bem.swim) and callable(bem.sweep) and bem.swim.__module__ == "bem.swim"
+    for path in sorted((ROOT / "bem").glob("*.py")):
+        importlib.import_module(f"bem.{path.stem}")
+    assert callable(bem.swim) and callable(bem.sweep) and bem.swim.__module__ == "bem.swimming"

@@ -13,7 +13,8 @@ import pytest
 import meshes
 from bem.geometry import body_volumes, centroids
 from cli import mesh as mesh_cli
-from bem.mesh_io import CURVED_FORMATS, FLAT_FORMATS, write
+from bem.formats import CURVED_FORMATS, FLAT_FORMATS
+from bem.mesh_io import write
 
 # ---------------------------------------------------------------------------
 # cached meshes (ellipsoid relaxation takes about a second at 2000 elements)

@@ -14,7 +14,7 @@ import bem
 import meshes
 from bem.mesh_io import write_vtu
 from bem.results import DOF_NAMES, json_safe
-from bem.swim import swim
+from bem.swimming import swim
 from bem.towed import solve_towed
 from cli import resistance as cli_resistance
 from cli import swim as cli_swim

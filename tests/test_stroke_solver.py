@@ -110,7 +110,7 @@ def test_factors_are_cached_once_for_every_viscosity_and_opening_angle(tmp_path)
 
 
 def test_a_stroke_too_large_for_memory_is_refused_before_any_work(monkeypatch) -> None:
-    from bem import linalg
+    from bem import failures, linalg
     swimmer = paper_swimmers.scallop(**COARSE["scallop"]).swimmer
     stroke = RigidStroke.of(swimmer.parts)
     # one 450-unknown factor (12 bytes an entry) and two 450 x 450 cross blocks (8 bytes)
@@ -118,5 +118,5 @@ def test_a_stroke_too_large_for_memory_is_refused_before_any_work(monkeypatch) -
     monkeypatch.setattr(linalg, "available_memory", lambda: int(need / 0.9) + 1)
     stroke.check_memory(swimmer.parts)
     monkeypatch.setattr(linalg, "available_memory", lambda: int(need / 0.9) - 1)
-    with pytest.raises(linalg.ProblemTooLarge, match="300 elements in 2 rigid parts need"):
+    with pytest.raises(failures.ProblemTooLarge, match="300 elements in 2 rigid parts need"):
         sample_period(swimmer, 4, workers=1)

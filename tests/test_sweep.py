@@ -20,8 +20,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from bem.sweep import local_client, run_points, summary, sweep
-from bem.swim import swim
+from bem.sweeps import local_client, run_points, summary, sweep
+from bem.swimming import swim
 from cli.main import main
 from validation.paper_swimmers import two_spheres
 

@@ -15,7 +15,7 @@ import pytest
 import meshes
 from bem import dynamics
 from bem.sampling import sample_period
-from bem.swim import swim
+from bem.swimming import swim
 from bem.swimmer import RigidPart, Swimmer
 from validation import paper_swimmers
 

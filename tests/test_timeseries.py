@@ -17,7 +17,7 @@ import pytest
 import meshes
 from bem.mesh_io import MeshError, write
 from bem.sampling import sample_period
-from bem.swim import swim
+from bem.swimming import swim
 from bem.swimmer import DeformingPart, RigidPart, Swimmer
 from bem.timeseries import read_frames, swimmer_from_frames, write_frames
 from bem.towed import transfer

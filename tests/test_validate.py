@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 
 import meshes
-from bem.swim import swim
+from bem.swimming import swim
 from cli import validate
 from validation import bem_cases, figures, paper_swimmers, presets, slender
 from validation.report import Row, Table, form_verdict, markdown, observed_rates, write_report
@@ -119,9 +119,15 @@ def test_rerun_with_the_same_cache_solves_nothing(tmp_path: Path) -> None:
     assert again.net_velocity_per_re_p[2] == first.rows[0].bem
 
 
+def test_presets_name_every_case_in_report_order() -> None:
+    """`bem validate --help` lists the cases from the presets (without loading the solver)."""
+    for level, preset in presets.PRESETS.items():
+        assert tuple(preset["sweeps"]) == tuple(bem_cases.CASES) == presets.CASE_NAMES, level
+
+
 def test_presets_full_shows_progress_quick_does_not(tmp_path: Path) -> None:
     """Issue point 5: --full prints progress bars; both presets cache under the given dir."""
-    full, quick = presets.settings("full", tmp_path), presets.settings("quick", tmp_path)
+    full, quick = bem_cases.preset_settings("full", tmp_path), bem_cases.preset_settings("quick", tmp_path)
     assert full.progress and not quick.progress
     assert full.cache_dir == quick.cache_dir == tmp_path
 
@@ -138,11 +144,11 @@ def test_parabola_vertex_of_the_largest_points() -> None:
 def test_scallop_sweep_gap_and_element_scaling() -> None:
     """One gap for every scallop run: clearance a/2 (meshes.scallop_clearance) at the smallest
     half-angle of the theta0 sweep, 20 deg - eps; elements per arm follow the arm area 2 pi a L."""
-    smallest = np.radians(bem_cases.SCALLOP_SMALLEST_THETA0_DEG) - bem_cases.SCALLOP_EPS
-    assert math.isclose(meshes.scallop_clearance(1.0, smallest, bem_cases.SCALLOP_GAP), 0.5, rel_tol=1e-12)
+    smallest = np.radians(presets.SCALLOP_SMALLEST_THETA0_DEG) - presets.SCALLOP_EPS
+    assert math.isclose(meshes.scallop_clearance(1.0, smallest, presets.SCALLOP_GAP), 0.5, rel_tol=1e-12)
     assert [bem_cases.capsule_elements(TINY, lam) for lam in (10.0, 20.0, 40.0)] == [600, 1200, 2400]
     with pytest.raises(ValueError, match="touch"):
-        paper_swimmers.scallop(0.1, np.radians(15.0), 10.0, gap=bem_cases.SCALLOP_GAP, elements_per_arm=100)
+        paper_swimmers.scallop(0.1, np.radians(15.0), 10.0, gap=presets.SCALLOP_GAP, elements_per_arm=100)
 
 
 def test_cli_smoke(tmp_path: Path, capsys) -> None:

@@ -16,7 +16,7 @@ from typing import Callable
 import numpy as np
 
 import meshes
-from bem.swim import SwimResult, swim
+from bem.swimming import SwimResult, swim
 from bem.towed import solve_towed
 from validation import deforming_sphere as ref_deforming
 from validation import paper_swimmers, references
@@ -25,6 +25,7 @@ from validation import rotator as ref_rotator
 from validation import scallop as ref_scallop
 from validation import squirmer as ref_squirmer
 from validation import two_spheres as ref_two_spheres
+from validation.presets import PRESETS, SCALLOP_EPS, SCALLOP_GAP
 from validation.report import Row, Table
 
 RE_P = 0.01
@@ -57,6 +58,12 @@ class Settings:
             raise ValueError(f"subdivisions must be >= 0, got {self.subdivisions}")
         if self.samples < 8 or self.samples % 2:
             raise ValueError(f"samples must be an even number >= 8, got {self.samples}")
+
+
+def preset_settings(level: str, cache_dir: Path) -> Settings:
+    """The :class:`Settings` of a preset of :data:`validation.presets.PRESETS` (``"quick"`` or
+    ``"full"``); --full shows progress."""
+    return Settings(**PRESETS[level]["settings"], cache_dir=cache_dir, progress=level == "full")
 
 
 def _run(builtin: paper_swimmers.Builtin, settings: Settings) -> tuple[float, SwimResult, str]:
@@ -223,14 +230,6 @@ def squirmer(settings: Settings, re_ps=(0.01, 1.0), slip: float = 0.1) -> Table:
                         "error is the transient left by the finite-Re_p integration.",))
 
 
-SCALLOP_EPS = 0.1
-"""Stroke amplitude of every scallop run (radians)."""
-SCALLOP_SMALLEST_THETA0_DEG = 20.0
-"""Smallest theta0 of the angle sweep: below it one fixed gap would exceed the arm length
-(the arms need ``gap > 2a (1/sin(theta0 - eps) - 1)``, 10.4 a at 15 deg)."""
-SCALLOP_GAP = meshes.scallop_gap(np.radians(SCALLOP_SMALLEST_THETA0_DEG) - SCALLOP_EPS, clearance=0.5)
-"""The one hinge gap (units of a) of the lambda and theta0 sweeps: clearance a/2 between
-the arms at the smallest half-angle of the theta0 sweep, 20 deg - eps (8.14 a)."""
 
 
 def capsule_elements(settings: Settings, lam: float) -> int:

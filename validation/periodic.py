@@ -28,7 +28,6 @@ from dataclasses import dataclass
 from typing import Callable
 
 import numpy as np
-from scipy.integrate import solve_ivp
 
 from validation.report import relative_difference
 
@@ -123,6 +122,8 @@ class LinearPeriodicModel:
         raise ValueError(f"method must be 'collocation' or 'monodromy', got {method!r}")
 
     def _monodromy(self, re_p: float, tau: np.ndarray) -> np.ndarray:
+        from scipy.integrate import solve_ivp  # on first use: the built-ins load with `bem --help`
+
         def rhs(t: float, y: np.ndarray) -> np.ndarray:
             tt = np.array([t])
             c = re_p * self.mass(tt)[0]

@@ -2,7 +2,7 @@
 
 :func:`run_points` takes a builder (a callable ``parameters -> Swimmer``)
 and a grid (name -> values; the points are the product of the value lists,
-the first name varying slowest) and runs :func:`bem.swim.swim` on every
+the first name varying slowest) and runs :func:`bem.swimming.swim` on every
 point on the workers of a ``distributed.Client``: the given one, or a
 ``LocalCluster`` of one single-threaded worker process per core, started
 for the sweep and closed at its end.  :func:`sweep` returns the same as a
@@ -40,7 +40,7 @@ from pathlib import Path
 import numpy as np
 
 from bem.batch import free_cores
-from bem.swim import SwimResult, swim
+from bem.swimming import SwimResult, swim
 from bem.swimmer import DOF_NAMES, Swimmer
 
 

@@ -1,0 +1,34 @@
+"""The mesh file formats the project writes, by extension (read by ``bem mesh --help`` too).
+
+Kept apart from :mod:`bem.mesh_io` (which reads and writes them through
+meshio and trimesh) so that the command-line help can name them without
+loading either library.
+"""
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+# extension -> meshio format; these keep the 6-node ``triangle6`` cells and a
+# "body" cell-data array
+CURVED_FORMATS = {".msh": "gmsh", ".vtu": "vtu", ".vtk": "vtk"}
+# extension -> meshio format; flat triangles only, no cell data
+FLAT_FORMATS = {".stl": "stl", ".obj": "obj", ".ply": "ply", ".off": "off"}
+SUPPORTED = tuple(CURVED_FORMATS) + tuple(FLAT_FORMATS)
+"""Extensions :func:`bem.mesh_io.write` writes (and a folder of frames may hold); any format
+meshio or trimesh reads is accepted by :func:`bem.mesh_io.load_surface`."""
+
+
+def format_for(path: str | os.PathLike) -> str:
+    """The meshio format name for ``path``'s extension; ValueError if unsupported.
+
+    Single meshes only: an ``.xdmf`` time series of a moving swimmer is
+    read by :func:`bem.timeseries.read_frames` (node displacements per
+    step), not written here.
+    """
+    ext = Path(path).suffix.lower()
+    fmt = CURVED_FORMATS.get(ext) or FLAT_FORMATS.get(ext)
+    if fmt is None:
+        raise ValueError(f"cannot write '{path}': extension '{ext}' is not one of "
+                         f"{', '.join(SUPPORTED)}")
+    return fmt
