@@ -102,9 +102,14 @@ def entry_name(key: str, viscosity: float, solver: str = "direct") -> str:
 
     solver : how the shape is solved ("direct", or the name of its :data:`ShapeTask` class).
     """
-    settings = (f"format {CACHE_FORMAT}; viscosity {float(viscosity)!r}; {QuadratureOptions()!r}; "
-                f"solver {solver}, auto: LU up to {linalg.LU_MAX_UNKNOWNS} unknowns, tolerance {linalg.TOLERANCE!r}")
+    settings = f"format {CACHE_FORMAT}; viscosity {float(viscosity)!r}; {solver_settings(solver)}"
     return hashlib.sha1(f"{key}; {settings}".encode()).hexdigest() + ".npz"
+
+
+def solver_settings(solver: str) -> str:
+    """Today's quadrature and linear-solver settings of a towed solve by ``solver``, as cache keys hold them."""
+    return (f"{QuadratureOptions()!r}; solver {solver}, auto: LU up to {linalg.LU_MAX_UNKNOWNS} unknowns, "
+            f"tolerance {linalg.TOLERANCE!r}")
 
 
 def free_cores() -> int:

@@ -147,7 +147,7 @@ def sample_period(swimmer: Swimmer, samples: int = 32, workers: int | None = Non
         raise ValueError(f"solver must be one of {', '.join(SOLVERS)}, not {solver!r}")
     check_memory(swimmer.configuration(0.0).surface.n_elements, samples)
     start = time.perf_counter()
-    times = swimmer.period * np.arange(samples) / samples
+    times = sample_times(swimmer.period, samples)
     configurations = [swimmer.configuration(float(t)) for t in times]
     for t, c in zip(times, configurations):  # an interpolated or prescribed stroke may bring bodies together
         if c.surface.n_bodies > 1:
@@ -208,6 +208,11 @@ def sample_period(swimmer: Swimmer, samples: int = 32, workers: int | None = Non
                           time.perf_counter() - start, solver, factorizations)
 
 
+def sample_times(period: float, samples: int) -> np.ndarray:
+    """(K,) the equispaced sample times ``t_k = k T / K`` of one period, k = 0 .. K - 1."""
+    return period * np.arange(samples) / samples
+
+
 _RULE = gauss_triangle(8)
 _RULE_SHAPE = shape_functions(_RULE.s, _RULE.t)  # (q, 6)
 
@@ -247,11 +252,13 @@ def _surface_motion(configuration: Configuration) -> _SurfaceMotion:
     return _SurfaceMotion(sample_surface(surface, _RULE), velocity)
 
 
-def _thrust(swimmer: Swimmer, motion: _SurfaceMotion, t: float, traction: np.ndarray) -> np.ndarray:
-    """``F_d = int T^T u' dS`` with the element-constant tractions ``T`` (N, 3, 6).
+def deformation_velocity(swimmer: Swimmer, configuration: Configuration, t: float) -> np.ndarray:
+    """(m, q, 3) ``u'`` at the degree-8 rule's points of every element: what the thrust integrates."""
+    return _with_slip(swimmer, _surface_motion(configuration), t)
 
-    u' is the shape velocity plus each part's tangential slip.
-    """
+
+def _with_slip(swimmer: Swimmer, motion: _SurfaceMotion, t: float) -> np.ndarray:
+    """(m, q, 3) the shape velocity plus each part's tangential slip at the rule's points, body frame."""
     smp = motion.samples
     u = motion.velocity.copy()
     offset = 0
@@ -264,7 +271,16 @@ def _thrust(swimmer: Swimmer, motion: _SurfaceMotion, t: float, traction: np.nda
             slip -= np.einsum("pd,pd->p", slip, nrm)[:, None] * nrm  # tangential by definition
             u[offset:offset + m] += slip.reshape(m, -1, 3)
         offset += m
-    integral = np.einsum("mq,mqd->md", smp.weights, u)  # int_E u' dS per element
+    return u
+
+
+def _thrust(swimmer: Swimmer, motion: _SurfaceMotion, t: float, traction: np.ndarray) -> np.ndarray:
+    """``F_d = int T^T u' dS`` with the element-constant tractions ``T`` (N, 3, 6).
+
+    u' is the shape velocity plus each part's tangential slip.
+    """
+    u = _with_slip(swimmer, motion, t)
+    integral = np.einsum("mq,mqd->md", motion.samples.weights, u)  # int_E u' dS per element
     return np.einsum("mdc,md->c", traction, integral)
 
 

@@ -20,9 +20,15 @@ when the grid has more points than the cluster has workers.
 
 Faults are Dask's: the scheduler holds each point's task, and a point whose
 worker dies is run again on another worker (a nanny restarts the dead one).
-With ``cache_dir`` (a folder every worker can write, :mod:`bem.batch`) a
-sweep started again after an interruption reads every finished towed solve
-from the disk and redoes only the dynamics of finished points.
+With ``cache_dir`` (a folder every worker can write) each point's result is
+stored there when it finishes (:mod:`bem.swim_cache`, keyed by the built
+swimmer as sampled), and the towed solves of every point as they finish
+(:mod:`bem.batch`): a sweep started again after an interruption reads its
+finished points in the calling process and sends no work for them, and the
+points it does send read their finished towed solves.  A point read from
+the cache is the result of the run that computed it (its ``seconds`` and
+per-sample records included), with the address of the worker that computed
+it and ``cached`` True.
 
 Swimmers are built in the calling process, before any work is sent, so a
 point the builder refuses stops the sweep before it starts.
@@ -33,14 +39,15 @@ import itertools
 import logging
 import os
 from collections.abc import Callable, Iterator, Mapping, Sequence
-from contextlib import contextmanager
+from contextlib import closing, contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from bem.batch import free_cores
-from bem.swim import SwimResult, swim
+from bem.swim import PERIODS, SOLVER, SwimResult, swim
+from bem.swim_cache import read_swim, swim_key, write_swim
 from bem.swimmer import DOF_NAMES, Swimmer
 
 
@@ -48,13 +55,16 @@ from bem.swimmer import DOF_NAMES, Swimmer
 class SweepPoint:
     """One point of a sweep: its parameters, its swimmer, its result and who computed it.
 
-    workers : addresses of the Dask workers that ran it (one: a point is not split).
+    workers : addresses of the Dask workers that ran it (one: a point is not split); for a point
+        read from the cache, the worker of the run that computed it.
+    cached : the result was read from the cache folder, not computed in this run.
     """
 
     parameters: dict
     swimmer: Swimmer
     result: SwimResult
     workers: tuple[str, ...]
+    cached: bool = False
 
 
 def grid_points(grid: Mapping[str, Sequence]) -> list[dict]:
@@ -95,7 +105,8 @@ def _swim_point(swimmer: Swimmer, samples: int, cache_dir: str | None) -> tuple[
     import numba
     from distributed import get_worker
     numba.set_num_threads(1)
-    return swim(swimmer, samples, workers=1, cache_dir=cache_dir), get_worker().address
+    return (swim(swimmer, samples, workers=1, cache_dir=cache_dir, periods=PERIODS, solver=SOLVER),
+            get_worker().address)
 
 
 def run_points(builder: Callable[[dict], Swimmer], grid: Mapping[str, Sequence], samples: int = 32,
@@ -109,44 +120,63 @@ def run_points(builder: Callable[[dict], Swimmer], grid: Mapping[str, Sequence],
     client : an existing ``distributed.Client``; default a local cluster of
         ``workers`` processes (see :func:`local_client`) for this call.
     workers : local worker processes (only without ``client``).
-    cache_dir : towed-solution cache (:func:`bem.batch.solve_shapes`); on a
-        cluster of several machines a folder all of them share.
+    cache_dir : cache of finished points (:mod:`bem.swim_cache`, read and
+        written here) and of towed solutions (:func:`bem.batch.solve_shapes`,
+        on the workers); on a cluster of several machines a folder all of
+        them and this process share.  Points found there are not run.
     progress : a progress bar over points on stderr.
     """
     if client is not None and workers is not None:
         raise ValueError("give either client (an existing cluster) or workers (a local one), not both")
+    if workers is not None and workers < 1:
+        raise ValueError(f"workers must be at least 1, got {workers}")
     if samples < 4:
         raise ValueError(f"samples must be at least 4, got {samples}")
     points = grid_points(grid)
     swimmers = [builder(point) for point in points]
-    if client is None:
-        with local_client(workers) as local:
-            return _run_on(local, points, swimmers, samples, cache_dir, progress)
-    return _run_on(client, points, swimmers, samples, cache_dir, progress)
-
-
-def _run_on(client, points: list[dict], swimmers: list[Swimmer], samples: int, cache_dir: str | Path | None,
-            progress: bool) -> list[SweepPoint]:
-    from distributed import as_completed
     cache = None if cache_dir is None else os.fspath(Path(cache_dir).absolute())
-    futures = [client.submit(_swim_point, swimmer, samples, cache, pure=False) for swimmer in swimmers]
-    index = {future.key: i for i, future in enumerate(futures)}
-    done: list[tuple[SwimResult, str] | None] = [None] * len(futures)
+    keys = [None if cache is None else swim_key(swimmer, samples, SOLVER, PERIODS) for swimmer in swimmers]
+    done = [None if key is None else read_swim(cache, key) for key in keys]
+    cached = [d is not None for d in done]
+    todo = {i: swimmers[i] for i, d in enumerate(done) if d is None}
     bar = None
     if progress:
         from tqdm import tqdm
-        bar = tqdm(total=len(futures), desc="sweep", unit="point")
+        bar = tqdm(total=len(points), initial=len(points) - len(todo), desc="sweep", unit="point")
     try:
-        for future in as_completed(futures):
-            done[index[future.key]] = future.result()
-            if bar is not None:
-                bar.update()
+        with closing(_run_missing(client, workers, todo, samples, cache)) as finished:
+            for i, result, address in finished:
+                if cache is not None:
+                    write_swim(cache, keys[i], result, address)
+                done[i] = (result, address)
+                if bar is not None:
+                    bar.update()
     finally:
         if bar is not None:
             bar.close()
+    return [SweepPoint(point, swimmer, result, (address,), from_cache)
+            for point, swimmer, (result, address), from_cache in zip(points, swimmers, done, cached)]
+
+
+def _run_missing(client, workers: int | None, todo: dict[int, Swimmer], samples: int,
+                 cache: str | None) -> Iterator[tuple[int, SwimResult, str]]:
+    """Run the swimmers of ``todo`` (point index -> swimmer) on ``client``, or on a local cluster of
+    ``workers`` started only if there is anything to run; yield (index, result, worker) as each
+    finishes.  Points not yet finished are cancelled when the caller stops early."""
+    if not todo:
+        return
+    if client is None:
+        with local_client(workers) as local:
+            yield from _run_missing(local, None, todo, samples, cache)
+        return
+    from distributed import as_completed
+    futures = [client.submit(_swim_point, swimmer, samples, cache, pure=False) for swimmer in todo.values()]
+    index = {future.key: i for i, future in zip(todo, futures)}
+    try:
+        for future in as_completed(futures):
+            yield (index[future.key], *future.result())
+    finally:
         client.cancel([f for f in futures if not f.done()])
-    return [SweepPoint(point, swimmer, result, (address,))
-            for point, swimmer, (result, address) in zip(points, swimmers, done)]
 
 
 def summary(result: SwimResult) -> dict:
@@ -170,9 +200,10 @@ def sweep(builder: Callable[[dict], Swimmer], grid: Mapping[str, Sequence], samp
     """The net motion over a parameter grid, as a table: one record per point, in grid order.
 
     Each record has the point's parameters (one column each), the columns of
-    :func:`summary` and ``worker`` (the address of the Dask worker that ran
-    it).  ``frame=True`` returns a ``pandas.DataFrame`` (pandas must be
-    installed), otherwise a list of dicts.  The other arguments are those of
+    :func:`summary`, ``worker`` (the address of the Dask worker that ran
+    it) and ``cached`` (read from ``cache_dir``, not run in this call: see
+    :class:`SweepPoint`).  ``frame=True`` returns a ``pandas.DataFrame``
+    (pandas must be installed), otherwise a list of dicts.  The other arguments are those of
     :func:`run_points`.
 
     Example: ``sweep(lambda p: two_spheres(**p).swimmer, {"beta": [1.5, 2, 3]})``.
@@ -180,5 +211,6 @@ def sweep(builder: Callable[[dict], Swimmer], grid: Mapping[str, Sequence], samp
     if frame:
         import pandas  # before the work: fails at once if pandas is missing
     points = run_points(builder, grid, samples, client, workers, cache_dir, progress)
-    records = [{**p.parameters, **summary(p.result), "worker": p.workers[0]} for p in points]
+    records = [{**p.parameters, **summary(p.result), "worker": p.workers[0], "cached": p.cached}
+               for p in points]
     return pandas.DataFrame.from_records(records) if frame else records

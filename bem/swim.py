@@ -77,9 +77,16 @@ class SwimResult:
         return results.swim_frame(self)
 
 
+PERIODS = 200
+"""Default of the most periods the finite-Re_p integration of :func:`swim` may take."""
+
+SOLVER = "recycled"
+"""Default towed-solve strategy of :func:`swim` (:data:`bem.sampling.SOLVERS`)."""
+
+
 def swim(swimmer: Swimmer, samples: int = 32, workers: int | None = None,
-         cache_dir: str | Path | None = None, progress: bool = False, periods: int = 200,
-         solver: str = "recycled", executor: Executor | None = None) -> SwimResult:
+         cache_dir: str | Path | None = None, progress: bool = False, periods: int = PERIODS,
+         solver: str = SOLVER, executor: Executor | None = None) -> SwimResult:
     """Sample one period of ``swimmer`` and solve its motion three ways.
 
     samples : K equispaced shapes per period (each distinct one a towed solve).

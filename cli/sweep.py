@@ -16,12 +16,15 @@ for the sweep and closed at its end; with ``--scheduler tcp://HOST:PORT`` an
 existing cluster (``dask scheduler``; ``dask worker tcp://HOST:PORT
 --nthreads 1`` once per core, on any machine that has this package).  A
 point whose worker dies is run again elsewhere; with ``--cache DIR`` (a
-folder every worker can write) a sweep started again reads the towed
-solves of every finished point from DIR.
+folder every worker and this process can write) each finished point and
+each towed solve is kept in DIR, and a sweep started again reads its
+finished points from DIR without sending them to a worker (the others read
+their finished towed solves).
 
 ``--json`` prints ``{"points": [...], "scheduler", "workers", "seconds"}``,
-each point the ``bem swim --json`` record with its ``parameters`` and the
-``workers`` that computed it; ``--out`` writes one CSV row per point
+each point the ``bem swim --json`` record with its ``parameters``, the
+``workers`` that computed it and ``cached`` (true: read from ``--cache``,
+computed by those workers in an earlier run, its ``seconds`` that run's); ``--out`` writes one CSV row per point
 (parameter columns first, vectors split into components); ``--plot`` draws
 the first-order slope of the net motion against the first varied parameter,
 one curve per value of the others (any file type matplotlib writes).
@@ -36,6 +39,7 @@ import os
 import sys
 import tempfile
 import time
+import warnings
 from dataclasses import replace
 from pathlib import Path
 
@@ -58,7 +62,8 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
     cluster.add_argument("--scheduler", metavar="ADDRESS", help="run on the Dask cluster at tcp://HOST:PORT")
     cluster.add_argument("--workers", type=int, metavar="N",
                          help="worker processes of the local cluster (default: one per core)")
-    p.add_argument("--cache", metavar="DIR", help="store and reuse each shape's towed solution in DIR")
+    p.add_argument("--cache", metavar="DIR", help="store and reuse each finished point and each shape's towed "
+                   "solution in DIR")
     p.add_argument("--quiet", action="store_true", help="no progress bar or status on stderr")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.add_argument("--out", metavar="FILE.csv", help="write one row per point")
@@ -96,8 +101,12 @@ def run(args: argparse.Namespace) -> int:
                 print(f"bem sweep: {base.example or base.time_series or base.mesh}: {len(built)} points x "
                       f"{base.samples} samples on {scheduler} ({len(workers)} workers) ...", file=sys.stderr,
                       flush=True)
-            points = run_points(lambda point: built[_key(point)][1], grid, base.samples, client=client,
-                                cache_dir=args.cache, progress=not args.quiet)
+            with warnings.catch_warnings(record=True) as caught:
+                warnings.simplefilter("always", UserWarning)
+                points = run_points(lambda point: built[_key(point)][1], grid, base.samples, client=client,
+                                    cache_dir=args.cache, progress=not args.quiet)
+            for warning in caught:  # a corrupt cache entry, recomputed and replaced
+                print(f"bem sweep: warning: {warning.message}", file=sys.stderr)
     except SpecError as error:
         print(f"bem sweep: error: {error}", file=sys.stderr)
         return 2
@@ -229,7 +238,7 @@ def _client(args: argparse.Namespace):
 def _point_record(point, spec: SwimSpec, swimmer, builtin, args: argparse.Namespace) -> dict:
     from cli.swim import swim_record
     return {"parameters": point.parameters, **swim_record(point.result, spec, swimmer, builtin, args),
-            "workers": list(point.workers)}
+            "workers": list(point.workers), "cached": point.cached}
 
 
 # --------------------------------------------------------------------------
@@ -338,7 +347,8 @@ def _table(records: list[dict], varied: list[str], scheduler: str, workers: list
     label = _shown(records[0])[0]
     head = [*varied, label, "Re_p", "seconds", "worker", "status"]
     rows = [[*(f"{r['parameters'][n]:.6g}" for n in varied), f"{_shown(r)[1]:.6e}", f"{r['Re_p']:.4g}",
-             f"{r['seconds']:.1f}", " ".join(r["workers"]), "ok" if r["success"] else "FAILED"] for r in records]
+             f"{r['seconds']:.1f}", " ".join(r["workers"]) + (" (cached)" if r["cached"] else ""),
+             "ok" if r["success"] else "FAILED"] for r in records]
     widths = [max(len(c) for c in column) for column in zip(head, *rows)]
     lines = ["  ".join(c.rjust(w) for c, w in zip(row, widths)) for row in (head, *rows)]
     lines.append(f"{len(records)} points on {scheduler} ({len(workers)} workers) in {seconds:.1f} s")

@@ -74,14 +74,17 @@ def test_local_cluster_equals_in_process_and_resumes_from_the_cache(client, refe
     (done,) = run_points(build, {"beta": [2.0]}, SAMPLES, client=client, cache_dir=cache)
     assert_same(summary(done.result), reference[2.0])
     assert done.result.sampled.distinct_shapes == 5 and sum(r.solved for r in done.result.sampled.records) == 5
-    # started again over the whole grid: beta = 2 solves nothing, beta = 1.5 its 5 shapes
+    # started again over the whole grid: beta = 2 is read back whole (the first run's result, worker
+    # and records), beta = 1.5 is run and solves its 5 shapes
     points = run_points(build, GRID, SAMPLES, client=client, cache_dir=cache)
     assert [p.parameters for p in points] == [{"beta": b} for b in BETAS]
     for point in points:
         assert_same(summary(point.result), reference[point.parameters["beta"]])
         assert point.workers[0] in client.scheduler_info()["workers"]
+    assert [p.cached for p in points] == [False, True]
+    assert points[1].workers == done.workers and summary(points[1].result) == summary(done.result)
     solved = {p.parameters["beta"]: sum(r.solved for r in p.result.sampled.records) for p in points}
-    assert solved == {1.5: 5, 2.0: 0}
+    assert solved == {1.5: 5, 2.0: 5}
 
 
 def test_sweep_table_and_data_frame(client, reference, cache) -> None:
@@ -90,7 +93,7 @@ def test_sweep_table_and_data_frame(client, reference, cache) -> None:
     assert isinstance(frame, pandas.DataFrame) and list(frame.columns[:3]) == ["beta", "Re_p", "period"]
     records = frame.to_dict("records")
     for record, beta in zip(records, BETAS):
-        assert record["beta"] == beta
+        assert record["beta"] == beta and record["cached"]
         assert_same(record, reference[beta])
 
 
