@@ -7,16 +7,18 @@ described): a sha256 over, at each of the K sample times,
 * the configuration: node coordinates, connectivity, body and part of each
   component, the shape velocity of every node, each rigid part's pose and
   velocity (``Rot``, ``d``, ``omega``, ``d_dot``);
-* the deformational velocity ``u'`` (shape velocity plus tangential slip)
-  at the quadrature points the thrust integrates
+* when a part slips, the deformational velocity ``u'`` (shape velocity
+  plus tangential slip) at the quadrature points the thrust integrates
   (:func:`bem.sampling.deformation_velocity`), so that a slip function is
-  keyed by what it does;
+  keyed by what it does (without slip ``u'`` follows from the node
+  velocities);
 
 plus each rigid part's reference surface (the recycled solver factors it),
 the swimmer's period, density, viscosity, reference length and Re_p, free
 directions and gravity, K, the solver, the most periods of the finite-Re_p
 run, the quadrature and linear-solver settings of the towed solves
-(:func:`bem.batch.solver_settings`) and :data:`SWIM_FORMAT`.  Arrays enter
+(:func:`bem.batch.solver_settings`), the tolerances that decide when two
+samples are one shape, and :data:`SWIM_FORMAT`.  Arrays enter
 with their dtype, shape and exact bytes: two swimmers share a key only if
 they are the same swimmer, sampled the same way, to the last bit.
 
@@ -49,7 +51,7 @@ from pathlib import Path
 import numpy as np
 
 from bem.atomic import atomic_path
-from bem.batch import solver_settings
+from bem.batch import KEY_DIGITS, solver_settings
 from bem.dynamics import FirstOrderResult, MotionResult, PeriodSamples
 from bem.sampling import SAME_SHAPE, SampledSwimmer, SampleRecord, deformation_velocity, sample_times
 from bem.stroke_solver import DEFORMING_ITERATIONS
@@ -69,7 +71,7 @@ def swim_key(swimmer: Swimmer, samples: int, solver: str = SOLVER, periods: int 
     (see the module docstring); evaluates the swimmer's configuration at the K sample times."""
     h = hashlib.sha256(f"swim format {SWIM_FORMAT}; samples {int(samples)}; solver {solver}; periods "
                        f"{int(periods)}; {solver_settings(solver)}; deforming iterations "
-                       f"{DEFORMING_ITERATIONS}; same shape {SAME_SHAPE!r}".encode())
+                       f"{DEFORMING_ITERATIONS}; same shape {SAME_SHAPE!r}, key digits {KEY_DIGITS}".encode())
 
     def add(name: str, value) -> None:
         array = np.ascontiguousarray(value)
@@ -87,6 +89,7 @@ def swim_key(swimmer: Swimmer, samples: int, solver: str = SOLVER, periods: int 
             add(f"part {k} rigid reference body", part.surface.body)
         else:
             add(f"part {k} deforming body", part.body)
+    slips = any(part.slip is not None for part in swimmer.parts)
     for i, t in enumerate(sample_times(swimmer.period, samples)):
         c = swimmer.configuration(float(t))
         add(f"sample {i} nodes", c.surface.nodes)
@@ -99,7 +102,8 @@ def swim_key(swimmer: Swimmer, samples: int, solver: str = SOLVER, periods: int 
                 add(f"sample {i} part {k} rotation", part.pose(float(t))[0])
                 for name, value in zip(("omega", "d_dot", "d"), rigid):
                     add(f"sample {i} part {k} {name}", value)
-        add(f"sample {i} deformation velocity", deformation_velocity(swimmer, c, float(t)))
+        if slips:  # without slip, u' is the node velocities' interpolation, already in the key
+            add(f"sample {i} deformation velocity", deformation_velocity(swimmer, c, float(t)))
     return h.hexdigest()
 
 

@@ -12,6 +12,7 @@ from __future__ import annotations
 import dataclasses
 import importlib
 import json
+import re
 from dataclasses import replace
 
 import numpy as np
@@ -72,6 +73,8 @@ def test_key_changes_with_every_input_and_not_on_rebuild() -> None:
     slipping = swim_key(squirmer(slip=0.1, subdivisions=0).swimmer, SAMPLES)
     assert swim_key(squirmer(slip=0.1, subdivisions=0).swimmer, SAMPLES) == slipping
     assert swim_key(squirmer(slip=0.1 * (1 + 1e-12), subdivisions=0).swimmer, SAMPLES) != slipping
+    still = squirmer(slip=0.1, subdivisions=0).swimmer
+    assert swim_key(replace(still, parts=(replace(still.parts[0], slip=None),)), SAMPLES) != slipping
     breathing = swim_key(deforming_sphere(eps=0.1, subdivisions=0).swimmer, SAMPLES)
     assert swim_key(deforming_sphere(eps=0.1, subdivisions=0).swimmer, SAMPLES) == breathing
     assert swim_key(deforming_sphere(eps=0.1 * (1 + 1e-12), subdivisions=0).swimmer, SAMPLES) != breathing
@@ -218,16 +221,29 @@ def test_a_corrupt_point_is_recomputed_and_replaced(client, cache, first) -> Non
 
 
 def test_cli_sweep_reads_the_points_the_library_stored(cache, first, capsys) -> None:
-    """The CLI builds its swimmers from a spec; the key is the built swimmer's, so the library's entries
-    serve it (the finished sweep is read, the local cluster does nothing)."""
-    code = main(["sweep", "--vary", "beta=1.5,2,3", "--subdivisions", "0", "--samples", str(SAMPLES),
+    """The CLI builds its swimmers from a spec; the key is the built swimmer's, so the entries the library
+    stored serve it (the finished points are read, the local cluster gets no work)."""
+    code = main(["sweep", "--vary", "beta=1.5,2", "--subdivisions", "0", "--samples", str(SAMPLES),
                  "--workers", "1", "--cache", str(cache), "--json", "--quiet"])
     out, err = capsys.readouterr()
     assert code == 0, err
     points = json.loads(out)["points"]
-    assert [p["cached"] for p in points] == [True] * 3
+    assert [p["cached"] for p in points] == [True, True]
     for point in points:
         stored, worker = read_swim(cache, swim_key(build(point["parameters"]), SAMPLES))
         assert point["workers"] == [worker]
         assert point["net_velocity"] == stored.net_velocity.tolist()
         assert point["first_order"]["net_velocity_per_Re_p"] == stored.net_velocity_per_re_p.tolist()
+    # the table marks a point read from the cache; a corrupt entry is one warning line, and recomputed
+    corrupt = entry_path(cache, swim_key(build({"beta": 2.0}), SAMPLES))
+    corrupt.write_bytes(b"garbage")
+    code = main(["sweep", "--vary", "beta=1.5,2", "--subdivisions", "0", "--samples", str(SAMPLES),
+                 "--workers", "1", "--cache", str(cache), "--quiet"])
+    out, err = capsys.readouterr()
+    assert code == 0
+    assert re.fullmatch(f"bem sweep: warning: cache entry {re.escape(str(corrupt))} is corrupt "
+                        r"\(unreadable: \w+\): recomputing and replacing it\n", err), err
+    rows = [line.split() for line in out.splitlines()[1:3]]
+    assert rows[0][-3:] == [points[0]["workers"][0], "(cached)", "ok"]
+    assert rows[1][-1] == "ok" and "(cached)" not in rows[1]
+    assert read_swim(cache, swim_key(build({"beta": 2.0}), SAMPLES)) is not None
