@@ -74,9 +74,7 @@ def swim_key(swimmer: Swimmer, samples: int, solver: str = SOLVER, periods: int 
                        f"{DEFORMING_ITERATIONS}; same shape {SAME_SHAPE!r}, key digits {KEY_DIGITS}".encode())
 
     def add(name: str, value) -> None:
-        array = np.ascontiguousarray(value)
-        h.update(f"; {name} {array.dtype.str} {array.shape}: ".encode())
-        h.update(array.tobytes())
+        _hash_array(h, name, value)
 
     for name in ("period", "density", "viscosity", "reference_length", "re_p"):
         add(name, np.float64(getattr(swimmer, name)))
@@ -137,12 +135,17 @@ def write_swim(cache_dir: str | Path, key: str, result: SwimResult, worker: str)
     return path
 
 
+def _hash_array(h, name: str, value) -> None:
+    """Feed ``value`` to the hash ``h`` under ``name``, with its dtype and shape (so no two differ alike)."""
+    array = np.ascontiguousarray(value)
+    h.update(f"; {name} {array.dtype.str} {array.shape}: ".encode())
+    h.update(array.tobytes())
+
+
 def _checksum(manifest: str, arrays: dict[str, np.ndarray]) -> str:
     h = hashlib.sha256(manifest.encode())
     for name in sorted(arrays):
-        array = np.ascontiguousarray(arrays[name])
-        h.update(f"; {name} {array.dtype.str} {array.shape}: ".encode())
-        h.update(array.tobytes())
+        _hash_array(h, name, arrays[name])
     return h.hexdigest()
 
 

@@ -24,8 +24,9 @@ their finished towed solves).
 ``--json`` prints ``{"points": [...], "scheduler", "workers", "seconds"}``,
 each point the ``bem swim --json`` record with its ``parameters``, the
 ``workers`` that computed it and ``cached`` (true: read from ``--cache``,
-computed by those workers in an earlier run, its ``seconds`` that run's); ``--out`` writes one CSV row per point
-(parameter columns first, vectors split into components); ``--plot`` draws
+computed by those workers in an earlier run, its ``seconds`` that run's);
+``--out`` writes one CSV row per point (parameter columns first, vectors
+split into components); ``--plot`` draws
 the first-order slope of the net motion against the first varied parameter,
 one curve per value of the others (any file type matplotlib writes).
 """
