@@ -4,7 +4,8 @@ Library entry points (bem/DESIGN.md section 6):
 
 * :func:`resistance` - resistance matrix and tractions of rigid bodies.
 * :func:`bem.flow.towed_flow` - velocity and pressure of the fluid around
-  the towed bodies at any points.
+  the towed bodies at any points; :func:`bem.flow.swimmer_flow` around a
+  swimmer at one instant of its stroke.
 * :class:`Swimmer` (with :class:`RigidPart`, :class:`DeformingPart`) and
   :func:`swim` - how a deforming dense body moves (:mod:`bem.swim`); the
   paper's swimmers are built in :mod:`validation.paper_swimmers`.
@@ -22,7 +23,7 @@ if TYPE_CHECKING:  # for annotations; the names of _LAZY are imported on first u
     import numpy as np
     import trimesh
 
-    from bem.flow import FlowField, towed_flow
+    from bem.flow import FlowField, SwimmerFlow, swimmer_flow, towed_flow
     from bem.geometry import Surface
     from bem.mesh_io import LoadedSurface, MeshError, load_surface
     from bem.swimmer import DeformingPart, RigidPart, Swimmer
@@ -35,7 +36,8 @@ if TYPE_CHECKING:  # for annotations; the names of _LAZY are imported on first u
 from bem.swim import SwimResult, swim  # noqa: E402
 from bem.sweep import sweep  # noqa: E402
 
-_LAZY = {"FlowField": "bem.flow", "towed_flow": "bem.flow", "Surface": "bem.geometry",
+_LAZY = {"FlowField": "bem.flow", "towed_flow": "bem.flow", "SwimmerFlow": "bem.flow", "swimmer_flow": "bem.flow",
+         "Surface": "bem.geometry",
          "LoadedSurface": "bem.mesh_io", "MeshError": "bem.mesh_io", "load_surface": "bem.mesh_io",
          "DeformingPart": "bem.swimmer", "RigidPart": "bem.swimmer", "Swimmer": "bem.swimmer",
          "TowedSolution": "bem.towed"}
@@ -85,5 +87,6 @@ def resistance(mesh: MeshLike, viscosity: float = 1.0, center: np.ndarray | None
     return solve_towed(surface, viscosity=viscosity, center=center, method=method)
 
 
-__all__ = ["resistance", "towed_flow", "FlowField", "Surface", "TowedSolution", "MeshError", "LoadedSurface",
-           "load_surface", "Swimmer", "RigidPart", "DeformingPart", "SwimResult", "swim", "sweep"]
+__all__ = ["resistance", "towed_flow", "swimmer_flow", "FlowField", "SwimmerFlow", "Surface", "TowedSolution",
+           "MeshError", "LoadedSurface", "load_surface", "Swimmer", "RigidPart", "DeformingPart", "SwimResult", "swim",
+           "sweep"]

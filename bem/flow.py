@@ -39,24 +39,46 @@ still accurate (the surface velocity), their pressure is NaN.  Inside
 points get NaN velocity and pressure in the returned field; before the
 masking their single-layer velocity is compared with the rigid motion, the
 diagnostic :attr:`FlowField.interior_error`.
+
+Swimmers (:func:`swimmer_flow`).  At time t of its stroke a swimmer's
+surface moves with the rigid velocity ``V = (U_P, Omega)`` of its body
+frame plus its own motion in that frame: the rigid parts' prescribed
+motion, the deforming parts' node velocities and the tangential slip
+(:func:`bem.swimmer.shape_velocity`, :meth:`bem.swimmer.Swimmer.slip`).
+The single layer is solved for that surface velocity
+(:func:`bem.towed.single_layer_density`) and evaluated as above.  Points
+and components are in the body frame's axes with P at the origin.  Inside
+a rigid part without slip the single layer equals that part's rigid
+motion, the interior diagnostic; inside a part with slip (a squirmer) or
+a deforming part it is the interior Stokes flow of the surface's velocity,
+not a rigid motion, so those parts are left out of it.
+
+Frames.  "lab": the fluid at rest at infinity; "body": the velocity
+relative to the body frame, ``u - (U + Omega x (x - c))`` with ``V`` the
+bodies' (towed) or the body frame's (swimmer) rigid velocity about ``c``
+(the towed solution's center, or P); the pressure is the same in both.
 """
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import meshio
 import numpy as np
 
 from bem import linalg
 from bem.atomic import atomic_path
-from bem.geometry import Surface
-from bem.linalg import ProblemTooLarge
+from bem.geometry import Surface, centroids, outward_volumes
+from bem.linalg import ProblemTooLarge, SolveInfo
 from bem.operator import QuadratureOptions, discretise, single_layer_field_and_winding
-from bem.towed import TowedSolution, rigid_velocities
+from bem.swimmer import Swimmer, shape_velocity
+from bem.towed import TowedSolution, rigid_velocities, single_layer_density
 
 FIELD_QUADRATURE = QuadratureOptions(max_depth=40)
 """Quadrature of field evaluation: the solver's, with 40 subdivision levels near the surface."""
+
+FRAMES = ("lab", "body")
+"""The frames a flow is given in (module doc)."""
 
 CHUNK_POINTS = 2048
 """Field points per numba call (the unit of the progress bar)."""
@@ -71,8 +93,8 @@ class FlowField:
     """Fluid velocity and pressure at field points.
 
     points : (P, 3) where the field was evaluated (user's length units).
-    velocity : (P, 3) fluid velocity, lab frame (fluid at rest at infinity);
-        NaN inside the bodies.
+    velocity : (P, 3) fluid velocity, lab frame (fluid at rest at infinity)
+        unless made otherwise (``frame``, module doc); NaN inside the bodies.
     pressure : (P,) pressure relative to infinity; NaN inside and on the
         surface.
     inside : (P,) True where the point lies inside a body.
@@ -81,7 +103,9 @@ class FlowField:
     interior_error : for rigid motion, ``max |u - (U + Omega x (x - c))|``
         over the inside points (grid points and the bodies' volume centroids)
         of the single layer before masking, per the largest surface speed;
-        ``None`` when unknown (no rigid motion given, or no point inside).
+        for a swimmer the same over the points inside its rigid parts
+        without slip, each against its own rigid motion; ``None`` when
+        unknown (no rigid motion given, no such part, or no point inside).
     """
 
     points: np.ndarray
@@ -185,7 +209,8 @@ def check_memory(n_points: int) -> None:
 
 
 def towed_flow(solution: TowedSolution, velocity: Sequence[float], points: np.ndarray,
-               quadrature: QuadratureOptions | None = None, progress: bool = False) -> FlowField:
+               quadrature: QuadratureOptions | None = None, progress: bool = False,
+               frame: str = "lab") -> FlowField:
     """The flow when the bodies of ``solution`` move rigidly with ``velocity``.
 
     velocity : (6,) ``(Ux, Uy, Uz, Ox, Oy, Oz)``, translation of
@@ -194,7 +219,10 @@ def towed_flow(solution: TowedSolution, velocity: Sequence[float], points: np.nd
     points : (P, 3) field points, anywhere (inside points come back masked).
     quadrature : field quadrature (default :data:`FIELD_QUADRATURE`).
     progress : show a progress bar on stderr.
+    frame : "lab" (fluid at rest at infinity) or "body" (moving with the
+        bodies: at rest on their surface), module doc.
     """
+    _check_frame(frame)
     v = np.asarray(velocity, dtype=float).reshape(6)
     surface = solution.surface
     density = -np.einsum("nac,c->na", solution.traction, v)
@@ -209,7 +237,102 @@ def towed_flow(solution: TowedSolution, velocity: Sequence[float], points: np.nd
         error = float(np.linalg.norm(u[inside] - rigid, axis=1).max())
         interior = error / scale if scale > 0 else error
     n = points.shape[0]
-    return _masked(points, u[:n], p[:n], winding[:n], interior)
+    return in_frame(_masked(points, u[:n], p[:n], winding[:n], interior), v, solution.center, frame)
+
+
+@dataclass(frozen=True)
+class SwimmerFlow:
+    """The flow around a swimmer at one instant of its stroke (:func:`swimmer_flow`).
+
+    field : velocity (in ``frame``) and pressure; points and components in
+        the body frame's axes, P at the origin.
+    surface : the swimmer's shape at ``time``, body frame.
+    time : t from the start of the period (time units).
+    rigid_velocity : (6,) ``V = (U_P, Omega)`` of the body frame that was
+        used, body components (length/time, rad/time).
+    frame : "lab" or "body".
+    rigid_bodies : the bodies (indices into ``surface``) of rigid parts
+        without slip, over which ``field.interior_error`` is measured.
+    solve : what the linear solve of the single layer did.
+    """
+
+    field: FlowField
+    surface: Surface
+    time: float
+    rigid_velocity: np.ndarray
+    frame: str
+    rigid_bodies: tuple[int, ...]
+    solve: SolveInfo
+
+
+def swimmer_flow(swimmer: Swimmer, velocity: Sequence[float], time: float, points: np.ndarray,
+                 frame: str = "lab", method: str = "auto", quadrature: QuadratureOptions | None = None,
+                 progress: bool = False) -> SwimmerFlow:
+    """The flow around ``swimmer`` at ``time`` when its body frame moves with ``velocity``.
+
+    velocity : (6,) ``V = (U_P, Omega)`` of the body frame at ``time``, body
+        components, e.g. :meth:`bem.swim.SwimResult.velocity_at` of the
+        swimmer's solved period.
+    time : t in time units from the start of the period.
+    points : (P, 3) field points in the body frame (P at the origin).
+    frame : "lab" (fluid at rest at infinity) or "body" (relative to the body frame).
+    method : the linear solve, "auto", "lu" or "gmres" (:mod:`bem.linalg`).
+    quadrature : field quadrature (default :data:`FIELD_QUADRATURE`); progress : a progress bar on stderr.
+
+    The surface velocity at the collocation points is
+    ``U + Omega x x + u'``, ``u'`` the shape velocity plus slip (module doc);
+    every body is evaluated on its own, so the inside points are told apart
+    by body and compared, inside rigid parts without slip, with
+    ``U + Omega x x + omega_k x (x - d_k) + d_k'`` (the part's pose
+    ``(Rot, d)`` and its rates, :class:`bem.swimmer.Configuration`).
+    """
+    _check_frame(frame)
+    v = np.asarray(velocity, dtype=float).reshape(6)
+    if not np.isfinite(v).all():
+        raise ValueError(f"velocity must be finite, got {v}")
+    configuration = swimmer.configuration(float(time))
+    surface = configuration.surface
+    collocation, normals = centroids(surface)
+    third = np.array([1.0 / 3.0])
+    own = (shape_velocity(configuration, third, third)
+           + swimmer.slip(float(time), collocation[:, None], normals[:, None]))[:, 0]
+    origin = np.zeros(3)
+    surface_velocity = rigid_velocities(collocation, origin) @ v + own
+    density, info = single_layer_density(surface, surface_velocity, swimmer.viscosity, method)
+    rigid = tuple(b for b in range(surface.n_bodies)
+                  if configuration.rigid_velocity[configuration.part_of_body[b]] is not None
+                  and swimmer.parts[configuration.part_of_body[b]].slip is None)
+    points = np.asarray(points, dtype=float).reshape(-1, 3)
+    probes = np.concatenate([points, outward_volumes(surface).centroid[list(rigid)]])
+    u, p, winding = _evaluate_bodies(surface, density, probes, swimmer.viscosity, quadrature, progress)
+    errors = []
+    for b in rigid:
+        inside = winding[:, b] > 0.5
+        if inside.any():  # the volume centroid is inside unless the body is far from convex
+            omega, d_dot, d = configuration.rigid_velocity[configuration.part_of_body[b]]
+            x = probes[inside]
+            exact = rigid_velocities(x, origin) @ v + np.cross(omega, x - d) + d_dot
+            errors.append(float(np.linalg.norm(u[inside] - exact, axis=1).max()))
+    scale = float(np.linalg.norm(surface_velocity, axis=1).max())
+    interior = None if not errors else (max(errors) / scale if scale > 0 else max(errors))
+    n = points.shape[0]
+    field = _masked(points, u[:n], p[:n], winding[:n].sum(axis=1), interior)
+    return SwimmerFlow(in_frame(field, v, origin, frame), surface, float(time), v, frame, rigid, info)
+
+
+def in_frame(field: FlowField, velocity: Sequence[float], center: np.ndarray, frame: str) -> FlowField:
+    """``field`` in ``frame``: "lab" as it is, "body" minus the rigid velocity ``U + Omega x (x - center)``
+    of ``velocity`` = (U, Omega) at every point (module doc); masked points stay NaN."""
+    _check_frame(frame)
+    if frame == "lab":
+        return field
+    rigid = rigid_velocities(field.points, np.asarray(center, dtype=float)) @ np.asarray(velocity, dtype=float)
+    return replace(field, velocity=field.velocity - rigid)
+
+
+def _check_frame(frame: str) -> None:
+    if frame not in FRAMES:
+        raise ValueError(f"frame must be one of {', '.join(FRAMES)}, not {frame!r}")
 
 
 def single_layer_flow(surface: Surface, density: np.ndarray, points: np.ndarray, viscosity: float,
@@ -246,6 +369,23 @@ def _evaluate(surface: Surface, density: np.ndarray, points: np.ndarray, viscosi
         velocity[rows] = u[:, :, 0] / (8.0 * np.pi * viscosity)
         pressure[rows] = p[:, 0] / (8.0 * np.pi)
         winding[rows] = w
+    return velocity, pressure, winding
+
+
+def _evaluate_bodies(surface: Surface, density: np.ndarray, points: np.ndarray, viscosity: float,
+                     quadrature: QuadratureOptions | None,
+                     progress: bool) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """:func:`_evaluate` one body at a time: summed velocity (P, 3) and pressure (P,), and the winding
+    number of each body (P, K), so that a point inside is known by its body (the same work as one pass)."""
+    n = points.shape[0]
+    velocity, pressure, winding = np.zeros((n, 3)), np.zeros(n), np.empty((n, surface.n_bodies))
+    for b in range(surface.n_bodies):
+        on = surface.body == b
+        one = Surface(surface.nodes, surface.elements[on], np.zeros(int(on.sum()), dtype=np.int64))
+        u, p, w = _evaluate(one, density[on], points, viscosity, quadrature, progress)
+        velocity += u
+        pressure += p
+        winding[:, b] = w
     return velocity, pressure, winding
 
 

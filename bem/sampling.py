@@ -29,14 +29,14 @@ import numpy as np
 
 from bem.batch import shape_key, solve_shapes
 from bem.dynamics import PeriodSamples, TrigSeries
-from bem.geometry import SurfaceSamples, sample as sample_surface, shape_functions
+from bem.geometry import SurfaceSamples, sample as sample_surface
 from bem.linalg import ProblemTooLarge, available_memory
 from bem.mesh_checks import check_bodies_apart
 from bem.mass import MassProperties, mass_properties
 from bem.quadrature import gauss_triangle
 from bem.rotations import LEVI_CIVITA
 from bem.stroke_solver import PreconditionedShape, RecycledShape, RigidStroke, ensure_factor, factor_key
-from bem.swimmer import Configuration, RigidPart, Swimmer
+from bem.swimmer import Configuration, RigidPart, Swimmer, shape_velocity
 
 SOLVERS = ("recycled", "direct")
 """The towed-solve strategies of :func:`sample_period`."""
@@ -209,7 +209,6 @@ def sample_period(swimmer: Swimmer, samples: int = 32, workers: int | None = Non
 
 
 _RULE = gauss_triangle(8)
-_RULE_SHAPE = shape_functions(_RULE.s, _RULE.t)  # (q, 6)
 
 
 @dataclass(frozen=True)
@@ -242,9 +241,8 @@ def _shape_keys(surfaces: list) -> list[str]:
 
 
 def _surface_motion(configuration: Configuration) -> _SurfaceMotion:
-    surface = configuration.surface
-    velocity = np.einsum("qk,mkd->mqd", _RULE_SHAPE, configuration.node_velocity[surface.elements])
-    return _SurfaceMotion(sample_surface(surface, _RULE), velocity)
+    samples = sample_surface(configuration.surface, _RULE)
+    return _SurfaceMotion(samples, shape_velocity(configuration, _RULE.s, _RULE.t))
 
 
 def _thrust(swimmer: Swimmer, motion: _SurfaceMotion, t: float, traction: np.ndarray) -> np.ndarray:
@@ -253,17 +251,7 @@ def _thrust(swimmer: Swimmer, motion: _SurfaceMotion, t: float, traction: np.nda
     u' is the shape velocity plus each part's tangential slip.
     """
     smp = motion.samples
-    u = motion.velocity.copy()
-    offset = 0
-    for part in swimmer.parts:
-        m = len(part.elements)
-        if part.slip is not None:
-            pts = smp.points[offset:offset + m].reshape(-1, 3)
-            nrm = smp.normals[offset:offset + m].reshape(-1, 3)
-            slip = np.asarray(part.slip(t, pts, nrm), float)
-            slip -= np.einsum("pd,pd->p", slip, nrm)[:, None] * nrm  # tangential by definition
-            u[offset:offset + m] += slip.reshape(m, -1, 3)
-        offset += m
+    u = motion.velocity + swimmer.slip(t, smp.points, smp.normals)
     integral = np.einsum("mq,mqd->md", smp.weights, u)  # int_E u' dS per element
     return np.einsum("mdc,md->c", traction, integral)
 

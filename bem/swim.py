@@ -67,6 +67,15 @@ class SwimResult:
         """JSON-safe summary, the keys of ``bem swim --json`` (:func:`bem.results.swim_dict`)."""
         return results.swim_dict(self)
 
+    def velocity_at(self, t: float, stokes: bool = False) -> np.ndarray:
+        """(6,) ``V = (U_P, Omega)`` of the body frame at time ``t`` (body components; length/time,
+        rad/time): the finite-Re_p periodic state, as ``Ux .. Oz`` of :meth:`time_series` (the Stokes
+        limit when Re_p = 0), or with ``stokes`` the Stokes limit (``v0``).  Between the samples it is
+        their trigonometric interpolant (:class:`bem.dynamics.TrigSeries`), exact at the samples;
+        ``t`` in time units, taken modulo the period."""
+        motion = self.stokes if stokes or self.finite is None else self.finite
+        return dynamics.TrigSeries.from_samples(motion.v, self.period)(float(t) % self.period)
+
     def time_series(self) -> tuple[tuple[str, ...], np.ndarray]:
         """Column names and table of one period, ``t, Ux .. Oz, v0_Ux .. v0_Oz[, v1_Ux .. v1_Oz]``
         (body frame; :func:`bem.results.swim_time_series`), the columns of ``bem swim --out``."""

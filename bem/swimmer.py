@@ -11,7 +11,10 @@ the reference point P.  Each part is
 and either may carry a tangential slip velocity (squirming) that moves no
 mass.  The deformational velocity ``u'`` is the body-frame velocity of the
 surface points (shape motion plus slip).  :meth:`Swimmer.configuration`
-gives the surface and its node velocities at one time; :mod:`bem.sampling`
+gives the surface and its node velocities at one time, and
+:func:`shape_velocity` and :meth:`Swimmer.slip` the deformational velocity
+at any points of its elements (the one definition the thrust of
+:mod:`bem.sampling` and the flow of :mod:`bem.flow` use); :mod:`bem.sampling`
 samples a period, :mod:`bem.swim` solves the motion.
 
 Time derivatives of the prescribed motion are taken by a fourth-order
@@ -26,7 +29,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from bem.arguments import positive
-from bem.geometry import Surface, concatenate
+from bem.geometry import Surface, concatenate, shape_functions
 from bem.mass import mass_properties
 from bem.rotations import axial
 
@@ -119,6 +122,13 @@ class Configuration:
     rigid_velocity: tuple
 
 
+def shape_velocity(configuration: Configuration, s: np.ndarray, t: np.ndarray) -> np.ndarray:
+    """(m, q, 3) shape velocity (no slip) at the parametric points ``(s, t)`` (q,) of every element:
+    the node velocities interpolated by the 6-node shape functions, the surface's own map."""
+    weights = shape_functions(np.asarray(s, float), np.asarray(t, float))  # (q, 6)
+    return np.einsum("qk,mkd->mqd", weights, configuration.node_velocity[configuration.surface.elements])
+
+
 @dataclass(frozen=True)
 class Swimmer:
     """A swimmer in a fluid of viscosity ``viscosity``, uniform body density ``density``.
@@ -171,6 +181,26 @@ class Swimmer:
     def with_re_p(self, re_p: float) -> "Swimmer":
         """The same swimmer with the density that gives ``re_p``."""
         return replace(self, density=re_p * self.viscosity / (self.reference_length ** 2 * self.omega))
+
+    def slip(self, t: float, points: np.ndarray, normals: np.ndarray) -> np.ndarray:
+        """(m, q, 3) tangential slip velocity at time t, body frame, zero on parts without slip.
+
+        points, normals : (m, q, 3) on the elements of :meth:`configuration` (t),
+        the parts' elements in order.  The slip a part prescribes is made
+        tangential by removing its component along the normal.
+        """
+        out = np.zeros_like(points, dtype=float)
+        offset = 0
+        for part in self.parts:
+            m = len(part.elements)
+            if part.slip is not None:
+                pts = points[offset:offset + m].reshape(-1, 3)
+                nrm = normals[offset:offset + m].reshape(-1, 3)
+                slip = np.asarray(part.slip(t, pts, nrm), float)
+                slip = slip - np.einsum("pd,pd->p", slip, nrm)[:, None] * nrm  # tangential by definition
+                out[offset:offset + m] = slip.reshape(m, -1, 3)
+            offset += m
+        return out
 
     def configuration(self, t: float) -> Configuration:
         """Surface and node velocities at time t."""

@@ -209,12 +209,21 @@ def solve_towed(surface: Surface, viscosity: float = 1.0, center: np.ndarray | N
     return replace(sol, surface=surface, center=center, body_centers=sol.body_centers + origin)
 
 
+LinearSolve = Callable[[np.ndarray], tuple[np.ndarray, linalg.SolveInfo, float]]
+"""``rhs (3N, C) -> (x, info, assembly seconds)``: solves ``(A + deflation) x = rhs``."""
+
+
 def _solve_local(surface: Surface, viscosity: float, center: np.ndarray | None, method: str,
                  quadrature: QuadratureOptions | None) -> TowedSolution:
     """:func:`solve_towed` on a surface whose bodies are contiguous and near the origin."""
     start = time.perf_counter()
     method = linalg.check_memory(surface.n_elements, method)
     disc = discretise(surface, quadrature)
+    return towed_solution(disc, viscosity, center, _dense_solve(disc, method), start)
+
+
+def _dense_solve(disc: Discretisation, method: str) -> LinearSolve:
+    """The :data:`LinearSolve` that assembles the deflated matrix of ``disc`` and solves it whole."""
 
     def dense(rhs: np.ndarray) -> tuple[np.ndarray, linalg.SolveInfo, float]:
         begin = time.perf_counter()
@@ -223,11 +232,37 @@ def _solve_local(surface: Surface, viscosity: float, center: np.ndarray | None, 
         x, info = linalg.solve(matrix, rhs, method=method)
         return x, info, assembled - begin
 
-    return towed_solution(disc, viscosity, center, dense, start)
+    return dense
 
 
-LinearSolve = Callable[[np.ndarray], tuple[np.ndarray, linalg.SolveInfo, float]]
-"""``rhs (3N, C) -> (x, info, assembly seconds)``: solves ``(A + deflation) x = rhs``."""
+def single_layer_density(surface: Surface, velocity: np.ndarray, viscosity: float = 1.0, method: str = "auto",
+                         quadrature: QuadratureOptions | None = None) -> tuple[np.ndarray, linalg.SolveInfo]:
+    """The force density on the fluid whose single layer has the given surface velocity.
+
+    velocity : (N, 3) velocity of the surface at the collocation points, the
+        elements' parametric centroids (:func:`bem.geometry.centroids`); any
+        motion, rigid or not (a swimmer's rigid motion plus its deformation
+        and slip), lab frame (fluid at rest at infinity).
+    Returns ``q`` (N, 3), element-constant, in the units of viscosity x
+    velocity / length, with ``int_Sk q . n dS = 0`` on every body (the
+    deflation of the module doc: ``q`` is fixed up to ``c_k n``, which moves
+    no fluid outside the bodies), and what the linear solve did.  The
+    single layer carries no net flux through a closed surface, so the
+    velocity's flux ``int_Sk u . n dS`` should vanish on every body (it
+    does for rigid motion and volume-preserving deformation); the part that
+    does not is not represented.  Solved, as :func:`solve_towed`, on the
+    surface moved so that its node mean is the origin.
+    """
+    if viscosity <= 0 or not np.isfinite(viscosity):
+        raise ValueError(f"viscosity must be positive and finite, got {viscosity}")
+    velocity = np.asarray(velocity, dtype=float)
+    if velocity.shape != (surface.n_elements, 3) or not np.isfinite(velocity).all():
+        raise ValueError(f"velocity must be finite, ({surface.n_elements}, 3), got shape {velocity.shape}")
+    method = linalg.check_memory(surface.n_elements, method)
+    origin = surface.element_nodes().reshape(-1, 3).mean(axis=0)
+    disc = discretise(surface.translated(-origin), quadrature)
+    x, info, _ = _dense_solve(disc, method)(velocity.reshape(-1, 1))
+    return (8.0 * np.pi * viscosity) * x.reshape(-1, 3), info
 
 
 def towed_solution(disc: Discretisation, viscosity: float, center: np.ndarray | None, solve: LinearSolve,

@@ -172,6 +172,20 @@ def test_given_density_gives_the_same_flow(coarse_sphere) -> None:
     assert np.allclose(given.pressure, towed.pressure, rtol=1e-12, atol=1e-14, equal_nan=True)
 
 
+def test_body_frame_moves_with_the_towed_body(coarse_sphere) -> None:
+    # relative to the body the fluid is at rest on the surface and streams past at -V far away
+    v = np.array([0.2, 0.0, -1.0, 0.0, 0.7, 0.0])
+    x = np.concatenate([shell(1e-6, 20), shell(200.0, 20), shell(-0.5, 5)])
+    lab = towed_flow(coarse_sphere, v, x)
+    body = towed_flow(coarse_sphere, v, x, frame="body")
+    rigid = v[:3] + np.cross(v[3:], x - coarse_sphere.center)
+    assert np.allclose(body.velocity, lab.velocity - rigid, rtol=0, atol=1e-14, equal_nan=True)
+    assert np.array_equal(body.pressure, lab.pressure, equal_nan=True) and body.interior_error == lab.interior_error
+    assert np.abs(body.velocity[:20]).max() < 6.5e-3 * np.abs(rigid[:20]).max()  # no slip: measured 3.2e-3
+    # 200 radii out the lab flow is the Stokeslet's 3 a |U| / (2 r) = 7.5e-3
+    assert np.allclose(body.velocity[20:40], -rigid[20:40], rtol=0, atol=1e-2 * np.abs(v[:3]).max())
+
+
 def test_two_bodies_both_masked_and_rigid() -> None:
     solution = solve_towed(meshes.two_spheres_line(1.0, 1.5, distance=6.0, subdivisions=2))
     v = np.array([0.0, 0.0, 1.0, 0.5, 0.0, 0.0])
