@@ -71,7 +71,7 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
                          help=f"time samples of the period solved (default {DEFAULT_SAMPLES}, at least 4)")
     swimmer.add_argument("--motion", choices=MOTIONS,
                          help="rigid velocity of the body frame: finite (default; the finite-Re_p periodic state) "
-                         "or stokes (the Stokes limit)")
+                         "or stokes (the Stokes limit, solved without the finite-Re_p integration)")
     swimmer.add_argument("--workers", type=int, metavar="N",
                          help="processes for the towed solves of the period (default: one per core)")
     p.add_argument("--frame", choices=FRAMES, default="lab",
@@ -156,6 +156,7 @@ def run(args: argparse.Namespace) -> int:
 def _run_swimmer(args: argparse.Namespace, spec, swimmer, time: float, grid, method: str) -> int:
     """Solve the swimmer's period as ``bem swim`` does, then the flow at ``time``; print and write."""
     import warnings
+    from dataclasses import replace
 
     import numpy as np
 
@@ -170,7 +171,10 @@ def _run_swimmer(args: argparse.Namespace, spec, swimmer, time: float, grid, met
     try:
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always")
-            result = swim(swimmer, spec.samples, workers=args.workers, progress=not args.quiet)
+            # the Stokes limit without gravity does not depend on the density: no finite-Re_p integration
+            stokes_only = motion == "stokes" and not np.any(swimmer.gravity)
+            solved = replace(swimmer, density=0.0) if stokes_only else swimmer
+            result = swim(solved, spec.samples, workers=args.workers, progress=not args.quiet)
             velocity = result.velocity_at(time, stokes=motion == "stokes")
             flow = swimmer_flow(swimmer, velocity, time, grid.points, frame=args.frame, method=method,
                                 progress=not args.quiet)

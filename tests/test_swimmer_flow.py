@@ -19,6 +19,9 @@ so the field one radius from the surface converges like h^3 (ratio 9 and 8) and 
 speed like h^4 (the reciprocal theorem's thrust).  Tolerances are about twice the 80 and
 320-element values.
 
+At finite Re_p the body's own inertia makes its velocity lag the Stokes limit by the relaxation
+time ``tau = m / R`` of a sphere: ``bem flow``'s default motion is checked against that lag.
+
 Inside a rigid part without slip the single layer is that part's rigid motion (the interior
 diagnostic): measured 5.2e-4 for two-spheres (80 elements per sphere, a random V) and 8.7e-4
 for the rotator (its arms turning, V = 0), per the largest surface speed.
@@ -180,6 +183,22 @@ def test_cli_squirmer_writes_what_the_library_computes(capsys, tmp_path) -> None
     assert "(Stokes limit; body components, about P at the origin): V = (" in table[2]
     assert f"{velocity[2]:.6g}" in table[2] and "(body frame)" in table[4]
     assert "n/a (no rigid part without slip" in table[5] and table[-1] == "status: success: all solves converged"
+
+
+def test_cli_default_motion_is_the_finite_re_p_periodic_state(capsys) -> None:
+    # The squirmer's body obeys m dU/dt = -R U + F_d (the fluid has no inertia): the periodic state lags
+    # the Stokes limit U0 cos(omega t) as Re[U0 exp(i omega t) / (1 + i omega tau)], tau = m / R =
+    # (2/9) Re_p / omega for a sphere, so at omega t = pi/4 finite / Stokes = (1 + omega tau) / (1 + (omega tau)^2)
+    common = ("--example", "squirmer", *TINY, "--phase", str(PHASE), "--plane", "z=0", "--resolution", "2", "--json")
+    code, out, _ = run(capsys, *common)
+    finite = json.loads(out)
+    code_stokes, out, _ = run(capsys, *common, "--motion", "stokes")
+    stokes = json.loads(out)
+    assert code == code_stokes == 0 and finite["motion"] == "finite" and finite["Re_p"] == pytest.approx(0.01)
+    omega_tau = 2 / 9 * finite["Re_p"]
+    ratio = finite["rigid_velocity"][2] / stokes["rigid_velocity"][2]
+    assert ratio == pytest.approx((1 + omega_tau) / (1 + omega_tau ** 2), rel=1e-5)  # measured 2.7e-6
+    assert abs(ratio - 1) > 2e-3  # the lag is 100 times the tolerance
 
 
 @pytest.mark.parametrize("argv, phrase", [
