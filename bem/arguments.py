@@ -36,6 +36,9 @@ def point3(name: str, value: Sequence[float]) -> np.ndarray:
 SOLVERS = ("recycled", "direct")
 """The towed solvers of a swimmer's period (:func:`bem.sampling.sample_period`), the default first."""
 
+FRAMES = ("lab", "body")
+"""The frames a flow is given in (:mod:`bem.flow`): fluid at rest at infinity, or moving with the body."""
+
 
 def one_of(name: str, value: str, choices: Sequence[str]) -> str:
     """``value``, or ValueError naming the choices if it is not one of them."""

@@ -30,15 +30,15 @@ import numpy as np
 from bem.arguments import SOLVERS, one_of
 from bem.batch import shape_key, solve_shapes
 from bem.dynamics import PeriodSamples, TrigSeries
-from bem.geometry import SurfaceSamples, sample as sample_surface, shape_functions
 from bem.failures import ProblemTooLarge
+from bem.geometry import SurfaceSamples, sample as sample_surface
 from bem.linalg import available_memory
 from bem.mesh_checks import check_bodies_apart
 from bem.mass import MassProperties, mass_properties
 from bem.quadrature import gauss_triangle
 from bem.rotations import LEVI_CIVITA
 from bem.stroke_solver import PreconditionedShape, RecycledShape, RigidStroke, ensure_factor, factor_key
-from bem.swimmer import Configuration, RigidPart, Swimmer
+from bem.swimmer import Configuration, RigidPart, Swimmer, shape_velocity
 
 VOLUME_WARNING = 1e-3
 """Largest relative volume change over a period that passes without a warning."""
@@ -212,7 +212,6 @@ def sample_times(period: float, samples: int) -> np.ndarray:
 
 
 _RULE = gauss_triangle(8)
-_RULE_SHAPE = shape_functions(_RULE.s, _RULE.t)  # (q, 6)
 
 
 @dataclass(frozen=True)
@@ -245,9 +244,8 @@ def _shape_keys(surfaces: list) -> list[str]:
 
 
 def _surface_motion(configuration: Configuration) -> _SurfaceMotion:
-    surface = configuration.surface
-    velocity = np.einsum("qk,mkd->mqd", _RULE_SHAPE, configuration.node_velocity[surface.elements])
-    return _SurfaceMotion(sample_surface(surface, _RULE), velocity)
+    samples = sample_surface(configuration.surface, _RULE)
+    return _SurfaceMotion(samples, shape_velocity(configuration, _RULE.s, _RULE.t))
 
 
 def deformation_velocity(swimmer: Swimmer, configuration: Configuration, t: float) -> np.ndarray:
@@ -258,18 +256,7 @@ def deformation_velocity(swimmer: Swimmer, configuration: Configuration, t: floa
 def _with_slip(swimmer: Swimmer, motion: _SurfaceMotion, t: float) -> np.ndarray:
     """(m, q, 3) the shape velocity plus each part's tangential slip at the rule's points, body frame."""
     smp = motion.samples
-    u = motion.velocity.copy()
-    offset = 0
-    for part in swimmer.parts:
-        m = len(part.elements)
-        if part.slip is not None:
-            pts = smp.points[offset:offset + m].reshape(-1, 3)
-            nrm = smp.normals[offset:offset + m].reshape(-1, 3)
-            slip = np.asarray(part.slip(t, pts, nrm), float)
-            slip -= np.einsum("pd,pd->p", slip, nrm)[:, None] * nrm  # tangential by definition
-            u[offset:offset + m] += slip.reshape(m, -1, 3)
-        offset += m
-    return u
+    return motion.velocity + swimmer.slip(t, smp.points, smp.normals)
 
 
 def _thrust(swimmer: Swimmer, motion: _SurfaceMotion, t: float, traction: np.ndarray) -> np.ndarray:
