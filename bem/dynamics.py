@@ -460,13 +460,15 @@ class _Model:
         return self.restricted_solve(s.R, s.Fd + _weight(self.samples.mass, s.xi, g_body))
 
     def velocity_scale(self) -> float:
-        """Typical |V| entry: Stokes velocity of the thrust and of the weight (1 if nothing moves)."""
+        """Typical |V| entry: Stokes velocity of the thrust and of the weight, at least
+        :data:`VELOCITY_FLOOR` body sizes (radius of gyration) per period."""
         s = self.history.at(self.samples.times)
         g = np.linalg.norm(self.samples.gravity)
         scale = max(np.abs(self.stokes_velocity(s, np.zeros(3))).max(),
                     max(np.abs(self.stokes_velocity(s, g * e)).max() for e in np.eye(3)),
                     np.abs(s.dxi).max())
-        return float(scale) if scale > 0 else 1.0
+        size = np.sqrt(np.trace(self.samples.inertia[0]) / (2.0 * self.samples.mass))
+        return float(max(scale, VELOCITY_FLOOR * size / self.samples.period))
 
     def relaxation_time(self) -> float:
         """Largest ``tau`` of ``E^T M E x = tau E^T R E x`` over the samples."""
@@ -581,6 +583,13 @@ def _orientation(initial_orientation: np.ndarray | None) -> np.ndarray:
 
 # --------------------------------------------------------------------------
 # the three solutions
+
+
+VELOCITY_FLOOR = 1e-6
+"""Velocities below this many body sizes per period are round-off: the floor of the velocity
+scale that sets the integrators' absolute tolerances and the periodic-state test.  Without it a
+stroke that nothing drives at the samples (thrust, weight and shape velocity zero to rounding)
+had a scale of 1e-17 and the implicit integrator resolved the rounding noise, for hours."""
 
 
 def _run_periods(model: _Model, step: Callable, state: np.ndarray, periods: int, tol: float,
