@@ -1,8 +1,9 @@
 """Many towed solves: a process pool, a disk cache and a progress bar.
 
 :func:`solve_shapes` takes the distinct shapes of a stroke (or of a whole
-study), solves the towed problem (:func:`bem.towed.solve_towed`, torques
-about the origin of the shape's coordinates) on each, in parallel
+study), solves the towed problem (:func:`bem.towed.solve_towed`, R and the
+tractions about the shape's volume centroid, a point near the shape however
+far it is from the origin of its coordinates) on each, in parallel
 single-threaded processes, and stores each result in a cache folder so that
 an interrupted run resumes without recomputing.  Shapes are identified by
 :func:`shape_key`; a cache entry's name also holds the viscosity, the
@@ -44,7 +45,7 @@ ShapeTask = Callable[[float], "ShapeSolution"]
 """A picklable ``viscosity -> ShapeSolution`` that solves one shape its own way; it carries the
 shape it solves as its ``surface`` attribute."""
 
-CACHE_FORMAT = 2
+CACHE_FORMAT = 3
 """Version of the cache entries' layout and naming; entries of other versions are never read."""
 
 KEY_DIGITS = 11
@@ -55,9 +56,11 @@ KEY_DIGITS = 11
 class ShapeSolution:
     """The towed solution of one shape, as the swimmer needs it.
 
-    resistance : (6, 6) about the origin of the shape's coordinates (the
-        swimmer's reference point P), hydrodynamic (F, L) = -R V.
+    resistance : (6, 6) about ``center``, hydrodynamic (F, L_center) = -R V with
+        ``V = (U_center, Omega)``.
     traction : (N, 3, 6) traction on each element per unit component of V.
+    center : (3,) the reference point of ``resistance`` and ``traction``: the
+        shape's volume centroid, in the shape's coordinates.
     seconds, assembly_seconds, solve_seconds : wall time of the solve and
         its two stages (all 0 when read from the cache).
     asymmetry : ``||R - R^T|| / ||R||`` of the solve.
@@ -69,6 +72,7 @@ class ShapeSolution:
 
     resistance: np.ndarray
     traction: np.ndarray
+    center: np.ndarray
     seconds: float
     assembly_seconds: float
     solve_seconds: float
@@ -139,12 +143,12 @@ def compile_kernels() -> float | None:
 def shape_solution(sol: TowedSolution) -> ShapeSolution:
     """What the swimmer keeps of a towed solution."""
     d = sol.diagnostics
-    return ShapeSolution(sol.resistance, sol.traction, sol.seconds, d.assembly_seconds, d.solve_seconds,
+    return ShapeSolution(sol.resistance, sol.traction, sol.center, sol.seconds, d.assembly_seconds, d.solve_seconds,
                          d.asymmetry, d.success, d.message, d.method, d.iterations, d.residual)
 
 
 def solve_shape(shape: Surface | ShapeTask, viscosity: float) -> ShapeSolution:
-    """The towed problem of one shape, torques about the coordinate origin.
+    """The towed problem of one shape, R and the tractions about its volume centroid.
 
     shape : a surface (solved directly, :func:`bem.towed.solve_towed`) or a
         task that solves its own shape (for example
@@ -152,7 +156,7 @@ def solve_shape(shape: Surface | ShapeTask, viscosity: float) -> ShapeSolution:
     """
     if callable(shape):
         return shape(viscosity)
-    return shape_solution(solve_towed(shape, viscosity=viscosity, center=np.zeros(3)))
+    return shape_solution(solve_towed(shape, viscosity=viscosity))
 
 
 def solve_shapes(surfaces: Mapping[str, Surface | ShapeTask], viscosity: float, workers: int | None = None,
@@ -235,9 +239,10 @@ def _solver(shape: Surface | ShapeTask) -> str:
     return "direct" if isinstance(shape, Surface) else type(shape).__name__
 
 
-def _checksum(resistance: np.ndarray, traction: np.ndarray) -> str:
+def _checksum(resistance: np.ndarray, traction: np.ndarray, center: np.ndarray) -> str:
     h = hashlib.sha1(np.ascontiguousarray(resistance, dtype=np.float64).tobytes())
     h.update(np.ascontiguousarray(traction, dtype=np.float64).tobytes())
+    h.update(np.ascontiguousarray(center, dtype=np.float64).tobytes())
     return h.hexdigest()
 
 
@@ -246,24 +251,25 @@ def _read_entry(path: Path, n_elements: int) -> ShapeSolution:
     try:
         with np.load(path, allow_pickle=False) as data:
             resistance, traction = np.array(data["resistance"]), np.array(data["traction"])
+            center = np.array(data["center"])
             asymmetry, checksum = float(data["asymmetry"]), str(data["checksum"])
     except Exception as failure:  # any unreadable file: truncated zip, missing array, wrong dtype, ...
         raise ValueError(f"unreadable: {type(failure).__name__}") from None
-    if resistance.shape != (6, 6) or traction.shape != (n_elements, 3, 6):
-        raise ValueError(f"arrays of shape {resistance.shape} and {traction.shape}, expected (6, 6) and "
-                         f"({n_elements}, 3, 6)")
-    if not (np.isfinite(resistance).all() and np.isfinite(traction).all()):
+    if resistance.shape != (6, 6) or traction.shape != (n_elements, 3, 6) or center.shape != (3,):
+        raise ValueError(f"arrays of shape {resistance.shape}, {traction.shape} and {center.shape}, expected "
+                         f"(6, 6), ({n_elements}, 3, 6) and (3,)")
+    if not (np.isfinite(resistance).all() and np.isfinite(traction).all() and np.isfinite(center).all()):
         raise ValueError("values that are not finite")
-    if checksum != _checksum(resistance, traction):
+    if checksum != _checksum(resistance, traction, center):
         raise ValueError("checksum mismatch")
-    return ShapeSolution(resistance, traction, 0.0, 0.0, 0.0, asymmetry)
+    return ShapeSolution(resistance, traction, center, 0.0, 0.0, 0.0, asymmetry)
 
 
 def _write_entry(path: Path, result: ShapeSolution) -> None:
     """Write atomically, so an interrupted run never leaves a half-written cache entry."""
     with atomic_path(path) as temporary:
-        np.savez(temporary, resistance=result.resistance, traction=result.traction, asymmetry=result.asymmetry,
-                 checksum=_checksum(result.resistance, result.traction))
+        np.savez(temporary, resistance=result.resistance, traction=result.traction, center=result.center,
+                 asymmetry=result.asymmetry, checksum=_checksum(result.resistance, result.traction, result.center))
 
 
 def _watch_parent(parent: int) -> None:

@@ -3,7 +3,7 @@
 The swimmer's shape history is given as K equispaced samples over one period
 (:class:`PeriodSamples`): resistance ``R(t)``, deformation thrust ``F_d(t)``
 and mass properties, all in body-frame components about the body frame's
-origin P.  Between samples every quantity is the trigonometric (FFT)
+origin P (R and F_d about the samples' ``reference`` points when given).  Between samples every quantity is the trigonometric (FFT)
 interpolant of its samples, and time derivatives are the exact derivatives of
 that interpolant (:class:`TrigSeries`; bem/DESIGN.md section 4, "Time sampling").
 
@@ -89,7 +89,8 @@ class PeriodSamples:
         Body-frame points ``c_k`` about which ``resistance`` and ``thrust``
         are given instead of P (torques about ``c_k``, ``V = (U_c, Omega)``);
         default P (zeros).  A point near the body keeps the digits that the
-        moment arm to a far P would round away.
+        moment arm to a far P would round away; :func:`bem.sampling.sample_period`
+        gives each shape's volume centroid.  :meth:`about` moves R and F_d.
     """
 
     period: float
@@ -142,6 +143,20 @@ class PeriodSamples:
     @property
     def n_samples(self) -> int:
         return int(self.resistance.shape[0])
+
+    def about(self, points: np.ndarray) -> "PeriodSamples":
+        """The same samples with ``resistance`` and ``thrust`` about the body-frame ``points`` (K, 3).
+
+        The exact rigid transfer of :func:`bem.towed.transfer`: with
+        ``B_k = T(c_k - p_k)`` (``V_c = B V_p``), ``R_p = B^T R_c B`` and
+        ``F_d,p = B^T F_d,c``.  ``about(zeros)`` gives R and F_d about P; for
+        a P far from the body their rotation blocks keep only the digits
+        that the moment arm leaves (see ``reference``).
+        """
+        points = np.broadcast_to(np.asarray(points, dtype=float), self.reference.shape)
+        back = np.array([transfer(c - p) for c, p in zip(self.reference, points)])
+        return replace(self, resistance=back.transpose(0, 2, 1) @ self.resistance @ back,
+                       thrust=np.einsum("ka,kab->kb", self.thrust, back), reference=points.copy())
 
     @property
     def times(self) -> np.ndarray:
@@ -431,10 +446,7 @@ class _Model:
 
     def __init__(self, samples: PeriodSamples) -> None:
         self.point = samples.centroid.mean(axis=0)
-        back = np.array([transfer(c - self.point) for c in samples.reference])  # T^-1, from W to c_k
-        self.samples = replace(samples, resistance=back.transpose(0, 2, 1) @ samples.resistance @ back,
-                               thrust=np.einsum("ka,kab->kb", samples.thrust, back),
-                               centroid=samples.centroid - self.point,
+        self.samples = replace(samples.about(self.point), centroid=samples.centroid - self.point,
                                free=_free_about(self.point[None], samples.free)[0],
                                reference=np.zeros_like(samples.reference))
         self.E = self.samples.free

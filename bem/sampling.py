@@ -2,14 +2,17 @@
 
 For each of K equispaced times over one period, :func:`sample_period`
 solves the towed problem on the swimmer's instantaneous configuration
-(resistance ``R`` about P and the physical tractions, :mod:`bem.batch`),
+(resistance ``R`` and the physical tractions about the configuration's volume
+centroid ``c_k``, a point near the body however far P is, :mod:`bem.batch`),
 and evaluates the deformation thrust (bem/DESIGN.md section 4, from the reciprocal
 theorem)
 
     F_d = -int_S Q^T u' dS = int_S T^T u' dS,
 
 with ``Q`` the force density on the fluid and ``T = -Q`` the traction on the
-body per unit generalised velocity, plus the mass properties (volume,
+body per unit generalised velocity ``(U_c, Omega)`` (so ``F_d``'s torque is about
+``c_k`` too; :class:`bem.dynamics.PeriodSamples` gets the ``c_k`` as its
+``reference``), plus the mass properties (volume,
 centroid, inertia about the centroid) and the internal angular momentum
 ``H'`` about the centroid: exact for rigid parts; for a deforming part from
 the affine interior model (least-squares fit ``u' ~ a + B (x - x_c)`` over
@@ -186,8 +189,9 @@ def sample_period(swimmer: Swimmer, samples: int = 32, workers: int | None = Non
     inertia = np.array([m.inertia for m in mass])
     internal = np.array([_internal_momentum(swimmer, c, mo, m) for c, mo, m in zip(configurations, motion, mass)])
     e = np.eye(6)[:, swimmer.free]
+    reference = np.array([solutions[k].center for k in keys])
     period_samples = PeriodSamples(swimmer.period, resistance, thrust, mass[0].mass, centroid, inertia,
-                                   internal, e, swimmer.gravity)
+                                   internal, e, swimmer.gravity, reference)
     volumes = np.array([m.volume for m in mass])
     volume_change = float(np.abs(volumes / volumes[0] - 1).max())
     if volume_change > VOLUME_WARNING:
@@ -250,7 +254,9 @@ def _surface_motion(configuration: Configuration) -> _SurfaceMotion:
 def _thrust(swimmer: Swimmer, motion: _SurfaceMotion, t: float, traction: np.ndarray) -> np.ndarray:
     """``F_d = int T^T u' dS`` with the element-constant tractions ``T`` (N, 3, 6).
 
-    u' is the shape velocity plus each part's tangential slip.
+    u' is the shape velocity plus each part's tangential slip.  The torque is
+    about the point the tractions' rotation columns are about (the solve's
+    ``center``).
     """
     smp = motion.samples
     u = motion.velocity.copy()
@@ -301,15 +307,22 @@ def _internal_momentum(swimmer: Swimmer, configuration: Configuration, motion: _
 
 
 def _centroid_rate_mismatch(motion: list[_SurfaceMotion], mass: list[MassProperties], period: float) -> float:
-    """Spectral derivative of the centroid against Reynolds transport ``(1/V) int x (u'.n) dS``."""
+    """Spectral derivative of the centroid against Reynolds transport ``(1/V) int (x - x_G) (u'.n) dS``.
+
+    ``d(V x_G)/dt = int x (u'.n) dS`` and ``dV/dt = int u'.n dS`` give the rate
+    for any volume change; arms from the centroid keep it exact for a body
+    far from the origin (where ``x`` alone would carry the rounding of
+    ``|x_G| int u'.n dS``), and the spectral derivative acts on the
+    centroid's displacement from sample 0, not on its far position.
+    """
     centroid = np.array([m.centroid for m in mass])
     times = period * np.arange(len(motion)) / len(motion)
-    spectral = TrigSeries.from_samples(centroid, period)(times, derivative=1)
+    spectral = TrigSeries.from_samples(centroid - centroid[0], period)(times, derivative=1)
     transport = []
     for mo, m in zip(motion, mass):
         smp = mo.samples
         flux = np.einsum("mqd,mqd->mq", mo.velocity, smp.normals) * smp.weights
-        transport.append(np.einsum("mq,mqd->d", flux, smp.points) / m.volume)
+        transport.append(np.einsum("mq,mqd->d", flux, smp.points - m.centroid) / m.volume)
     transport = np.array(transport)
     scale = np.abs(transport).max()
     return float(np.abs(spectral - transport).max() / scale) if scale > 0 else 0.0

@@ -37,6 +37,12 @@ A deforming part changes every block, but little from one sample to the
 next: its swimmer's shapes are assembled whole and solved by GMRES
 preconditioned with one sample's factorization (:class:`PreconditionedShape`).
 
+Far from the origin.  Translations change no block, so each factor is
+assembled about its reference surface's mean node and each sample is solved
+about its own (:func:`bem.towed.solved_near_origin`), R and the tractions
+about the sample's volume centroid: the digits that moment arms and
+quadrature points of a far body would round away are kept.
+
 The factors live in a folder (:func:`ensure_factor`), keyed by the
 reference surface and the quadrature settings only: the operator does not
 involve the viscosity, so a sweep over viscosities, or over a parameter that
@@ -65,9 +71,9 @@ from bem.failures import NotConvergedWarning
 from bem.geometry import Surface, centroids
 from bem.operator import QuadratureOptions, assemble, assemble_block, discretise
 from bem.swimmer import RigidPart
-from bem.towed import TowedSolution, deflation, towed_solution
+from bem.towed import TowedSolution, deflation, local_origin, solved_near_origin, towed_solution
 
-FORMAT = "stroke-factor-1"
+FORMAT = "stroke-factor-2"
 """Version of the factor files; part of their key."""
 
 MATCH_TOLERANCE = 1e-9
@@ -155,7 +161,7 @@ def ensure_factor(surface: Surface, folder: str | Path, quadrature: QuadratureOp
     if final.is_dir():
         return False
     Path(folder).mkdir(parents=True, exist_ok=True)
-    disc = discretise(surface, quadrature)
+    disc = discretise(surface.translated(-local_origin(surface)), quadrature)  # the same matrix, rounded less
     matrix = assemble(disc, deflation=deflation(disc))
     lu, piv, condition = linalg.factor_single(matrix)
     tmp = Path(tempfile.mkdtemp(dir=folder, prefix=".factor-"))
@@ -249,24 +255,30 @@ def solve_sample(surface: Surface, blocks: list[RigidBlock], folder: str | Path,
     folder : where :func:`ensure_factor` stored each block's factor.
     Returns the :class:`bem.towed.TowedSolution` of :func:`bem.towed.solve_towed`
     (same matrix, same tolerance), its diagnostics saying "gmres" and the
-    iteration count; ``assembly_seconds`` covers the cross blocks only.
+    iteration count; ``assembly_seconds`` covers the cross blocks only.  Like
+    :func:`bem.towed.solve_towed` it works about the configuration's mean node
+    (:func:`bem.towed.solved_near_origin`): a translation changes no block.
     """
-    start = time.perf_counter()
-    disc = discretise(surface, quadrature)
-    factors = [load_factor(str(folder), b.key) for b in blocks]
 
-    def recycled(rhs: np.ndarray) -> tuple[np.ndarray, linalg.SolveInfo, float]:
-        begin = time.perf_counter()
-        cross = {(p, s): assemble_block(disc, bp.rows, bs.rows)
-                 for p, bp in enumerate(blocks) for s, bs in enumerate(blocks) if p != s}
-        assembled = time.perf_counter()
-        system = _BlockSystem(blocks, factors, cross)
-        x, info = linalg.gmres(system.apply, system.gauss_seidel, rhs, tol)
-        if not info.success:
-            warnings.warn(info.message, NotConvergedWarning, stacklevel=3)
-        return x, info, assembled - begin
+    def local_solve(local: Surface, local_center: np.ndarray | None) -> TowedSolution:
+        start = time.perf_counter()
+        factors = [load_factor(str(folder), b.key) for b in blocks]
+        disc = discretise(local, quadrature)
 
-    return towed_solution(disc, viscosity, center, recycled, start)
+        def recycled(rhs: np.ndarray) -> tuple[np.ndarray, linalg.SolveInfo, float]:
+            begin = time.perf_counter()
+            cross = {(p, s): assemble_block(disc, bp.rows, bs.rows)
+                     for p, bp in enumerate(blocks) for s, bs in enumerate(blocks) if p != s}
+            assembled = time.perf_counter()
+            system = _BlockSystem(blocks, factors, cross)
+            x, info = linalg.gmres(system.apply, system.gauss_seidel, rhs, tol)
+            if not info.success:
+                warnings.warn(info.message, NotConvergedWarning, stacklevel=4)
+            return x, info, assembled - begin
+
+        return towed_solution(disc, viscosity, local_center, recycled, start)
+
+    return solved_near_origin(surface, center, local_solve)
 
 
 @dataclass(frozen=True)
@@ -329,15 +341,16 @@ class RigidStroke:
 
 @dataclass(frozen=True)
 class RecycledShape:
-    """One configuration as a picklable task for :func:`bem.batch.solve_shapes`: torques about
-    the coordinate origin, the factors read from ``folder``."""
+    """One configuration as a picklable task for :func:`bem.batch.solve_shapes`: R and the tractions
+    about the configuration's volume centroid (:func:`bem.batch.solve_shape`), the factors read from
+    ``folder``."""
 
     surface: Surface
     blocks: tuple[RigidBlock, ...]
     folder: str
 
     def __call__(self, viscosity: float) -> ShapeSolution:
-        return shape_solution(solve_sample(self.surface, list(self.blocks), self.folder, viscosity, np.zeros(3)))
+        return shape_solution(solve_sample(self.surface, list(self.blocks), self.folder, viscosity))
 
 
 DEFORMING_ITERATIONS = 40
@@ -348,7 +361,8 @@ before it is factored itself (:class:`PreconditionedShape`)."""
 @dataclass(frozen=True)
 class PreconditionedShape:
     """One shape of a swimmer with deforming parts, as a picklable task for
-    :func:`bem.batch.solve_shapes` (torques about the coordinate origin).
+    :func:`bem.batch.solve_shapes` (R and the tractions about the shape's volume centroid,
+    :func:`bem.batch.solve_shape`).
 
     The whole matrix is assembled (a deformation changes every block), and
     solved by GMRES left-preconditioned with the single-precision LU of a
@@ -364,18 +378,22 @@ class PreconditionedShape:
     threshold: int = DEFORMING_ITERATIONS
 
     def __call__(self, viscosity: float) -> ShapeSolution:
-        start = time.perf_counter()
-        disc = discretise(self.surface)
-        factor = load_factor(self.folder, self.key)
+        def local_solve(local: Surface, local_center: np.ndarray | None) -> TowedSolution:
+            start = time.perf_counter()
+            factor = load_factor(self.folder, self.key)
+            disc = discretise(local)
 
-        def preconditioned(rhs: np.ndarray) -> tuple[np.ndarray, linalg.SolveInfo, float]:
-            begin = time.perf_counter()
-            matrix = assemble(disc, deflation=deflation(disc))
-            assembled = time.perf_counter()
-            x, info = linalg.gmres(lambda v: matrix @ v, lambda v: linalg.solve_single(factor.lu, factor.piv, v),
-                                   rhs, max_iterations=self.threshold)
-            if not info.success:
-                x, info = linalg.solve(matrix, rhs, method="lu")
-            return x, info, assembled - begin
+            def preconditioned(rhs: np.ndarray) -> tuple[np.ndarray, linalg.SolveInfo, float]:
+                begin = time.perf_counter()
+                matrix = assemble(disc, deflation=deflation(disc))
+                assembled = time.perf_counter()
+                x, info = linalg.gmres(lambda v: matrix @ v,
+                                       lambda v: linalg.solve_single(factor.lu, factor.piv, v),
+                                       rhs, max_iterations=self.threshold)
+                if not info.success:
+                    x, info = linalg.solve(matrix, rhs, method="lu")
+                return x, info, assembled - begin
 
-        return shape_solution(towed_solution(disc, viscosity, np.zeros(3), preconditioned, start))
+            return towed_solution(disc, viscosity, local_center, preconditioned, start)
+
+        return shape_solution(solved_near_origin(self.surface, None, local_solve))

@@ -288,8 +288,8 @@ def swimmer_from_frames(frames: Sequence[tuple[str, Surface]], period: float, de
         free, no gravity, equal-volume radius).
     reference_point : (3,)
         P in file coordinates; body-frame coordinates are the file
-        coordinates minus P, so the resistance, thrust and net velocity are
-        those of P.
+        coordinates minus P, so V and the net velocity are those of P (R
+        and the thrust are about each shape's volume centroid, whatever P).
     rigid_tolerance : float
         A closed component is rigid if the largest node residual of its
         best-fit rigid transform from frame 0 to every frame is below this

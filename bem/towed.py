@@ -202,28 +202,45 @@ def solve_towed(surface: Surface, viscosity: float = 1.0, center: np.ndarray | N
         sol = solve_towed(by_body, viscosity, center, method, quadrature)
         back = np.argsort(order)
         return replace(sol, surface=surface, traction=sol.traction[back], grand_traction=sol.grand_traction[back])
-    origin = surface.element_nodes().reshape(-1, 3).mean(axis=0)
+    method = linalg.check_memory(surface.n_elements, method)
+
+    def dense(local: Surface, local_center: np.ndarray | None) -> TowedSolution:
+        start = time.perf_counter()
+        disc = discretise(local, quadrature)
+
+        def solve(rhs: np.ndarray) -> tuple[np.ndarray, linalg.SolveInfo, float]:
+            begin = time.perf_counter()
+            matrix = assemble(disc, deflation=deflation(disc))
+            assembled = time.perf_counter()
+            x, info = linalg.solve(matrix, rhs, method=method)
+            return x, info, assembled - begin
+
+        return towed_solution(disc, viscosity, local_center, solve, start)
+
+    return solved_near_origin(surface, center, dense)
+
+
+def local_origin(surface: Surface) -> np.ndarray:
+    """(3,) the mean of the element nodes: the origin the solves work about (:func:`solved_near_origin`)."""
+    return surface.element_nodes().reshape(-1, 3).mean(axis=0)
+
+
+def solved_near_origin(surface: Surface, center: np.ndarray | None,
+                       solve: Callable[[Surface, np.ndarray | None], TowedSolution]) -> TowedSolution:
+    """``solve(local surface, local center)`` on ``surface`` moved by ``-local_origin(surface)``,
+    its answer moved back.
+
+    The matrix, the tractions and R do not change under a translation; the
+    body centres and ``center`` move with it (``center`` None: ``solve``'s
+    own choice, the volume centroid of :func:`towed_solution`, moved back).
+    Working near the origin keeps the digits that the quadrature points,
+    moment arms and interior points of a far body would round away.
+    """
+    origin = local_origin(surface)
     local_center = None if center is None else np.asarray(center, dtype=float).reshape(3) - origin
-    sol = _solve_local(surface.translated(-origin), viscosity, local_center, method, quadrature)
+    sol = solve(surface.translated(-origin), local_center)
     center = sol.center + origin if center is None else np.asarray(center, dtype=float).reshape(3)
     return replace(sol, surface=surface, center=center, body_centers=sol.body_centers + origin)
-
-
-def _solve_local(surface: Surface, viscosity: float, center: np.ndarray | None, method: str,
-                 quadrature: QuadratureOptions | None) -> TowedSolution:
-    """:func:`solve_towed` on a surface whose bodies are contiguous and near the origin."""
-    start = time.perf_counter()
-    method = linalg.check_memory(surface.n_elements, method)
-    disc = discretise(surface, quadrature)
-
-    def dense(rhs: np.ndarray) -> tuple[np.ndarray, linalg.SolveInfo, float]:
-        begin = time.perf_counter()
-        matrix = assemble(disc, deflation=deflation(disc))
-        assembled = time.perf_counter()
-        x, info = linalg.solve(matrix, rhs, method=method)
-        return x, info, assembled - begin
-
-    return towed_solution(disc, viscosity, center, dense, start)
 
 
 LinearSolve = Callable[[np.ndarray], tuple[np.ndarray, linalg.SolveInfo, float]]

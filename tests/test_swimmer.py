@@ -105,7 +105,7 @@ def test_finite_re_p_tends_to_first_order_slope(two_spheres_coarse) -> None:
                                         data.mass * re_p / two_spheres_coarse.swimmer.re_p,
                                         data.centroid, data.inertia * re_p / two_spheres_coarse.swimmer.re_p,
                                         data.internal_momentum * re_p / two_spheres_coarse.swimmer.re_p,
-                                        data.free, data.gravity)
+                                        data.free, data.gravity, data.reference)
         mean = dynamics.finite_inertia(scaled, re_p).net_velocity[2]
         differences.append(mean / re_p / slope - 1)
     # measured -1.0e-3 at 0.04 and -2.5e-4 at 0.02: the difference falls as Re_p^2 for two spheres

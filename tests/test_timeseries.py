@@ -81,13 +81,19 @@ def test_reference_point_shifts_the_body_frame(pair, tmp_path) -> None:
     c = np.array([0.3, -0.2, 0.5])
     swimmer = _read_back(builtin, str(tmp_path / "frame_{k}.vtu"), reference_point=c)
     got = sample_period(swimmer, K, workers=1).samples
-    # R and F_d about c from those about the origin: V_0 = transfer(-c) V_c, exact kinematics,
-    # so the two agree to round-off (measured 1.4e-14 and 5.6e-12)
+    e = expected.sampled.samples
+    # R and F_d are about each shape's volume centroid, one body point whose coordinates differ
+    # by c in the two frames: equal to round-off
+    assert np.abs(got.reference - (e.reference - c)).max() < 1e-12
+    assert _relative(got.resistance, e.resistance) < 1e-10
+    assert _relative(got.thrust, e.thrust) < 1e-10
+    # about each frame's origin P: V_0 = transfer(-c) V_c, exact kinematics, so the two agree to
+    # round-off (measured 1.4e-14 and 5.6e-12)
     t = transfer(-c)
-    r = np.einsum("ji,kjl,lm->kim", t, expected.sampled.samples.resistance, t)
-    f = expected.sampled.samples.thrust @ t
-    assert _relative(got.resistance, r) < 1e-10
-    assert _relative(got.thrust, f) < 1e-10
+    e0, got0 = e.about(np.zeros(3)), got.about(np.zeros(3))
+    r = np.einsum("ji,kjl,lm->kim", t, e0.resistance, t)
+    assert _relative(got0.resistance, r) < 1e-10
+    assert _relative(got0.thrust, e0.thrust @ t) < 1e-10
 
 
 def test_rigid_and_deforming_bodies_are_split(tmp_path) -> None:
