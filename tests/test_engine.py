@@ -66,7 +66,7 @@ def test_key_separates_position_and_viscosity_but_not_rounding() -> None:
     assert entry_name(shape_key(s), 1.0) != entry_name(shape_key(s), 1.0 + 1e-12)
 
 
-@pytest.mark.parametrize("damage", ["truncate", "garbage", "checksum"])
+@pytest.mark.parametrize("damage", ["truncate", "garbage", "checksum", "center"])
 def test_corrupt_entry_is_named_recomputed_and_replaced(tmp_path, damage) -> None:
     s = meshes.sphere(1.0, 1)
     key = shape_key(s)
@@ -76,10 +76,11 @@ def test_corrupt_entry_is_named_recomputed_and_replaced(tmp_path, damage) -> Non
         path.write_bytes(path.read_bytes()[:200])
     elif damage == "garbage":
         path.write_bytes(b"not a numpy file")
-    else:
+    else:  # a changed resistance, or a changed reference point of R and the tractions
         with np.load(path) as data:
             arrays = dict(data)
-        arrays["resistance"] = arrays["resistance"] * (1 + 1e-9)
+        name = "resistance" if damage == "checksum" else "center"
+        arrays[name] = arrays[name] + 1e-9 * np.abs(arrays["resistance"]).max()
         np.savez(path, **arrays)
     with pytest.warns(UserWarning, match=f"cache entry {path} is corrupt"):
         again = solve_shapes({key: s}, MU, workers=1, cache_dir=tmp_path)[key]

@@ -13,14 +13,27 @@ direction (1, 0.7, 0.3)/|.|, s = 1e0 .. 1e8; also 1e9 when measuring):
   and the pointwise traction follows it): C = 10 asserted;
 * R blocks, volume, centroid, inertia: largest C = 0.3 (centroid in radii of gyration): C = 1.
 
-The swimmer hands the dynamics R about P, which keeps only ``1e-16 s^2`` of the rotation block:
-its test stops at s = 1e4.  With R about a point near the body (``PeriodSamples.reference``) the
-dynamics is invariant to s = 1e8, except that P, a point of the body ``s`` away, also moves with
-the rotation noise of the solve (3e-15 U / a for a sphere that does not turn) times ``s``.
+The swimmer's towed solves work about each shape's volume centroid (bem/sampling.py hands it to
+the dynamics as ``PeriodSamples.reference``; before, R about P kept only ``1e-16 s^2`` of the
+rotation block and R was not positive definite at s = 1e6).  Swept over s = 1e0 .. 1e8 (1e9 when
+measuring), the largest C beyond s = 1e6:
+
+* sedimenting sphere (320 elements, 4 samples): R 0.04 (0.22 at 1e9), mass, centroid, inertia
+  0.07, velocity of G (Stokes and finite Re_p) 0.03;
+* two-sphere stroke (2 x 80 elements, recycled solver, 4 samples): R 0.07, centroid and the solve's
+  centre 0.93 of a (0.2 of the radius of gyration), thrust 0.5, Stokes-limit velocity of the mean
+  centroid W 0.5, slope d<U>/dRe_p at W 1.3 (1.9 at 1e5): C = 10 asserted for the swimmer results.
+
+P itself, a point of the body ``s`` away, also moves with the rotation noise of the solve times
+``s``: 5e-15 U / a for the sphere that does not turn, 1.3e-11 of the slope per unit a for the
+two spheres (the GMRES tolerance); measured at most 1.3 x (noise x s) for the sphere's P and 0.09
+x for the two spheres' slope, asserted 10 x and 2 x.  The far sedimentation runs as fast as the
+near one (measured 0.5 to 1 x).
 """
 from __future__ import annotations
 
 import time
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -28,13 +41,15 @@ import pytest
 import meshes
 from bem import dynamics
 from bem.mass import mass_properties
+from bem.sampling import sample_period
 from bem.swim import swim
 from bem.swimmer import RigidPart, Swimmer
 from bem.towed import solve_towed, transfer
+from validation import paper_swimmers
 
 DIRECTION = np.array([1.0, 0.7, 0.3]) / np.linalg.norm([1.0, 0.7, 0.3])
 SHIFTS = [10.0 ** k for k in range(9)]
-C_TRACTION, C_INTEGRAL = 10.0, 1.0
+C_TRACTION, C_INTEGRAL, C_SWIMMER = 10.0, 1.0, 10.0
 
 
 def tolerance(shift: float, c: float) -> float:
@@ -114,28 +129,91 @@ def sedimenting_near():
     return result, time.perf_counter() - start
 
 
-@pytest.mark.parametrize("shift", [1e2, 1e4])
+@pytest.mark.parametrize("shift", SHIFTS)
 def test_sedimenting_swimmer_far_from_p(sedimenting_near, shift: float) -> None:
-    # The swimmer hands the dynamics R about P (bem/swimmer.py), which rounds the rotation block
-    # by 1e-16 s^2 of itself: measured 5e-12 of the settling speed at s = 1e4; at 1e6 R about P
-    # is no longer positive definite (see test_far_reference_point_dynamics for the data that
-    # fixes this: R about a point near the body).
+    # The towed solves work about each shape's volume centroid c_k, handed to the dynamics as
+    # PeriodSamples.reference: R and the sampled data are the near ones to rounding.
     ref, seconds_near = sedimenting_near
     offset = shift * DIRECTION
     start = time.perf_counter()
     far = swim(sedimenting(offset), samples=4, workers=1)
     seconds_far = time.perf_counter() - start
-    speed = np.linalg.norm(ref.net_velocity)
-    for a, b in ((far.net_velocity, ref.net_velocity), (far.stokes_net_velocity, ref.stokes_net_velocity)):
-        assert np.abs(a - b).max() < 1e-9 * speed
-    assert np.abs(far.net_angular_velocity).max() < 1e-9 * speed
     data, data0 = far.sampled.samples, ref.sampled.samples
-    assert abs(data.mass / data0.mass - 1) < 1e-9
-    assert np.abs(data.centroid - offset - data0.centroid).max() < 1e-9
-    assert relative(data.inertia, data0.inertia) < 1e-9
+    tol = tolerance(shift, C_INTEGRAL)
+    assert relative(data.resistance, data0.resistance) < tol
+    assert np.abs(data.reference - offset - data0.reference).max() < tol
+    assert abs(data.mass / data0.mass - 1) < tol
+    assert np.abs(data.centroid - offset - data0.centroid).max() < tol
+    assert relative(data.inertia, data0.inertia) < tol
+    speed = np.linalg.norm(ref.net_velocity)
+    tol = tolerance(shift, C_SWIMMER)
+    for a, b in ((far.finite, ref.finite), (far.stokes, ref.stokes)):
+        assert np.abs(at_point(a.v, data.centroid) - at_point(b.v, data0.centroid)).max() < tol * speed
+        spin = np.abs(a.v[:, 3:]).max()  # per unit a = 1
+        assert spin < tol * speed
+        # P, a point of the body s away, also moves with the rotation noise of the solve times s
+        assert np.abs(a.net_velocity - b.net_velocity).max() < tol * speed + 10 * spin * shift
+        assert np.abs(a.net_angular_velocity).max() < tol * speed
     assert far.finite.success and far.finite.periods == ref.finite.periods
     # before the dynamics worked about a point near the body this took > 40x longer at s = 1e3
     assert seconds_far < 3 * seconds_near
+
+
+def at_point(v: np.ndarray, points: np.ndarray) -> np.ndarray:
+    """(K, 6) generalised velocities of P moved to body-frame ``points`` (K, 3) or (3,)."""
+    points = np.broadcast_to(points, (v.shape[0], 3))
+    return np.einsum("kab,kb->ka", np.array([transfer(c) for c in points]), v)
+
+
+RE_P = 0.05
+TWO_SPHERES = paper_swimmers.two_spheres(re_p=RE_P, subdivisions=1).swimmer
+
+
+def two_spheres_far(offset: np.ndarray) -> Swimmer:
+    """The built-in two-sphere stroke (2 x 80 elements) with its spheres moved by ``offset`` in the
+    body frame: reference surfaces at the offset, the small prescribed offsets d(t) unchanged, so
+    the pose derivatives carry no rounding of the offset."""
+    parts = tuple(RigidPart(p.surface.translated(offset), p.motion) for p in TWO_SPHERES.parts)
+    return replace(TWO_SPHERES, parts=parts)
+
+
+def two_spheres_run(offset: np.ndarray):
+    """Four samples (recycled solver), the Stokes limit and the first-order slope."""
+    sampled = sample_period(two_spheres_far(offset), 4, workers=1)
+    return sampled.samples, dynamics.stokes_limit(sampled.samples), dynamics.first_order(sampled.samples, RE_P)
+
+
+@pytest.fixture(scope="module")
+def two_spheres_near():
+    return two_spheres_run(np.zeros(3))
+
+
+@pytest.mark.parametrize("shift", SHIFTS)
+def test_two_sphere_swimmer_far_from_p(two_spheres_near, shift: float) -> None:
+    """Two rigid parts in relative motion: the slope d<U>/dRe_p and the stroke's velocities of a
+    point near the body are the near ones; P, s away, moves with the rotation noise times s."""
+    data0, stokes0, first0 = two_spheres_near
+    offset = shift * DIRECTION
+    data, stokes, first = two_spheres_run(offset)
+    tol = tolerance(shift, C_INTEGRAL)
+    size = np.sqrt(np.trace(data0.inertia[0]) / data0.mass)  # radius of gyration
+    assert relative(data.resistance, data0.resistance) < tol
+    assert np.abs(data.reference - offset - data0.reference).max() < tol * size
+    assert np.abs(data.centroid - offset - data0.centroid).max() < tol * size
+    tol = tolerance(shift, C_SWIMMER)
+    assert relative(data.thrust, data0.thrust) < tol
+    w, w0 = data.centroid.mean(axis=0), data0.centroid.mean(axis=0)  # the body's mean centroid
+    speed = np.abs(stokes0.v[:, :3]).max()
+    assert np.abs(at_point(stokes.v, w) - at_point(stokes0.v, w0)).max() < tol * speed
+    # no net rotation: the slope is the period mean of V1 at any body point near the body
+    slope, slope0 = (at_point(f.v1, c).mean(axis=0)[:3] / RE_P for f, c in ((first, w), (first0, w0)))
+    scale = abs(first0.net_velocity_per_re_p[2])
+    assert np.abs(slope - slope0).max() < tol * scale
+    assert abs(slope0[2] / first0.net_velocity_per_re_p[2] - 1) < 1e-9
+    spin = np.abs(first.v1[:, 3:]).max() / RE_P  # rad/time per unit Re_p, the spheres' radius is 1
+    assert np.abs(first.net_velocity_per_re_p - first0.net_velocity_per_re_p).max() < tol * scale + 2 * spin * shift
+    # the scallop theorem holds far too (Stokes-limit net motion zero to the solve's noise)
+    assert np.abs(stokes.net_velocity).max() < 1e-9 * speed + 2 * np.abs(stokes.v[:, 3:]).max() * shift
 
 
 def settling_samples(offset: np.ndarray, samples: int = 4) -> dynamics.PeriodSamples:
