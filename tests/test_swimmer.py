@@ -136,3 +136,17 @@ def test_net_velocity_independent_of_reference_point_and_frame() -> None:
     assert np.abs(moved.net_velocity - ref).max() < 1e-7 * scale
     assert np.abs(turned.net_velocity - rot @ ref).max() < 1e-7 * scale
     assert np.abs(moved.net_velocity_per_re_p - plain.net_velocity_per_re_p).max() < 1e-7 * scale / 0.05
+
+
+def test_centroid_rate_check_converges_when_the_volume_changes() -> None:
+    """Reynolds transport ``d x_G/dt = (1/V) int (x - x_G) u'.n dS`` against the spectral derivative of
+    the sampled centroid, for the deforming sphere whose volume changes by 6e-5 over the stroke: no
+    towed solve, only the geometry (bem/sampling.py).  Measured 4.1e-7 at K = 16 and 6.9e-13 at 32
+    (spectral); ``(1/V) int x u'.n dS`` alone, exact only at constant volume, stalls at 6.4e-5."""
+    from bem.mass import mass_properties
+    from bem.sampling import _centroid_rate_mismatch, _surface_motion
+    swimmer = paper_swimmers.deforming_sphere(subdivisions=1).swimmer
+    configurations = [swimmer.configuration(swimmer.period * k / 32) for k in range(32)]
+    mismatch = _centroid_rate_mismatch([_surface_motion(c) for c in configurations],
+                                       [mass_properties(c.surface) for c in configurations], swimmer.period)
+    assert mismatch < 1e-10
