@@ -70,9 +70,10 @@ class PeriodSamples:
     period : float
         ``T = 2 pi / omega``.
     resistance : (K, 6, 6) float
-        ``R(t_k)``: hydrodynamic ``(F, L_P) = -R V`` for rigid motion ``V = (U_P, Omega)``.
+        ``R(t_k)``: hydrodynamic ``(F, L_c) = -R V`` for rigid motion ``V = (U_c, Omega)``, c the
+        sample's ``reference`` point (P by default).
     thrust : (K, 6) float
-        ``F_d(t_k) = -int Q^T u' dS``: hydrodynamic ``(F, L_P)`` from the deformation alone.
+        ``F_d(t_k) = -int Q^T u' dS``: hydrodynamic ``(F, L_c)`` from the deformation alone.
     mass : float
         ``m`` (constant).
     centroid : (K, 3) float
