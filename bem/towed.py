@@ -202,22 +202,24 @@ def solve_towed(surface: Surface, viscosity: float = 1.0, center: np.ndarray | N
         sol = solve_towed(by_body, viscosity, center, method, quadrature)
         back = np.argsort(order)
         return replace(sol, surface=surface, traction=sol.traction[back], grand_traction=sol.grand_traction[back])
+    return solved_near_origin(surface, center, lambda local, c: _solve_local(local, viscosity, c, method, quadrature))
+
+
+def _solve_local(surface: Surface, viscosity: float, center: np.ndarray | None, method: str,
+                 quadrature: QuadratureOptions | None) -> TowedSolution:
+    """:func:`solve_towed` on a surface whose bodies are contiguous and near the origin."""
+    start = time.perf_counter()
     method = linalg.check_memory(surface.n_elements, method)
+    disc = discretise(surface, quadrature)
 
-    def dense(local: Surface, local_center: np.ndarray | None) -> TowedSolution:
-        start = time.perf_counter()
-        disc = discretise(local, quadrature)
+    def dense(rhs: np.ndarray) -> tuple[np.ndarray, linalg.SolveInfo, float]:
+        begin = time.perf_counter()
+        matrix = assemble(disc, deflation=deflation(disc))
+        assembled = time.perf_counter()
+        x, info = linalg.solve(matrix, rhs, method=method)
+        return x, info, assembled - begin
 
-        def solve(rhs: np.ndarray) -> tuple[np.ndarray, linalg.SolveInfo, float]:
-            begin = time.perf_counter()
-            matrix = assemble(disc, deflation=deflation(disc))
-            assembled = time.perf_counter()
-            x, info = linalg.solve(matrix, rhs, method=method)
-            return x, info, assembled - begin
-
-        return towed_solution(disc, viscosity, local_center, solve, start)
-
-    return solved_near_origin(surface, center, dense)
+    return towed_solution(disc, viscosity, center, dense, start)
 
 
 def local_origin(surface: Surface) -> np.ndarray:
