@@ -202,11 +202,7 @@ def solve_towed(surface: Surface, viscosity: float = 1.0, center: np.ndarray | N
         sol = solve_towed(by_body, viscosity, center, method, quadrature)
         back = np.argsort(order)
         return replace(sol, surface=surface, traction=sol.traction[back], grand_traction=sol.grand_traction[back])
-    origin = surface.element_nodes().reshape(-1, 3).mean(axis=0)
-    local_center = None if center is None else np.asarray(center, dtype=float).reshape(3) - origin
-    sol = _solve_local(surface.translated(-origin), viscosity, local_center, method, quadrature)
-    center = sol.center + origin if center is None else np.asarray(center, dtype=float).reshape(3)
-    return replace(sol, surface=surface, center=center, body_centers=sol.body_centers + origin)
+    return solved_near_origin(surface, center, lambda local, c: _solve_local(local, viscosity, c, method, quadrature))
 
 
 LinearSolve = Callable[[np.ndarray], tuple[np.ndarray, linalg.SolveInfo, float]]
@@ -235,6 +231,29 @@ def _dense_solve(disc: Discretisation, method: str) -> LinearSolve:
     return dense
 
 
+def local_origin(surface: Surface) -> np.ndarray:
+    """(3,) the mean of the element nodes: the origin the solves work about (:func:`solved_near_origin`)."""
+    return surface.element_nodes().reshape(-1, 3).mean(axis=0)
+
+
+def solved_near_origin(surface: Surface, center: np.ndarray | None,
+                       solve: Callable[[Surface, np.ndarray | None], TowedSolution]) -> TowedSolution:
+    """``solve(local surface, local center)`` on ``surface`` moved by ``-local_origin(surface)``,
+    its answer moved back.
+
+    The matrix, the tractions and R do not change under a translation; the
+    body centres and ``center`` move with it (``center`` None: ``solve``'s
+    own choice, the volume centroid of :func:`towed_solution`, moved back).
+    Working near the origin keeps the digits that the quadrature points,
+    moment arms and interior points of a far body would round away.
+    """
+    origin = local_origin(surface)
+    local_center = None if center is None else np.asarray(center, dtype=float).reshape(3) - origin
+    sol = solve(surface.translated(-origin), local_center)
+    center = sol.center + origin if center is None else np.asarray(center, dtype=float).reshape(3)
+    return replace(sol, surface=surface, center=center, body_centers=sol.body_centers + origin)
+
+
 def single_layer_density(surface: Surface, velocity: np.ndarray, viscosity: float = 1.0, method: str = "auto",
                          quadrature: QuadratureOptions | None = None) -> tuple[np.ndarray, linalg.SolveInfo]:
     """The force density on the fluid whose single layer has the given surface velocity.
@@ -259,7 +278,7 @@ def single_layer_density(surface: Surface, velocity: np.ndarray, viscosity: floa
     if velocity.shape != (surface.n_elements, 3) or not np.isfinite(velocity).all():
         raise ValueError(f"velocity must be finite, ({surface.n_elements}, 3), got shape {velocity.shape}")
     method = linalg.check_memory(surface.n_elements, method)
-    origin = surface.element_nodes().reshape(-1, 3).mean(axis=0)
+    origin = local_origin(surface)
     disc = discretise(surface.translated(-origin), quadrature)
     x, info, _ = _dense_solve(disc, method)(velocity.reshape(-1, 1))
     return (8.0 * np.pi * viscosity) * x.reshape(-1, 3), info
