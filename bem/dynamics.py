@@ -474,13 +474,15 @@ class _Model:
 
     def velocity_scale(self) -> float:
         """Typical |V| entry: Stokes velocity of the thrust and of the weight, at least
-        :data:`VELOCITY_FLOOR` body sizes (radius of gyration) per period."""
+        :data:`VELOCITY_FLOOR` body sizes per period (the size ``sqrt(3/4 tr R_OO / tr R_UU)``
+        about W, the radius of a sphere; it needs no mass)."""
         s = self.history.at(self.samples.times)
         g = np.linalg.norm(self.samples.gravity)
         scale = max(np.abs(self.stokes_velocity(s, np.zeros(3))).max(),
                     max(np.abs(self.stokes_velocity(s, g * e)).max() for e in np.eye(3)),
                     np.abs(s.dxi).max())
-        size = np.sqrt(np.trace(self.samples.inertia[0]) / (2.0 * self.samples.mass))
+        r = self.samples.resistance[0]
+        size = np.sqrt(0.75 * np.trace(r[3:, 3:]) / np.trace(r[:3, :3]))
         return float(max(scale, VELOCITY_FLOOR * size / self.samples.period))
 
     def relaxation_time(self) -> float:

@@ -81,6 +81,20 @@ def test_sedimenting_sphere_terminal_velocity(rho):
     assert np.abs(stokes.v[:, :3] - terminal).max() < 1e-12 * abs(terminal[2])
 
 
+def test_a_body_nothing_drives_rests_without_resolving_rounding_noise() -> None:
+    """Thrust of rounding size only (1e-17: a deforming sphere sampled at K = 4 has zero shape
+    velocity at every sample).  The velocity scale's floor (VELOCITY_FLOOR body sizes per period)
+    keeps the integrator off the noise: before it, the finite-Re_p run resolved the noise and
+    took hours; now it reaches the periodic state at once, at rest to the noise."""
+    from bem.dynamics import VELOCITY_FLOOR, stokes_limit
+    noise = 1e-17 * np.random.default_rng(3).standard_normal((8, 6))
+    s = sphere_samples(rho=2.0, thrust=noise)
+    size_per_period = A / T
+    for run in (stokes_limit(s), finite_inertia(s, 1.0)):
+        assert run.success and run.periods <= 4, run.message
+        assert np.abs(run.net_velocity).max() < VELOCITY_FLOOR * size_per_period
+
+
 def test_sphere_released_with_velocity_decays_exponentially():
     """Free decay: lab U(t) = U(0) exp(-t m^-1 6 pi mu a), Omega(t) = Omega(0) exp(-t I^-1 8 pi mu a^3).
 
