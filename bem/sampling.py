@@ -98,6 +98,8 @@ class SampledSwimmer:
         of the sampled centroid and the Reynolds-transport rate
         ``(1/V) int xi (u'.n) dS``, relative to the largest rate (0 when
         the centroid does not move).
+    stroke_interpolation_error : how well K samples resolve the stroke
+        (:func:`stroke_interpolation_error`).
     seconds : wall time of the whole sampling.
     solver : "recycled" or "direct" (:func:`sample_period`).
     factorizations : LU factorizations made in this run (direct: one per solved shape; recycled:
@@ -110,6 +112,7 @@ class SampledSwimmer:
     distinct_shapes: int
     volume_change: float
     centroid_rate_mismatch: float
+    stroke_interpolation_error: float
     seconds: float
     solver: str
     factorizations: int
@@ -150,6 +153,11 @@ def sample_period(swimmer: Swimmer, samples: int = 32, workers: int | None = Non
     start = time.perf_counter()
     times = sample_times(swimmer.period, samples)
     configurations = [swimmer.configuration(float(t)) for t in times]
+    resolution = stroke_interpolation_error(swimmer, configurations)
+    if resolution > STROKE_ALIASING:
+        raise ValueError(f"{samples} samples do not resolve the stroke: between them the shape velocity "
+                         f"differs from its interpolant by {resolution:.0%} of its largest value; use more "
+                         f"samples (at least {2 * samples})")
     for t, c in zip(times, configurations):  # an interpolated or prescribed stroke may bring bodies together
         if c.surface.n_bodies > 1:
             k = int(round(t / swimmer.period * samples))
@@ -206,7 +214,7 @@ def sample_period(swimmer: Swimmer, samples: int = 32, workers: int | None = Non
                                     sol.method if solved else "cache", sol.iterations if solved else 0,
                                     sol.residual if solved else float("nan")))
     mismatch = _centroid_rate_mismatch(motion, mass, swimmer.period)
-    return SampledSwimmer(period_samples, tuple(records), len(distinct), volume_change, mismatch,
+    return SampledSwimmer(period_samples, tuple(records), len(distinct), volume_change, mismatch, resolution,
                           time.perf_counter() - start, solver, factorizations)
 
 
@@ -224,6 +232,29 @@ class _SurfaceMotion:
 
     samples: SurfaceSamples
     velocity: np.ndarray
+
+
+STROKE_ALIASING = 0.5
+"""Largest :func:`stroke_interpolation_error` a period is solved with: above it the samples miss
+the stroke (the deforming sphere at K = 4 samples its shape velocity ~ sin 2 omega t at its
+zeros: 1.0, and the period would be solved as a body at rest); below it the error is reported."""
+
+
+def stroke_interpolation_error(swimmer: Swimmer, configurations: list[Configuration]) -> float:
+    """How well K equispaced samples resolve the stroke: the largest difference, at the K midpoints
+    ``t_k + T / (2K)``, between the node shape velocity the swimmer prescribes there and the
+    trigonometric interpolant of the sampled ones, over the largest node speed of the period
+    (0 when nothing deforms or moves).  Measured on the built-ins: 2e-12 or less at K = 16
+    except the deforming sphere (4.5e-8; 1.6e-2 at K = 8); 3.6e-2 (rotator) and 5.1e-2
+    (scallop) at K = 4.  Slip is not included."""
+    k = len(configurations)
+    midpoints = sample_times(swimmer.period, k) + swimmer.period / (2 * k)
+    sampled = np.array([c.node_velocity for c in configurations])
+    between = np.array([swimmer.configuration(float(t)).node_velocity for t in midpoints])
+    scale = max(np.abs(sampled).max(), np.abs(between).max())
+    if scale == 0:
+        return 0.0
+    return float(np.abs(between - TrigSeries.from_samples(sampled, swimmer.period)(midpoints)).max() / scale)
 
 
 SAME_SHAPE = 1e-10

@@ -64,6 +64,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+from threadpoolctl import threadpool_limits
 
 from bem import linalg
 from bem.batch import ShapeSolution, shape_key, shape_solution
@@ -271,7 +272,11 @@ def solve_sample(surface: Surface, blocks: list[RigidBlock], folder: str | Path,
                      for p, bp in enumerate(blocks) for s, bs in enumerate(blocks) if p != s}
             assembled = time.perf_counter()
             system = _BlockSystem(blocks, factors, cross)
-            x, info = linalg.gmres(system.apply, system.gauss_seidel, rhs, tol)
+            # The iteration is triangular solves and products, memory-bound: one BLAS thread is
+            # as fast (measured up to 7680 unknowns), and spares the threads' contention with the
+            # numba kernels' (one 240-unknown solve took 6 ms instead of 0.1 ms in one process).
+            with threadpool_limits(limits=1, user_api="blas"):
+                x, info = linalg.gmres(system.apply, system.gauss_seidel, rhs, tol)
             if not info.success:
                 warnings.warn(info.message, NotConvergedWarning, stacklevel=4)
             return x, info, assembled - begin
@@ -387,9 +392,10 @@ class PreconditionedShape:
                 begin = time.perf_counter()
                 matrix = assemble(disc, deflation=deflation(disc))
                 assembled = time.perf_counter()
-                x, info = linalg.gmres(lambda v: matrix @ v,
-                                       lambda v: linalg.solve_single(factor.lu, factor.piv, v),
-                                       rhs, max_iterations=self.threshold)
+                with threadpool_limits(limits=1, user_api="blas"):  # as in solve_sample
+                    x, info = linalg.gmres(lambda v: matrix @ v,
+                                           lambda v: linalg.solve_single(factor.lu, factor.piv, v),
+                                           rhs, max_iterations=self.threshold)
                 if not info.success:
                     x, info = linalg.solve(matrix, rhs, method="lu")
                 return x, info, assembled - begin

@@ -84,14 +84,20 @@ def local_client(workers: int | None = None) -> Iterator:
 
     workers : worker processes (default: one per core this process may use),
         each with one thread and single-threaded numerics; the cluster
-        listens on 127.0.0.1 only and runs no dashboard.
+        listens on 127.0.0.1 only and runs no dashboard and no profiler
+        (on a cluster of your own, ``DASK_DISTRIBUTED__WORKER__PROFILE__ENABLED=False``
+        in the workers' environment gains the same third).
     """
+    import dask
     from distributed import Client, LocalCluster
     n = free_cores() if workers is None else workers
     if n < 1:
         raise ValueError(f"workers must be at least 1, got {workers}")
-    with LocalCluster(n_workers=n, threads_per_worker=1, processes=True, host="127.0.0.1",
-                      dashboard_address=None, silence_logs=logging.ERROR) as cluster, \
+    # Dask's statistical profiler samples each worker thread's stack every 10 ms; a point is mostly
+    # Python (the time integration), which it slowed by a third (5.8 s against 4.4 s a point).
+    with dask.config.set({"distributed.worker.profile.enabled": False}), \
+            LocalCluster(n_workers=n, threads_per_worker=1, processes=True, host="127.0.0.1",
+                         dashboard_address=None, silence_logs=logging.ERROR) as cluster, \
             Client(cluster) as client:
         yield client
 

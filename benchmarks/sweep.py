@@ -61,9 +61,10 @@ def main() -> None:
     compute = sum(p.result.seconds for p in points)
     overhead = (workers * (finished - started) - compute) / len(points)
     per_worker = collections.Counter(p.workers[0] for p in points)
-    for s, p in zip(serial, points):
-        assert abs(s.net_velocity_per_re_p[2] - p.result.net_velocity_per_re_p[2]) <= 1e-12 * abs(
-            s.net_velocity_per_re_p[2])
+    for s, p in zip(serial, points):  # round-off only, as tests/test_sweep.py asserts: the workers'
+        # single-threaded BLAS moves the slope by ~1e-12 of the stroke's speed (0.5) over Re_p
+        a, b = s.net_velocity_per_re_p[2], p.result.net_velocity_per_re_p[2]
+        assert abs(a - b) <= 1e-12 * max(abs(a), 0.5 / s.re_p), (a, b)
 
     elements = points[0].result.sampled.records[0].elements
     print(f"two spheres, {elements} elements, {args.samples} samples, {len(points)} points, {workers} workers")

@@ -354,7 +354,8 @@ def _table(result: SwimResult, spec: SwimSpec, swimmer: Swimmer, builtin: Builti
     if result.first_order is None:
         lines.append("  (no first-order slope with gravity: the weight tilts the body at the same order)")
     lines += ["", f"checks: volume change over the period {sampled.volume_change:.2e}; centroid rate "
-                  f"(spectral vs Reynolds transport) mismatch {sampled.centroid_rate_mismatch:.2e}"]
+                  f"(spectral vs Reynolds transport) mismatch {sampled.centroid_rate_mismatch:.2e}; shape "
+                  f"velocity between samples vs interpolant {sampled.stroke_interpolation_error:.2e}"]
     if result.finite is not None:
         f = result.finite
         state = "reached" if f.success else "NOT reached"

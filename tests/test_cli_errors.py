@@ -85,6 +85,33 @@ def test_samples_too_large_for_memory(capsys, tmp_path) -> None:
     refused(capsys, tmp_path, ["swim", "--subdivisions", "3", "--samples", "100000000"], "at most about")
 
 
+def test_samples_that_miss_the_stroke_are_refused_before_any_solve(capsys, tmp_path, monkeypatch) -> None:
+    """The deforming sphere's shape velocity ~ sin 2 omega t is zero at all of K = 4 samples: solved,
+    the period looked like a body at rest (a slope from the centroid's interpolation alone, and a
+    finite-Re_p run that resolved rounding noise for hours).  Refused before any towed solve."""
+    from bem import sampling
+    monkeypatch.setattr(sampling, "solve_shapes", lambda *a, **k: pytest.fail("solved a stroke the samples miss"))
+    line = refused(capsys, tmp_path, ["swim", "--example", "deforming-sphere", "--subdivisions", "1",
+                                      "--samples", "4", "--workers", "1", "--quiet"],
+                   "4 samples do not resolve the stroke")
+    assert "100%" in line and "at least 8" in line
+
+
+def test_stroke_interpolation_error_is_spectral() -> None:
+    """The check itself: the deforming sphere's error falls with K (measured 1.0, 1.6e-2, 4.5e-8,
+    5e-12 at K = 4, 8, 16, 32); a rigid two-sphere stroke, one harmonic, is exact at K = 4."""
+    from bem.sampling import sample_times, stroke_interpolation_error
+    from validation.paper_swimmers import deforming_sphere, two_spheres
+
+    def error(swimmer, k):
+        return stroke_interpolation_error(swimmer, [swimmer.configuration(float(t))
+                                                    for t in sample_times(swimmer.period, k)])
+    sphere = deforming_sphere(0.1, 0.01, subdivisions=1).swimmer
+    errors = [error(sphere, k) for k in (4, 8, 16, 32)]
+    assert errors[0] > 0.9 and 1e-3 < errors[1] < 0.1 and errors[2] < 1e-6 and errors[3] < 1e-10
+    assert error(two_spheres(subdivisions=1).swimmer, 4) < 1e-10
+
+
 def test_spec_that_is_not_text(capsys, tmp_path) -> None:
     (tmp_path / "binary.toml").write_bytes(bytes(range(256)) * 4)
     refused(capsys, tmp_path, ["swim", "binary.toml"], "binary.toml: not a text file")

@@ -80,8 +80,10 @@ def test_scallop_arms_share_one_factor_and_unequal_spheres_do_not() -> None:
 @pytest.mark.parametrize("name", list(paper_swimmers.BUILTINS))
 def test_recycled_and_direct_give_the_same_resistance_and_thrust(name: str) -> None:
     swimmer = paper_swimmers.BUILTINS[name](**COARSE[name]).swimmer
-    recycled = sample_period(swimmer, 4, workers=1, solver="recycled")
-    direct = sample_period(swimmer, 4, workers=1, solver="direct")
+    # the deforming sphere's shape velocity (~ sin 2 omega t) is zero at all of 4 samples: 8
+    samples = 8 if name == "deforming-sphere" else 4
+    recycled = sample_period(swimmer, samples, workers=1, solver="recycled")
+    direct = sample_period(swimmer, samples, workers=1, solver="direct")
     a, d = recycled.samples, direct.samples
     # both solve the same matrix to a 1e-10 residual; condition numbers are ~1e3 (measured 3e-13 and
     # 7e-12 on the scallop)
