@@ -5,9 +5,11 @@
 Two-spheres at ``points`` values of beta from 1.5 to 3 (each one period of
 K samples, one towed solve per distinct shape).  In one run it measures
 
-* the same points one after another in this process (``swim``, workers=1),
-  then the sweep on a fresh LocalCluster (``bem.sweeps.run_points``,
-  cluster start-up included), and prints the speed-up;
+* the same points one after another in this process (``swim``, workers=1)
+  before and again after the sweep on a fresh LocalCluster
+  (``bem.sweeps.run_points``, cluster start-up included), and prints the
+  speed-up over the mean of the two (this machine's speed drifts over
+  minutes: bracketing cancels a steady drift);
 * the scheduling overhead per point: the workers' wall time during the
   sweep not spent computing a point, ``(workers x wall - sum of the points'
   own seconds) / points``, as a share of a point's mean compute time;
@@ -49,7 +51,7 @@ def main() -> None:
     swim(build({"beta": betas[0]}), args.samples, workers=1)  # warm this process's kernels, as a worker's are
     start = time.perf_counter()
     serial = [swim(build({"beta": b}), args.samples, workers=1) for b in betas]
-    serial_seconds = time.perf_counter() - start
+    before = time.perf_counter() - start
 
     start = time.perf_counter()
     with local_client(workers) as client:
@@ -57,6 +59,11 @@ def main() -> None:
         points = run_points(build, {"beta": betas}, args.samples, client=client)
         finished = time.perf_counter()
     sweep_seconds = time.perf_counter() - start
+    again = time.perf_counter()
+    for b in betas:
+        swim(build({"beta": b}), args.samples, workers=1)
+    after = time.perf_counter() - again
+    serial_seconds = 0.5 * (before + after)  # bracketing the sweep: the machine's drift cancels to first order
     startup = started - start
     compute = sum(p.result.seconds for p in points)
     overhead = (workers * (finished - started) - compute) / len(points)
@@ -68,7 +75,8 @@ def main() -> None:
 
     elements = points[0].result.sampled.records[0].elements
     print(f"two spheres, {elements} elements, {args.samples} samples, {len(points)} points, {workers} workers")
-    print(f"one process, one point after another: {serial_seconds:.1f} s; sweep on the local cluster "
+    print(f"one process, one point after another: {before:.1f} s before the sweep, {after:.1f} s after, "
+          f"mean {serial_seconds:.1f} s; sweep on the local cluster "
           f"{sweep_seconds:.1f} s (start-up included): speed-up {serial_seconds / sweep_seconds:.2f}x")
     print(f"scheduling overhead per point {overhead:.2f} s = {overhead / (compute / len(points)):.1%} of a "
           f"point's mean compute time {compute / len(points):.2f} s")
