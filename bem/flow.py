@@ -221,7 +221,7 @@ def towed_flow(solution: TowedSolution, velocity: Sequence[float], points: np.nd
     frame : "lab" (fluid at rest at infinity) or "body" (moving with the
         bodies: at rest on their surface), module doc.
     """
-    _check_frame(frame)
+    one_of("frame", frame, FRAMES)
     v = np.asarray(velocity, dtype=float).reshape(6)
     surface = solution.surface
     density = -np.einsum("nac,c->na", solution.traction, v)
@@ -285,7 +285,7 @@ def swimmer_flow(swimmer: Swimmer, velocity: Sequence[float], time: float, point
     ``U + Omega x x + omega_k x (x - d_k) + d_k'`` (the part's pose
     ``(Rot, d)`` and its rates, :class:`bem.swimmer.Configuration`).
     """
-    _check_frame(frame)
+    one_of("frame", frame, FRAMES)
     v = np.asarray(velocity, dtype=float).reshape(6)
     if not np.isfinite(v).all():
         raise ValueError(f"velocity must be finite, got {v}")
@@ -322,15 +322,11 @@ def swimmer_flow(swimmer: Swimmer, velocity: Sequence[float], time: float, point
 def in_frame(field: FlowField, velocity: Sequence[float], center: np.ndarray, frame: str) -> FlowField:
     """``field`` in ``frame``: "lab" as it is, "body" minus the rigid velocity ``U + Omega x (x - center)``
     of ``velocity`` = (U, Omega) at every point (module doc); masked points stay NaN."""
-    _check_frame(frame)
+    one_of("frame", frame, FRAMES)
     if frame == "lab":
         return field
     rigid = rigid_velocities(field.points, np.asarray(center, dtype=float)) @ np.asarray(velocity, dtype=float)
     return replace(field, velocity=field.velocity - rigid)
-
-
-def _check_frame(frame: str) -> None:
-    one_of("frame", frame, FRAMES)
 
 
 def single_layer_flow(surface: Surface, density: np.ndarray, points: np.ndarray, viscosity: float,
