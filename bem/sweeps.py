@@ -78,28 +78,65 @@ def grid_points(grid: Mapping[str, Sequence]) -> list[dict]:
     return [dict(zip(names, combination)) for combination in itertools.product(*grid.values())]
 
 
+# The local cluster runs one point at a time in each worker's one task thread.  Dask's defaults cost that
+# thread time: its statistical profiler samples the thread's stack every 10 ms (a point is mostly Python,
+# the time integration: 5.8 s against 4.4 s a point with it on), and its event loop wakes 50 times a
+# second to watch itself (``admin.tick``) besides the system and memory monitors, each wake taking the GIL
+# from the point (1200 voluntary context switches of the task thread in a 5 s point, against 130 with
+# these settings: ``getrusage`` in the worker); monitoring every second still detects a blocked loop, and
+# the nanny's own monitor still holds a worker's memory limit.  The scheduler hands a worker its next
+# point only when it is free (``worker-saturation`` 1, not Dask's 1.1, which queues a second point on a
+# busy worker while another may fall idle at the end of the sweep: points take seconds, a hand-over
+# milliseconds).  Numba's thread pool has one thread in each worker, as BLAS has.  glibc's malloc keeps its
+# own adaptive trim threshold: Dask's MALLOC_TRIM_THRESHOLD_=65536 hands freed memory back to the kernel at
+# once, and a point re-faults it (270 000 page faults, 0.65 s of kernel time in an 11 s point of 640
+# elements and 32 samples, against 0.2 s without).
+LOCAL_CLUSTER_CONFIG = {
+    "distributed.worker.profile.enabled": False,
+    "distributed.admin.tick.interval": "1s",
+    "distributed.admin.system-monitor.interval": "1s",
+    "distributed.worker.memory.monitor-interval": "1s",
+    "distributed.scheduler.worker-saturation": 1.0,
+    "distributed.nanny.pre-spawn-environ.NUMBA_NUM_THREADS": 1,  # beside Dask's OMP_NUM_THREADS=1 etc.
+    "distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_": None,
+}
+
+
 @contextmanager
 def local_client(workers: int | None = None) -> Iterator:
     """A ``distributed.Client`` on a LocalCluster of this machine, closed on exit.
 
     workers : worker processes (default: one per core this process may use),
         each with one thread and single-threaded numerics; the cluster
-        listens on 127.0.0.1 only and runs no dashboard and no profiler
-        (on a cluster of your own, ``DASK_DISTRIBUTED__WORKER__PROFILE__ENABLED=False``
-        in the workers' environment gains the same third).
+        listens on 127.0.0.1 only, runs no dashboard and has the settings of
+        ``LOCAL_CLUSTER_CONFIG`` (no profiler, monitors once a second, a point
+        handed only to a free worker; on a cluster of your own, set them in
+        its Dask configuration, e.g. ``DASK_DISTRIBUTED__WORKER__PROFILE__ENABLED=False``).
     """
     import dask
     from distributed import Client, LocalCluster
     n = free_cores() if workers is None else workers
     if n < 1:
         raise ValueError(f"workers must be at least 1, got {workers}")
-    # Dask's statistical profiler samples each worker thread's stack every 10 ms; a point is mostly
-    # Python (the time integration), which it slowed by a third (5.8 s against 4.4 s a point).
-    with dask.config.set({"distributed.worker.profile.enabled": False}), \
-            LocalCluster(n_workers=n, threads_per_worker=1, processes=True, host="127.0.0.1",
-                         dashboard_address=None, silence_logs=logging.ERROR) as cluster, \
-            Client(cluster) as client:
-        yield client
+    environment = dict(os.environ)  # a nanny writes the workers' environment into this process's own
+    try:
+        with dask.config.set(LOCAL_CLUSTER_CONFIG), \
+                LocalCluster(n_workers=n, threads_per_worker=1, processes=True, host="127.0.0.1",
+                             dashboard_address=None, silence_logs=logging.ERROR) as cluster, \
+                Client(cluster) as client:
+            _restore(environment)
+            yield client
+    finally:
+        _restore(environment)
+
+
+def _restore(environment: dict[str, str]) -> None:
+    """Put back this process's environment as it was (a nanny spawning a worker writes
+    ``distributed.nanny.pre-spawn-environ``, e.g. OMP_NUM_THREADS=1, into it, and it would pass on to
+    every process started here later); a nanny restarting a worker writes its own again first."""
+    for name in set(os.environ) - set(environment):
+        del os.environ[name]
+    os.environ.update(environment)
 
 
 def _swim_point(swimmer: Swimmer, samples: int, cache_dir: str | None) -> tuple[SwimResult, str]:

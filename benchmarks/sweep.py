@@ -1,15 +1,18 @@
 """Cost of a parameter sweep on the local Dask cluster, measured against the same points in one process.
 
-    python benchmarks/sweep.py [--subdivisions 2] [--samples 8] [--points 8] [--workers N]
+    python benchmarks/sweep.py [--subdivisions 2] [--samples 32] [--points 8] [--workers N] [--rounds 2]
 
 Two-spheres at ``points`` values of beta from 1.5 to 3 (each one period of
-K samples, one towed solve per distinct shape).  In one run it measures
+K samples; 32 is ``bem sweep``'s default).  Each way of running them is a
+fresh Python process started by this script and timed from its start to
+its end, as a user meets it: imports, the first call's kernel loading, and
+for the sweep the cluster's start-up all counted.  In one run it measures
 
-* the same points one after another in this process (``swim``, workers=1)
-  before and again after the sweep on a fresh LocalCluster
-  (``bem.sweeps.run_points``, cluster start-up included), and prints the
-  speed-up over the mean of the two (this machine's speed drifts over
-  minutes: bracketing cancels a steady drift);
+* the same points one after another in one process (``swim``, workers=1)
+  before and again after each sweep (``bem.sweeps.run_points`` on a fresh
+  LocalCluster), and prints the speed-up over the mean of the two (this
+  machine's speed drifts over minutes: bracketing cancels a steady drift),
+  for each of ``rounds`` sweeps and their median;
 * the scheduling overhead per point: the workers' wall time during the
   sweep not spent computing a point, ``(workers x wall - sum of the points'
   own seconds) / points``, as a share of a point's mean compute time;
@@ -17,71 +20,111 @@ K samples, one towed solve per distinct shape).  In one run it measures
   spawned, packages imported) and how many points each worker process then
   ran (the workers stay warm: no start-up per point).
 
-The machine's load (``os.getloadavg()``) is printed beside the figures.
+The results of both ways are compared (round-off only).  The machine's load
+(``os.getloadavg()``) is printed beside the figures.
 """
 from __future__ import annotations
 
 import argparse
 import collections
+import json
 import os
+import subprocess
+import sys
 import time
 
 import numpy as np
 
-from bem.batch import free_cores
-from bem.sweeps import local_client, run_points
-from bem.swimming import swim
-from validation.paper_swimmers import two_spheres
+
+def _betas(points: int) -> list[float]:
+    return np.linspace(1.5, 3.0, points).tolist()
+
+
+def _build(subdivisions: int):
+    from validation.paper_swimmers import two_spheres
+    return lambda parameters: two_spheres(subdivisions=subdivisions, **parameters).swimmer
+
+
+def _serial(args: argparse.Namespace) -> dict:
+    """The points one after another in this process."""
+    from bem.swimming import swim
+    build = _build(args.subdivisions)
+    results = [swim(build({"beta": b}), args.samples, workers=1) for b in _betas(args.points)]
+    return {"slopes": [r.net_velocity_per_re_p[2] for r in results], "stokes": [r.stokes_net_velocity[2] for r in results],
+            "compute": [r.seconds for r in results], "elements": results[0].sampled.records[0].elements, "re_p": results[0].re_p}
+
+
+def _sweep(args: argparse.Namespace) -> dict:
+    """The points on a fresh local cluster: its start-up, the sweep's wall time, each point's own time."""
+    from bem.sweeps import local_client, run_points
+    start = time.perf_counter()
+    with local_client(args.workers) as client:
+        started = time.perf_counter()
+        points = run_points(_build(args.subdivisions), {"beta": _betas(args.points)}, args.samples, client=client)
+        finished = time.perf_counter()
+    return {"slopes": [p.result.net_velocity_per_re_p[2] for p in points],
+            "stokes": [p.result.stokes_net_velocity[2] for p in points],
+            "startup": started - start, "wall": finished - started,
+            "compute": [p.result.seconds for p in points], "worker": [p.workers[0] for p in points]}
+
+
+def _timed(args: argparse.Namespace, phase: str) -> tuple[float, dict]:
+    """Run ``phase`` in a fresh interpreter; its wall time from start to exit, and what it printed."""
+    command = [sys.executable, __file__, "--phase", phase, "--subdivisions", str(args.subdivisions),
+               "--samples", str(args.samples), "--points", str(args.points)]
+    if args.workers is not None:
+        command += ["--workers", str(args.workers)]
+    start = time.perf_counter()
+    done = subprocess.run(command, capture_output=True, text=True, check=True)
+    return time.perf_counter() - start, json.loads(done.stdout.strip().splitlines()[-1])
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--subdivisions", type=int, default=2)
-    parser.add_argument("--samples", type=int, default=8)
+    parser.add_argument("--samples", type=int, default=32)
     parser.add_argument("--points", type=int, default=8)
     parser.add_argument("--workers", type=int, default=None)
+    parser.add_argument("--rounds", type=int, default=2, help="sweeps, each between two serial runs")
+    parser.add_argument("--phase", choices=("serial", "sweep"), help=argparse.SUPPRESS)  # one way, in a child
     args = parser.parse_args()
+    if args.phase is not None:
+        print(json.dumps((_serial if args.phase == "serial" else _sweep)(args)))
+        return
+    from bem.batch import free_cores
     workers = args.workers or free_cores()
-    betas = np.linspace(1.5, 3.0, args.points).tolist()
-
-    def build(parameters: dict):
-        return two_spheres(subdivisions=args.subdivisions, **parameters).swimmer
-
     print(f"load before: {', '.join(f'{x:.2f}' for x in os.getloadavg())} (1, 5, 15 min) on {free_cores()} cores")
-    swim(build({"beta": betas[0]}), args.samples, workers=1)  # warm this process's kernels, as a worker's are
-    start = time.perf_counter()
-    serial = [swim(build({"beta": b}), args.samples, workers=1) for b in betas]
-    before = time.perf_counter() - start
-
-    start = time.perf_counter()
-    with local_client(workers) as client:
-        started = time.perf_counter()
-        points = run_points(build, {"beta": betas}, args.samples, client=client)
-        finished = time.perf_counter()
-    sweep_seconds = time.perf_counter() - start
-    again = time.perf_counter()
-    for b in betas:
-        swim(build({"beta": b}), args.samples, workers=1)
-    after = time.perf_counter() - again
-    serial_seconds = 0.5 * (before + after)  # bracketing the sweep: the machine's drift cancels to first order
-    startup = started - start
-    compute = sum(p.result.seconds for p in points)
-    overhead = (workers * (finished - started) - compute) / len(points)
-    per_worker = collections.Counter(p.workers[0] for p in points)
-    for s, p in zip(serial, points):  # round-off only, as tests/test_sweep.py asserts: the workers'
-        # single-threaded BLAS moves the slope by ~1e-12 of the stroke's speed (0.5) over Re_p
-        a, b = s.net_velocity_per_re_p[2], p.result.net_velocity_per_re_p[2]
-        assert abs(a - b) <= 1e-12 * max(abs(a), 0.5 / s.re_p), (a, b)
-
-    elements = points[0].result.sampled.records[0].elements
-    print(f"two spheres, {elements} elements, {args.samples} samples, {len(points)} points, {workers} workers")
-    print(f"one process, one point after another: {before:.1f} s before the sweep, {after:.1f} s after, "
-          f"mean {serial_seconds:.1f} s; sweep on the local cluster "
-          f"{sweep_seconds:.1f} s (start-up included): speed-up {serial_seconds / sweep_seconds:.2f}x")
-    print(f"scheduling overhead per point {overhead:.2f} s = {overhead / (compute / len(points)):.1%} of a "
-          f"point's mean compute time {compute / len(points):.2f} s")
-    print(f"start-up {startup:.1f} s, once per worker: {len(per_worker)} worker processes ran "
-          f"{', '.join(str(n) for n in per_worker.values())} points")
+    serial_runs, sweeps = [], []
+    for _ in range(args.rounds):  # serial, sweep, serial, sweep, ..., serial: every sweep bracketed
+        if not serial_runs:
+            serial_runs.append(_timed(args, "serial"))
+        sweeps.append(_timed(args, "sweep"))
+        serial_runs.append(_timed(args, "serial"))
+    reference = serial_runs[0][1]
+    for _, result in serial_runs[1:] + sweeps:  # round-off only, as tests/test_sweep.py asserts: the
+        # workers' single-threaded BLAS moves the slope by ~1e-12 of the stroke's speed (0.5) over Re_p
+        for key in ("slopes", "stokes"):
+            for a, b in zip(reference[key], result[key]):
+                assert abs(a - b) <= 1e-12 * max(abs(a), 0.5 / reference["re_p"]), (key, a, b)
+    print(f"two spheres, {reference['elements']} elements, {args.samples} samples, {args.points} points, "
+          f"{workers} workers; each way a fresh process, timed from its start to its exit")
+    speedups = []
+    for i, (sweep_seconds, sweep) in enumerate(sweeps):
+        before, after = serial_runs[i][0], serial_runs[i + 1][0]
+        serial_seconds = 0.5 * (before + after)  # bracketing the sweep: the machine's drift cancels to first order
+        speedups.append(serial_seconds / sweep_seconds)
+        compute = sum(sweep["compute"])
+        overhead = (workers * sweep["wall"] - compute) / args.points
+        per_worker = collections.Counter(sweep["worker"])
+        print(f"round {i + 1}: one process, one point after another: {before:.1f} s before the sweep, "
+              f"{after:.1f} s after, mean {serial_seconds:.1f} s; sweep on the local cluster {sweep_seconds:.1f} s "
+              f"(start-up included): speed-up {speedups[-1]:.2f}x")
+        print(f"  scheduling overhead per point {overhead:.2f} s = {overhead / (compute / args.points):.1%} of a "
+              f"point's mean compute time {compute / args.points:.2f} s")
+        print(f"  start-up {sweep['startup']:.1f} s, once per worker: {len(per_worker)} worker processes ran "
+              f"{', '.join(str(n) for n in per_worker.values())} points")
+    print(f"speed-up over {args.rounds} rounds: median {float(np.median(speedups)):.2f}x, "
+          f"range {min(speedups):.2f}x to {max(speedups):.2f}x")
     print(f"load after: {', '.join(f'{x:.2f}' for x in os.getloadavg())}")
 
 

@@ -118,6 +118,20 @@ def test_a_dead_worker_loses_nothing(client, reference) -> None:
         assert victim not in point.workers  # the killed worker's point was redone elsewhere
 
 
+def test_local_workers_are_single_threaded_and_leave_this_process_alone() -> None:
+    names = ("NUMBA_NUM_THREADS", "OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MALLOC_TRIM_THRESHOLD_")
+    before = dict(os.environ)
+    with local_client(1) as client:
+        (seen,) = client.run(lambda: {name: os.environ.get(name) for name in names}).values()
+        # a nanny writes the workers' environment into its own process: local_client puts ours back
+        # (a nanny restarting a dead worker writes it again: put back when the cluster closes)
+        assert dict(os.environ) == before
+    assert dict(os.environ) == before
+    # glibc's own adaptive trim threshold unless this process set one
+    assert seen == {"NUMBA_NUM_THREADS": "1", "OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1",
+                    "MALLOC_TRIM_THRESHOLD_": os.environ.get("MALLOC_TRIM_THRESHOLD_")}
+
+
 def _free_ports(n: int) -> list[int]:
     import socket
     sockets = [socket.socket() for _ in range(n)]
