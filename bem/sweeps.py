@@ -84,10 +84,11 @@ def grid_points(grid: Mapping[str, Sequence]) -> list[dict]:
 # second to watch itself (``admin.tick``) besides the system and memory monitors, each wake taking the GIL
 # from the point (1200 voluntary context switches of the task thread in a 5 s point, against 130 with
 # these settings: ``getrusage`` in the worker); monitoring every second still detects a blocked loop, and
-# the nanny's own monitor still holds a worker's memory limit.  The scheduler hands a worker its next
-# point only when it is free (``worker-saturation`` 1, not Dask's 1.1, which queues a second point on a
-# busy worker while another may fall idle at the end of the sweep: points take seconds, a hand-over
-# milliseconds).  Numba's thread pool has one thread in each worker, as BLAS has.  glibc's malloc keeps its
+# the nannies (in this process) watch the workers' memory limit once a second too.  The scheduler hands a
+# worker its next point only when it is free (``worker-saturation`` 1, not Dask's 1.1, which queues a
+# second point on a busy worker while another may fall idle at the end of the sweep: points take seconds,
+# a hand-over milliseconds; Dask queues only a group of more than 2 tasks per worker thread submitted at
+# once, hence ``client.map`` in :func:`_run_missing`).  Numba's thread pool has one thread in each worker, as BLAS has.  glibc's malloc keeps its
 # own adaptive trim threshold: Dask's MALLOC_TRIM_THRESHOLD_=65536 hands freed memory back to the kernel at
 # once, and a point re-faults it (270 000 page faults, 0.65 s of kernel time in an 11 s point of 640
 # elements and 32 samples, against 0.2 s without).
@@ -110,33 +111,41 @@ def local_client(workers: int | None = None) -> Iterator:
         each with one thread and single-threaded numerics; the cluster
         listens on 127.0.0.1 only, runs no dashboard and has the settings of
         ``LOCAL_CLUSTER_CONFIG`` (no profiler, monitors once a second, a point
-        handed only to a free worker; on a cluster of your own, set them in
-        its Dask configuration, e.g. ``DASK_DISTRIBUTED__WORKER__PROFILE__ENABLED=False``).
+        handed only to a free worker; on a cluster of your own, the README
+        says which go to the workers and which to the scheduler).  Variables
+        this process already sets (``OMP_NUM_THREADS``, ...) pass on to the
+        workers as they are.
     """
     import dask
     from distributed import Client, LocalCluster
     n = free_cores() if workers is None else workers
     if n < 1:
         raise ValueError(f"workers must be at least 1, got {workers}")
-    environment = dict(os.environ)  # a nanny writes the workers' environment into this process's own
+    with dask.config.set(LOCAL_CLUSTER_CONFIG):  # the scheduler and each nanny keep what they read here
+        written = {*dask.config.get("distributed.nanny.pre-spawn-environ"), "PYTHONHASHSEED"}
+        saved = {name: os.environ.get(name) for name in written}
+        try:
+            cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, host="127.0.0.1",
+                                   dashboard_address=None, silence_logs=logging.ERROR)
+        finally:
+            _restore(saved)
     try:
-        with dask.config.set(LOCAL_CLUSTER_CONFIG), \
-                LocalCluster(n_workers=n, threads_per_worker=1, processes=True, host="127.0.0.1",
-                             dashboard_address=None, silence_logs=logging.ERROR) as cluster, \
-                Client(cluster) as client:
-            _restore(environment)
+        with cluster, Client(cluster) as client:
             yield client
     finally:
-        _restore(environment)
+        _restore(saved)
 
 
-def _restore(environment: dict[str, str]) -> None:
-    """Put back this process's environment as it was (a nanny spawning a worker writes
-    ``distributed.nanny.pre-spawn-environ``, e.g. OMP_NUM_THREADS=1, into it, and it would pass on to
-    every process started here later); a nanny restarting a worker writes its own again first."""
-    for name in set(os.environ) - set(environment):
-        del os.environ[name]
-    os.environ.update(environment)
+def _restore(saved: dict[str, str | None]) -> None:
+    """Put back the variables a nanny writes into this process's environment before it spawns a
+    worker (``distributed.nanny.pre-spawn-environ``, e.g. OMP_NUM_THREADS=1, and PYTHONHASHSEED),
+    which would pass on to every process started here later; a nanny restarting a dead worker
+    writes them again first."""
+    for name, value in saved.items():
+        if value is None:
+            os.environ.pop(name, None)
+        else:
+            os.environ[name] = value
 
 
 def _swim_point(swimmer: Swimmer, samples: int, cache_dir: str | None) -> tuple[SwimResult, str]:
@@ -213,7 +222,8 @@ def _run_missing(client, workers: int | None, todo: dict[int, Swimmer], samples:
             yield from _run_missing(local, None, todo, samples, cache)
         return
     from distributed import as_completed
-    futures = [client.submit(_swim_point, swimmer, samples, cache, pure=False) for swimmer in todo.values()]
+    # one graph: a group of tasks Dask queues on the scheduler and hands to workers as they free up
+    futures = client.map(_swim_point, list(todo.values()), samples=samples, cache_dir=cache, pure=False)
     index = {future.key: i for i, future in zip(todo, futures)}
     try:
         for future in as_completed(futures):

@@ -18,7 +18,15 @@ for the sweep the cluster's start-up all counted.  In one run it measures
   own seconds) / points``, as a share of a point's mean compute time;
 * the start-up, paid once per worker: the cluster's start (processes
   spawned, packages imported) and how many points each worker process then
-  ran (the workers stay warm: no start-up per point).
+  ran (the workers stay warm: no start-up per point);
+* a point's own time on a worker against the same point in one process:
+  the excess of each worker's first point (kernel loading, first-touch
+  memory) and the relative excess of the others (two busy processes on
+  the machine's cores).
+
+The one process runs as ``bem swim --workers 1`` does: numba's parallel
+kernels and BLAS may use every core (measured at 640 elements and 32
+samples: 10.2 s a point with two numba threads, 10.5 s with one).
 
 The results of both ways are compared (round-off only).  The machine's load
 (``os.getloadavg()``) is printed beside the figures.
@@ -75,8 +83,11 @@ def _timed(args: argparse.Namespace, phase: str) -> tuple[float, dict]:
     if args.workers is not None:
         command += ["--workers", str(args.workers)]
     start = time.perf_counter()
-    done = subprocess.run(command, capture_output=True, text=True, check=True)
-    return time.perf_counter() - start, json.loads(done.stdout.strip().splitlines()[-1])
+    done = subprocess.run(command, stdout=subprocess.PIPE, text=True)  # its stderr (a traceback) shows
+    seconds = time.perf_counter() - start
+    if done.returncode != 0:
+        sys.exit(f"benchmarks/sweep.py: the {phase} run failed (exit {done.returncode}), see above")
+    return seconds, json.loads(done.stdout.strip().splitlines()[-1])
 
 
 def main() -> None:
@@ -88,11 +99,15 @@ def main() -> None:
     parser.add_argument("--rounds", type=int, default=2, help="sweeps, each between two serial runs")
     parser.add_argument("--phase", choices=("serial", "sweep"), help=argparse.SUPPRESS)  # one way, in a child
     args = parser.parse_args()
+    for name in ("rounds", "points", "samples"):
+        if getattr(args, name) < 1:
+            parser.error(f"--{name} must be at least 1")
     if args.phase is not None:
         print(json.dumps((_serial if args.phase == "serial" else _sweep)(args)))
         return
-    from bem.batch import free_cores
-    workers = args.workers or free_cores()
+    from bem.batch import compile_kernels, free_cores
+    workers = free_cores() if args.workers is None else args.workers
+    compile_kernels()  # untimed: a fresh install's first run would otherwise compile inside the first way
     print(f"load before: {', '.join(f'{x:.2f}' for x in os.getloadavg())} (1, 5, 15 min) on {free_cores()} cores")
     serial_runs, sweeps = [], []
     for _ in range(args.rounds):  # serial, sweep, serial, sweep, ..., serial: every sweep bracketed
@@ -101,11 +116,13 @@ def main() -> None:
         sweeps.append(_timed(args, "sweep"))
         serial_runs.append(_timed(args, "serial"))
     reference = serial_runs[0][1]
+    scale = {"slopes": 0.5 / reference["re_p"], "stokes": 0.5}  # the stroke's speed (over Re_p for a slope)
     for _, result in serial_runs[1:] + sweeps:  # round-off only, as tests/test_sweep.py asserts: the
-        # workers' single-threaded BLAS moves the slope by ~1e-12 of the stroke's speed (0.5) over Re_p
+        # workers' single-threaded BLAS moves the slope by ~1e-12 of the stroke's speed over Re_p
         for key in ("slopes", "stokes"):
-            for a, b in zip(reference[key], result[key]):
-                assert abs(a - b) <= 1e-12 * max(abs(a), 0.5 / reference["re_p"]), (key, a, b)
+            if len(result[key]) != args.points or any(abs(a - b) > 1e-12 * max(abs(a), scale[key])
+                                                      for a, b in zip(reference[key], result[key])):
+                sys.exit(f"benchmarks/sweep.py: the {key} differ between runs: {reference[key]} {result[key]}")
     print(f"two spheres, {reference['elements']} elements, {args.samples} samples, {args.points} points, "
           f"{workers} workers; each way a fresh process, timed from its start to its exit")
     speedups = []
@@ -123,6 +140,15 @@ def main() -> None:
               f"point's mean compute time {compute / args.points:.2f} s")
         print(f"  start-up {sweep['startup']:.1f} s, once per worker: {len(per_worker)} worker processes ran "
               f"{', '.join(str(n) for n in per_worker.values())} points")
+        # a point's own seconds against the same point in the serial runs around it; each worker's first
+        # point (its lowest index: points are handed out in order) also loads the kernels
+        alone = 0.5 * (np.array(serial_runs[i][1]["compute"]) + np.array(serial_runs[i + 1][1]["compute"]))
+        first = {min(j for j, w in enumerate(sweep["worker"]) if w == address) for address in per_worker}
+        on_worker = np.array(sweep["compute"])
+        rest = [j for j in range(args.points) if j not in first]
+        print(f"  a point's own time on a worker against in one process: first point of each worker "
+              f"{np.mean([on_worker[j] - alone[j] for j in first]):+.2f} s, the others "
+              f"{np.mean(on_worker[rest] / alone[rest]) - 1:+.1%}" if rest else "")
     print(f"speed-up over {args.rounds} rounds: median {float(np.median(speedups)):.2f}x, "
           f"range {min(speedups):.2f}x to {max(speedups):.2f}x")
     print(f"load after: {', '.join(f'{x:.2f}' for x in os.getloadavg())}")

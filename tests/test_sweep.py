@@ -118,8 +118,10 @@ def test_a_dead_worker_loses_nothing(client, reference) -> None:
         assert victim not in point.workers  # the killed worker's point was redone elsewhere
 
 
-def test_local_workers_are_single_threaded_and_leave_this_process_alone() -> None:
+def test_local_workers_are_single_threaded_and_leave_this_process_alone(monkeypatch) -> None:
     names = ("NUMBA_NUM_THREADS", "OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MALLOC_TRIM_THRESHOLD_")
+    for name in (*names, "MKL_NUM_THREADS", "PYTHONHASHSEED"):  # as a fresh shell has them (a restarted
+        monkeypatch.delenv(name, raising=False)  # worker's nanny may have written them here earlier)
     before = dict(os.environ)
     with local_client(1) as client:
         (seen,) = client.run(lambda: {name: os.environ.get(name) for name in names}).values()
@@ -127,9 +129,9 @@ def test_local_workers_are_single_threaded_and_leave_this_process_alone() -> Non
         # (a nanny restarting a dead worker writes it again: put back when the cluster closes)
         assert dict(os.environ) == before
     assert dict(os.environ) == before
-    # glibc's own adaptive trim threshold unless this process set one
+    # glibc's own adaptive trim threshold
     assert seen == {"NUMBA_NUM_THREADS": "1", "OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1",
-                    "MALLOC_TRIM_THRESHOLD_": os.environ.get("MALLOC_TRIM_THRESHOLD_")}
+                    "MALLOC_TRIM_THRESHOLD_": None}
 
 
 def _free_ports(n: int) -> list[int]:
