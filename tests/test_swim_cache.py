@@ -138,9 +138,10 @@ class Counting:
     def __init__(self, client) -> None:
         self.client, self.submitted = client, 0
 
-    def submit(self, *args, **kwargs):
-        self.submitted += 1
-        return self.client.submit(*args, **kwargs)
+    def map(self, function, points, **kwargs):
+        points = list(points)
+        self.submitted += len(points)
+        return self.client.map(function, points, **kwargs)
 
     def cancel(self, futures) -> None:
         self.client.cancel(futures)
@@ -149,7 +150,7 @@ class Counting:
 class NoWork:
     """A client that refuses any work: proof that nothing was sent."""
 
-    def submit(self, *args, **kwargs):
+    def map(self, *args, **kwargs):
         raise AssertionError("a point was submitted")
 
     def cancel(self, futures) -> None:
