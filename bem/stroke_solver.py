@@ -246,6 +246,15 @@ class _BlockSystem:
         return z
 
 
+def _gmres(*args, **kwargs) -> tuple[np.ndarray, linalg.SolveInfo]:
+    """:func:`bem.linalg.gmres` on one BLAS thread.  The iteration is triangular solves and
+    products, memory-bound: one thread is as fast (measured up to 7680 unknowns), and spares the
+    threads' contention with the numba kernels' (one 240-unknown solve took 6 ms instead of 0.1 ms
+    in one process)."""
+    with threadpool_limits(limits=1, user_api="blas"):
+        return linalg.gmres(*args, **kwargs)
+
+
 def solve_sample(surface: Surface, blocks: list[RigidBlock], folder: str | Path, viscosity: float,
                  center: np.ndarray | None = None, quadrature: QuadratureOptions | None = None,
                  tol: float = 1e-10) -> TowedSolution:
@@ -272,11 +281,7 @@ def solve_sample(surface: Surface, blocks: list[RigidBlock], folder: str | Path,
                      for p, bp in enumerate(blocks) for s, bs in enumerate(blocks) if p != s}
             assembled = time.perf_counter()
             system = _BlockSystem(blocks, factors, cross)
-            # The iteration is triangular solves and products, memory-bound: one BLAS thread is
-            # as fast (measured up to 7680 unknowns), and spares the threads' contention with the
-            # numba kernels' (one 240-unknown solve took 6 ms instead of 0.1 ms in one process).
-            with threadpool_limits(limits=1, user_api="blas"):
-                x, info = linalg.gmres(system.apply, system.gauss_seidel, rhs, tol)
+            x, info = _gmres(system.apply, system.gauss_seidel, rhs, tol)
             if not info.success:
                 warnings.warn(info.message, NotConvergedWarning, stacklevel=4)
             return x, info, assembled - begin
@@ -392,10 +397,8 @@ class PreconditionedShape:
                 begin = time.perf_counter()
                 matrix = assemble(disc, deflation=deflation(disc))
                 assembled = time.perf_counter()
-                with threadpool_limits(limits=1, user_api="blas"):  # as in solve_sample
-                    x, info = linalg.gmres(lambda v: matrix @ v,
-                                           lambda v: linalg.solve_single(factor.lu, factor.piv, v),
-                                           rhs, max_iterations=self.threshold)
+                x, info = _gmres(lambda v: matrix @ v, lambda v: linalg.solve_single(factor.lu, factor.piv, v),
+                                 rhs, max_iterations=self.threshold)
                 if not info.success:
                     x, info = linalg.solve(matrix, rhs, method="lu")
                 return x, info, assembled - begin

@@ -88,10 +88,10 @@ def grid_points(grid: Mapping[str, Sequence]) -> list[dict]:
 # worker its next point only when it is free (``worker-saturation`` 1, not Dask's 1.1, which queues a
 # second point on a busy worker while another may fall idle at the end of the sweep: points take seconds,
 # a hand-over milliseconds; Dask queues only a group of more than 2 tasks per worker thread submitted at
-# once, hence ``client.map`` in :func:`_run_missing`).  Numba's thread pool has one thread in each worker, as BLAS has.  glibc's malloc keeps its
-# own adaptive trim threshold: Dask's MALLOC_TRIM_THRESHOLD_=65536 hands freed memory back to the kernel at
-# once, and a point re-faults it (270 000 page faults, 0.65 s of kernel time in an 11 s point of 640
-# elements and 32 samples, against 0.2 s without).
+# once, hence ``client.map`` in :func:`_run_missing`).  Numba's thread pool has one thread in each worker,
+# as BLAS has.  glibc's malloc keeps its own adaptive trim threshold: Dask's MALLOC_TRIM_THRESHOLD_=65536
+# hands freed memory back to the kernel at once, and a point re-faults it (270 000 page faults, 0.65 s of
+# kernel time in an 11 s point of 640 elements and 32 samples, against 0.2 s without).
 LOCAL_CLUSTER_CONFIG = {
     "distributed.worker.profile.enabled": False,
     "distributed.admin.tick.interval": "1s",

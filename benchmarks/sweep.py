@@ -53,13 +53,18 @@ def _build(subdivisions: int):
     return lambda parameters: two_spheres(subdivisions=subdivisions, **parameters).swimmer
 
 
+def _numbers(results: list) -> dict:
+    """What both ways report of their points (SwimResults, in grid order)."""
+    return {"slopes": [r.net_velocity_per_re_p[2] for r in results], "stokes": [r.stokes_net_velocity[2] for r in results],
+            "compute": [r.seconds for r in results]}
+
+
 def _serial(args: argparse.Namespace) -> dict:
     """The points one after another in this process."""
     from bem.swimming import swim
     build = _build(args.subdivisions)
     results = [swim(build({"beta": b}), args.samples, workers=1) for b in _betas(args.points)]
-    return {"slopes": [r.net_velocity_per_re_p[2] for r in results], "stokes": [r.stokes_net_velocity[2] for r in results],
-            "compute": [r.seconds for r in results], "elements": results[0].sampled.records[0].elements, "re_p": results[0].re_p}
+    return {**_numbers(results), "elements": results[0].sampled.records[0].elements, "re_p": results[0].re_p}
 
 
 def _sweep(args: argparse.Namespace) -> dict:
@@ -70,10 +75,8 @@ def _sweep(args: argparse.Namespace) -> dict:
         started = time.perf_counter()
         points = run_points(_build(args.subdivisions), {"beta": _betas(args.points)}, args.samples, client=client)
         finished = time.perf_counter()
-    return {"slopes": [p.result.net_velocity_per_re_p[2] for p in points],
-            "stokes": [p.result.stokes_net_velocity[2] for p in points],
-            "startup": started - start, "wall": finished - started,
-            "compute": [p.result.seconds for p in points], "worker": [p.workers[0] for p in points]}
+    return {**_numbers([p.result for p in points]), "startup": started - start, "wall": finished - started,
+            "worker": [p.workers[0] for p in points]}
 
 
 def _timed(args: argparse.Namespace, phase: str) -> tuple[float, dict]:
@@ -146,9 +149,9 @@ def main() -> None:
         first = {min(j for j, w in enumerate(sweep["worker"]) if w == address) for address in per_worker}
         on_worker = np.array(sweep["compute"])
         rest = [j for j in range(args.points) if j not in first]
+        others = f", the others {np.mean(on_worker[rest] / alone[rest]) - 1:+.1%}" if rest else ""
         print(f"  a point's own time on a worker against in one process: first point of each worker "
-              f"{np.mean([on_worker[j] - alone[j] for j in first]):+.2f} s, the others "
-              f"{np.mean(on_worker[rest] / alone[rest]) - 1:+.1%}" if rest else "")
+              f"{np.mean([on_worker[j] - alone[j] for j in first]):+.2f} s{others}")
     print(f"speed-up over {args.rounds} rounds: median {float(np.median(speedups)):.2f}x, "
           f"range {min(speedups):.2f}x to {max(speedups):.2f}x")
     print(f"load after: {', '.join(f'{x:.2f}' for x in os.getloadavg())}")
