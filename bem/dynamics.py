@@ -46,6 +46,7 @@ from dataclasses import dataclass, replace
 from typing import Callable, NamedTuple
 
 import numpy as np
+from numba import njit
 from scipy.integrate import solve_ivp
 from scipy.linalg import eigh
 from scipy.spatial.transform import Rotation
@@ -327,18 +328,24 @@ class TrigSeries:
         """Value (or ``derivative``-th time derivative) at ``t``: shape ``(...)`` or ``(len(t), ...)``."""
         return self.jet(t, derivative)[derivative]
 
-    def jet(self, t: float | np.ndarray, order: int) -> list[np.ndarray]:
-        """Value and time derivatives up to ``order`` at ``t`` (one exponential evaluation)."""
+    def __post_init__(self) -> None:
         k = self.coefficients.shape[0]
-        wave = 2j * np.pi / self.period * np.fft.fftfreq(k, 1.0 / k)
+        object.__setattr__(self, "_wave", 2j * np.pi / self.period * np.fft.fftfreq(k, 1.0 / k))
+        object.__setattr__(self, "_stacks", {})
+
+    def jet(self, t: float | np.ndarray, order: int) -> list[np.ndarray]:
+        """Value and time derivatives up to ``order`` at ``t`` (one exponential evaluation and one
+        product with the derivatives' coefficients side by side); contiguous arrays."""
+        stack = self._stacks.get(order)
+        if stack is None:
+            c = self.coefficients.reshape(self.coefficients.shape[0], -1)
+            stack = np.concatenate([self._wave[:, None] ** j * c for j in range(order + 1)], axis=1)
+            self._stacks[order] = stack
         times = np.asarray(t, dtype=float)
-        basis = np.exp(np.multiply.outer(times, wave))
-        coefficients = self.coefficients.reshape(k, -1)
-        out = []
-        for _ in range(order + 1):
-            out.append((basis @ coefficients).real.reshape(times.shape + self.coefficients.shape[1:]))
-            coefficients = wave[:, None] * coefficients
-        return out
+        values = (np.exp(np.multiply.outer(times, self._wave)) @ stack).real
+        values = values.reshape(times.shape + (order + 1, -1))
+        shape = times.shape + self.coefficients.shape[1:]
+        return [np.ascontiguousarray(values[..., j, :]).reshape(shape) for j in range(order + 1)]
 
 
 class _Instant(NamedTuple):
@@ -366,67 +373,205 @@ class _History:
         packed = np.concatenate([f.reshape(samples.n_samples, -1) for f in fields], axis=1)
         self.series = TrigSeries.from_samples(packed, samples.period)
 
-    def _unpack(self, packed: np.ndarray) -> dict[str, np.ndarray]:
-        out, start = {}, 0
-        for name, shape in self._layout:
+    def _field(self, packed: np.ndarray, name: str) -> np.ndarray:
+        start = 0
+        for field, shape in self._layout:
             size = math.prod(shape)
-            out[name] = packed[..., start:start + size].reshape(packed.shape[:-1] + shape)
+            if field == name:
+                return packed[..., start:start + size].reshape(packed.shape[:-1] + shape)
             start += size
-        return out
+        raise KeyError(name)
 
     def at(self, t: float | np.ndarray) -> _Instant:
-        p0, p1, p2 = (self._unpack(p) for p in self.series.jet(t, 2))
-        return _Instant(p0["R"], p0["Fd"], p0["xi"], p1["xi"], p2["xi"], p0["I"], p1["I"], p0["H"], p1["H"])
+        p0, p1, p2 = self.series.jet(t, 2)
+        f = self._field
+        return _Instant(f(p0, "R"), f(p0, "Fd"), f(p0, "xi"), f(p1, "xi"), f(p2, "xi"), f(p0, "I"), f(p1, "I"),
+                        f(p0, "H"), f(p1, "H"))
 
 
 # --------------------------------------------------------------------------
 # mechanics
 
 
-def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """``a x b`` over the last axis (broadcasting; faster than np.cross for small arrays)."""
-    out = np.empty(np.broadcast_shapes(a.shape, b.shape))
-    out[..., 0] = a[..., 1] * b[..., 2] - a[..., 2] * b[..., 1]
-    out[..., 1] = a[..., 2] * b[..., 0] - a[..., 0] * b[..., 2]
-    out[..., 2] = a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]
+# The mechanics of one instant are a few dozen products of 3-vectors and one 6 x 6 solve, evaluated
+# some ten thousand times per period by the implicit integrator: as numpy calls on 3-vectors they
+# took 0.5 ms an evaluation (about 5 s of a 30 s period), as compiled loops a few microseconds.
+# The batched forms (first order, Stokes limit) loop over the same rows.  Plain loops throughout:
+# numba's matrix products and np.linalg.solve call LAPACK through bindings that took 30 s to compile
+# for these few lines.
+
+
+@njit(cache=True)
+def _cross_into(out, a, b, scale):
+    """``out += scale (a x b)`` for 3-vectors."""
+    out[0] += scale * (a[1] * b[2] - a[2] * b[1])
+    out[1] += scale * (a[2] * b[0] - a[0] * b[2])
+    out[2] += scale * (a[0] * b[1] - a[1] * b[0])
+
+
+@njit(cache=True)
+def _matvec_into(out, a, x):
+    """``out += a x`` for a (n, m) and x (m,)."""
+    for i in range(a.shape[0]):
+        for j in range(a.shape[1]):
+            out[i] += a[i, j] * x[j]
+
+
+@njit(cache=True)
+def _weight_into(out, mass, xi, g_body):
+    """``out = W_g = [m g; xi_G x m g]`` (6,) about P, body frame."""
+    out[:] = 0.0
+    for i in range(3):
+        out[i] = mass * g_body[i]
+    _cross_into(out[3:], xi, g_body, mass)
+
+
+@njit(cache=True)
+def _rate_into(out, mass, xi, dxi, d2xi, inertia, d_inertia, h, dh, V, dV):
+    """``out = M_P`` (6,), the inertial part (g = 0) of the momentum rate about P, body frame.
+
+    ``V``, ``dV``: generalised velocity and its body-component time derivative;
+    lab derivatives as ``d/dt a + Omega x a`` (bem/DESIGN.md section 4):
+    ``u_G = U + W x xi + xi'``, ``a_G = U' + W' x xi + W x xi' + xi'' + W x u_G``,
+    ``H_G = I W + H'``, ``dH_G = I' W + I W' + H'' + W x H_G``,
+    ``M_P = [m a_G; xi x m a_G + dH_G]``.
+    """
+    W, dW = V[3:], dV[3:]
+    u_G = np.empty(3)
+    a_G = np.empty(3)
+    H_G = np.empty(3)
+    dH_G = np.empty(3)
+    for i in range(3):
+        u_G[i] = V[i] + dxi[i]
+        a_G[i] = dV[i] + d2xi[i]
+        H_G[i] = h[i]
+        dH_G[i] = dh[i]
+    _cross_into(u_G, W, xi, 1.0)
+    _cross_into(a_G, dW, xi, 1.0)
+    _cross_into(a_G, W, dxi, 1.0)
+    _cross_into(a_G, W, u_G, 1.0)
+    _matvec_into(H_G, inertia, W)
+    _matvec_into(dH_G, d_inertia, W)
+    _matvec_into(dH_G, inertia, dW)
+    _cross_into(dH_G, W, H_G, 1.0)
+    for i in range(3):
+        out[i] = mass * a_G[i]
+        out[3 + i] = dH_G[i]
+    _cross_into(out[3:], xi, a_G, mass)
+
+
+@njit(cache=True)
+def _weights(mass, xi, g_body):
+    """:func:`_weight_into` row by row: ``xi``, ``g_body`` (n, 3) -> (n, 6)."""
+    out = np.empty((xi.shape[0], 6))
+    for n in range(xi.shape[0]):
+        _weight_into(out[n], mass, xi[n], g_body[n])
     return out
 
 
-def _matvec(a: np.ndarray, x: np.ndarray) -> np.ndarray:
-    return np.einsum("...ij,...j->...i", a, x)
+@njit(cache=True)
+def _momentum_rates(mass, xi, dxi, d2xi, inertia, d_inertia, h, dh, V, dV):
+    """:func:`_rate_into` row by row (leading axis n of every argument) -> (n, 6)."""
+    out = np.empty((xi.shape[0], 6))
+    for n in range(xi.shape[0]):
+        _rate_into(out[n], mass, xi[n], dxi[n], d2xi[n], inertia[n], d_inertia[n], h[n], dh[n], V[n], dV[n])
+    return out
 
 
-def _weight(mass: float, xi: np.ndarray, g_body: np.ndarray) -> np.ndarray:
-    """Weight about P, ``W_g = [m g; xi_G x m g]`` (..., 6), body frame."""
-    force = np.broadcast_to(mass * g_body, xi.shape)
-    return np.concatenate([force, _cross(xi, force)], axis=-1)
-
-
-def _momentum_rate(mass: float, s: _Instant, V: np.ndarray, dV: np.ndarray) -> np.ndarray:
-    """Inertial part (g = 0) of the momentum rate about P, ``M_P`` (..., 6), body frame.
-
-    ``V``, ``dV``: generalised velocity and its body-component time
-    derivative.  bem/DESIGN.md section 4: lab derivatives as ``d/dt a + Omega x a``.
-    """
-    U, W, dU, dW = V[..., :3], V[..., 3:], dV[..., :3], dV[..., 3:]
-    u_G = U + _cross(W, s.xi) + s.dxi
-    a_G = dU + _cross(dW, s.xi) + _cross(W, s.dxi) + s.d2xi + _cross(W, u_G)
-    H_G = _matvec(s.I, W) + s.H
-    dH_G = _matvec(s.dI, W) + _matvec(s.I, dW) + s.dH + _cross(W, H_G)
-    force = mass * a_G
-    return np.concatenate([force, _cross(s.xi, force) + dH_G], axis=-1)
-
-
-def _mass_matrix(mass: float, xi: np.ndarray, inertia: np.ndarray) -> np.ndarray:
-    """Rigid-body mass matrix about P (6, 6): the ``dV`` coefficient of :func:`_momentum_rate`.
+@njit(cache=True)
+def _mass_matrix(mass, xi, inertia):
+    """Rigid-body mass matrix about P (6, 6): the ``dV`` coefficient of :func:`_rate_into`.
 
     ``[[m I, -m [xi]x], [m [xi]x, I_G - m [xi]x^2]]`` (the lower-right block
     is the parallel-axis inertia about P).
     """
-    x = skew(xi)
-    top = np.concatenate([mass * np.eye(3), -mass * x], axis=1)
-    bottom = np.concatenate([mass * x, inertia - mass * x @ x], axis=1)
-    return np.concatenate([top, bottom], axis=0)
+    x = np.zeros((3, 3))
+    x[0, 1], x[0, 2], x[1, 2] = -xi[2], xi[1], -xi[0]
+    x[1, 0], x[2, 0], x[2, 1] = xi[2], -xi[1], xi[0]
+    out = np.zeros((6, 6))
+    for i in range(3):
+        out[i, i] = mass
+        for j in range(3):
+            out[i, 3 + j] = -mass * x[i, j]
+            out[3 + i, j] = mass * x[i, j]
+            out[3 + i, 3 + j] = inertia[i, j]
+            for k in range(3):
+                out[3 + i, 3 + j] -= mass * x[i, k] * x[k, j]
+    return out
+
+
+@njit(cache=True)
+def _solve_spd(a, b):
+    """``a^-1 b`` for a small symmetric positive definite ``a`` (Cholesky, a and b unchanged)."""
+    n = a.shape[0]
+    low = np.zeros((n, n))
+    for j in range(n):
+        d = a[j, j]
+        for k in range(j):
+            d -= low[j, k] * low[j, k]
+        low[j, j] = np.sqrt(d)
+        for i in range(j + 1, n):
+            e = a[i, j]
+            for k in range(j):
+                e -= low[i, k] * low[j, k]
+            low[i, j] = e / low[j, j]
+    x = b.copy()
+    for i in range(n):
+        for k in range(i):
+            x[i] -= low[i, k] * x[k]
+        x[i] /= low[i, i]
+    for i in range(n - 1, -1, -1):
+        for k in range(i + 1, n):
+            x[i] -= low[k, i] * x[k]
+        x[i] /= low[i, i]
+    return x
+
+
+@njit(cache=True)
+def _acceleration(mass, R, Fd, xi, dxi, d2xi, inertia, d_inertia, h, dh, E, v, g_body):
+    """``dv/dt = (E^T M E)^-1 E^T (-R V + F_d + W_g - M_P[V, 0])`` with ``V = E v`` (one instant)."""
+    V = np.zeros(6)
+    _matvec_into(V, E, v)
+    weight = np.empty(6)
+    _weight_into(weight, mass, xi, g_body)
+    rate = np.empty(6)
+    _rate_into(rate, mass, xi, dxi, d2xi, inertia, d_inertia, h, dh, V, np.zeros(6))
+    force = np.empty(6)
+    for i in range(6):
+        force[i] = Fd[i] + weight[i] - rate[i]
+        for j in range(6):
+            force[i] -= R[i, j] * V[j]
+    nf = E.shape[1]
+    M = _mass_matrix(mass, xi, inertia)
+    reduced = np.zeros((nf, nf))
+    rhs = np.zeros(nf)
+    for i in range(nf):
+        for a in range(6):
+            rhs[i] += E[a, i] * force[a]
+            for j in range(nf):
+                for b in range(6):
+                    reduced[i, j] += E[a, i] * M[a, b] * E[b, j]
+    return _solve_spd(reduced, rhs)
+
+
+def _rows(a: np.ndarray, lead: tuple[int, ...], core: tuple[int, ...]) -> np.ndarray:
+    return np.ascontiguousarray(np.broadcast_to(a, lead + core), dtype=float).reshape((-1,) + core)
+
+
+def _weight(mass: float, xi: np.ndarray, g_body: np.ndarray) -> np.ndarray:
+    """Weight about P, ``W_g = [m g; xi_G x m g]`` (..., 6), body frame (broadcasting)."""
+    lead = np.broadcast_shapes(xi.shape[:-1], np.shape(g_body)[:-1])
+    return _weights(float(mass), _rows(xi, lead, (3,)), _rows(g_body, lead, (3,))).reshape(lead + (6,))
+
+
+def _momentum_rate(mass: float, s: _Instant, V: np.ndarray, dV: np.ndarray) -> np.ndarray:
+    """Inertial part (g = 0) of the momentum rate about P, ``M_P`` (..., 6), body frame
+    (:func:`_rate_into`, broadcasting over the leading axes)."""
+    lead = np.broadcast_shapes(s.xi.shape[:-1], V.shape[:-1], dV.shape[:-1])
+    vectors = [_rows(a, lead, (3,)) for a in (s.xi, s.dxi, s.d2xi)]
+    return _momentum_rates(float(mass), *vectors, _rows(s.I, lead, (3, 3)), _rows(s.dI, lead, (3, 3)),
+                           _rows(s.H, lead, (3,)), _rows(s.dH, lead, (3,)), _rows(V, lead, (6,)),
+                           _rows(dV, lead, (6,))).reshape(lead + (6,))
 
 
 class _Model:
@@ -450,7 +595,7 @@ class _Model:
         self.samples = replace(samples.about(self.point), centroid=samples.centroid - self.point,
                                free=_free_about(self.point[None], samples.free)[0],
                                reference=np.zeros_like(samples.reference))
-        self.E = self.samples.free
+        self.E = np.ascontiguousarray(self.samples.free)
         self.nf = self.E.shape[1]
         self.history = _History(self.samples)
 
@@ -493,39 +638,35 @@ class _Model:
                 for R, xi, inertia in zip(s.resistance, s.centroid, s.inertia)]
         return float(max(taus))
 
-    def _force(self, s: _Instant, V: np.ndarray, Q: np.ndarray) -> np.ndarray:
-        """Generalised force without the ``dV`` term: ``-R V + F_d + W_g - M_P[V, 0]`` (6,)."""
-        m = self.samples.mass
-        weight = _weight(m, s.xi, Q.T @ self.samples.gravity)
-        return -s.R @ V + s.Fd + weight - _momentum_rate(m, s, V, np.zeros(6))
-
-    def _accelerate(self, s: _Instant) -> np.ndarray:
-        """``(E^T M E)^-1 E^T`` (nf, 6) at shape ``s``."""
-        E = self.E
-        return np.linalg.solve(E.T @ _mass_matrix(self.samples.mass, s.xi, s.I) @ E, E.T)
+    def _acceleration(self, s: _Instant, v: np.ndarray, Q: np.ndarray) -> np.ndarray:
+        """``dv/dt`` (nf,) at shape ``s`` (one instant), velocity ``v``, orientation ``Q``
+        (:func:`_acceleration`)."""
+        return _acceleration(float(self.samples.mass), s.R, s.Fd, s.xi, s.dxi, s.d2xi, s.I, s.dI, s.H, s.dH,
+                             self.E, np.ascontiguousarray(v), Q.T @ self.samples.gravity)
 
     def inertial_rhs(self, t: float, y: np.ndarray) -> np.ndarray:
         """``d/dt (v, r_P, Qb)`` of the finite-inertia ODE; ``y = (v (nf), r_P (3), Qb (9, row-major))``."""
         s, nf = self.history.at(t), self.nf
-        V, Q = self.E @ y[:nf], y[nf + 3:].reshape(3, 3)
-        dv = self._accelerate(s) @ self._force(s, V, Q)
-        return np.concatenate([dv, Q @ V[:3], (Q @ skew(V[3:])).ravel()])
+        v, Q = y[:nf], y[nf + 3:].reshape(3, 3)
+        V = self.E @ v
+        return np.concatenate([self._acceleration(s, v, Q), Q @ V[:3], (Q @ skew(V[3:])).ravel()])
 
     def inertial_jacobian(self, t: float, y: np.ndarray) -> np.ndarray:
         """Exact Jacobian of :meth:`inertial_rhs` (Radau's finite-difference one stalls on the r_P columns).
 
-        The force is quadratic in V and linear in Qb with no cross term, so a
-        central difference of any step is exact column by column; the
-        kinematic blocks are written out (``Qb`` flattened row-major).
+        The acceleration is quadratic in v and linear in Qb with no cross
+        term, so a central difference of any step is exact column by column;
+        the kinematic blocks are written out (``Qb`` flattened row-major).
         """
         s, nf, E = self.history.at(t), self.nf, self.E
-        V, Q = E @ y[:nf], y[nf + 3:].reshape(3, 3)
+        v, Q = y[:nf], y[nf + 3:].reshape(3, 3)
+        V = E @ v
         step = max(np.abs(V).max(), 1.0)
         J = np.zeros((nf + 12, nf + 12))
-        acc = self._accelerate(s)
         for j in range(nf):
-            dV = step * E[:, j]
-            J[:nf, j] = acc @ (self._force(s, V + dV, Q) - self._force(s, V - dV, Q)) / (2 * step)
+            dv = np.zeros(nf)
+            dv[j] = step
+            J[:nf, j] = (self._acceleration(s, v + dv, Q) - self._acceleration(s, v - dv, Q)) / (2 * step)
             J[nf:nf + 3, j] = Q @ E[:3, j]
             J[nf + 3:, j] = (Q @ skew(E[3:, j])).ravel()
         if np.any(self.samples.gravity != 0):
@@ -533,7 +674,7 @@ class _Model:
                 dQ = np.zeros(9)
                 dQ[j] = 1.0
                 dQ = dQ.reshape(3, 3)
-                J[:nf, nf + 3 + j] = acc @ (self._force(s, V, Q + dQ) - self._force(s, V, Q - dQ)) / 2
+                J[:nf, nf + 3 + j] = (self._acceleration(s, v, Q + dQ) - self._acceleration(s, v, Q - dQ)) / 2
         J[nf:nf + 3, nf + 3:] = np.kron(np.eye(3), V[:3])
         J[nf + 3:, nf + 3:] = np.kron(np.eye(3), skew(V[3:]).T)
         return J

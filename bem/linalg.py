@@ -131,32 +131,36 @@ def _residual(matrix: np.ndarray, x: np.ndarray, rhs: np.ndarray) -> tuple[np.nd
     return r, float(rel.max())
 
 
-def factor_single(matrix: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
-    """LAPACK LU of the single-precision copy of ``matrix``: ``(lu, piv, condition)``.
+def factor_lu(matrix: np.ndarray, dtype: type = np.float32,
+              overwrite: bool = False) -> tuple[np.ndarray, np.ndarray, float]:
+    """LAPACK LU of ``matrix`` rounded to ``dtype`` (float32 or float64): ``(lu, piv, condition)``.
 
-    lu, piv : as :func:`scipy.linalg.lu_factor` (float32, Fortran order).
-    condition : 1-norm condition estimate of the float32 matrix (``sgecon``).
+    lu, piv : as :func:`scipy.linalg.lu_factor` (``dtype``, Fortran order).
+    condition : 1-norm condition estimate of the rounded matrix (``?gecon``).
+    overwrite : a Fortran-ordered ``matrix`` already in ``dtype`` becomes ``lu`` (no copy).
     """
-    single = np.asfortranarray(matrix, dtype=np.float32)
-    anorm = float(lapack.slange("1", single))
-    lu, piv = sla.lu_factor(single, overwrite_a=True, check_finite=False)
-    rcond, _ = lapack.sgecon(lu, anorm, norm="1")
+    rounded = np.asarray(matrix, dtype=dtype, order="F") if overwrite else np.array(matrix, dtype=dtype, order="F")
+    prefix = "s" if rounded.dtype == np.float32 else "d"
+    anorm = float(getattr(lapack, prefix + "lange")("1", rounded))
+    lu, piv = sla.lu_factor(rounded, overwrite_a=True, check_finite=False)
+    rcond, _ = getattr(lapack, prefix + "gecon")(lu, anorm, norm="1")
     return lu, piv, 1.0 / rcond if rcond > 0 else np.inf
 
 
-def solve_single(lu: np.ndarray, piv: np.ndarray, rhs: np.ndarray) -> np.ndarray:
-    """``A^-1 rhs`` from :func:`factor_single`'s factors, in single precision, returned as float64."""
-    return sla.lu_solve((lu, piv), rhs.astype(np.float32), check_finite=False).astype(np.float64)
+def solve_lu(lu: np.ndarray, piv: np.ndarray, rhs: np.ndarray) -> np.ndarray:
+    """``A^-1 rhs`` from :func:`factor_lu`'s factors, in their precision, returned as float64."""
+    return sla.lu_solve((lu, piv), rhs.astype(lu.dtype, copy=False), check_finite=False).astype(np.float64,
+                                                                                                copy=False)
 
 
 def _solve_lu(matrix: np.ndarray, rhs: np.ndarray, tol: float) -> tuple[np.ndarray, SolveInfo]:
-    lu, piv, condition = factor_single(matrix)
-    x = solve_single(lu, piv, rhs)
+    lu, piv, condition = factor_lu(matrix)
+    x = solve_lu(lu, piv, rhs)
     r, rel = _residual(matrix, x, rhs)
     steps = 0
     while rel > tol and steps < 30:
         previous = rel
-        x += solve_single(lu, piv, r)
+        x += solve_lu(lu, piv, r)
         r, rel = _residual(matrix, x, rhs)
         steps += 1
         if rel > 0.5 * previous:

@@ -40,7 +40,8 @@ from bem.mesh_checks import check_bodies_apart
 from bem.mass import MassProperties, mass_properties
 from bem.quadrature import gauss_triangle
 from bem.rotations import LEVI_CIVITA
-from bem.stroke_solver import PreconditionedShape, RecycledShape, RigidStroke, ensure_factor, factor_key
+from bem.stroke_solver import (DEFORMING_PRECISION, PreconditionedShape, RecycledShape, RigidStroke, ensure_factor,
+                               factor_key)
 from bem.swimmer import Configuration, RigidPart, Swimmer, shape_velocity
 
 VOLUME_WARNING = 1e-3
@@ -179,8 +180,9 @@ def sample_period(swimmer: Swimmer, samples: int = 32, workers: int | None = Non
                       for k in distinct}
         elif recycled:
             anchor = configurations[0].surface
-            factorizations = int(ensure_factor(anchor, folder))
-            shapes = {k: PreconditionedShape(configurations[first_of[k]].surface, factor_key(anchor), folder)
+            factorizations = int(ensure_factor(anchor, folder, dtype=DEFORMING_PRECISION))
+            key = factor_key(anchor, dtype=DEFORMING_PRECISION)
+            shapes = {k: PreconditionedShape(configurations[first_of[k]].surface, key, folder)
                       for k in distinct}
         else:
             shapes = {k: configurations[first_of[k]].surface for k in distinct}

@@ -17,21 +17,30 @@ nothing, so
     A_pp(t) = (I (x) Q) A_ref (I (x) Q)^T
 
 with ``A_ref`` the matrix of the reference surface.  It is assembled and
-LU-factored (single precision, :func:`bem.linalg.factor_single`) once per
+LU-factored in double precision (:func:`bem.linalg.factor_lu`) once per
 distinct reference surface: parts whose surfaces differ only by a
 translation and an orthogonal map, element by element (both arms of the
 scallop, equal spheres), share it (:func:`orthogonal_match`).  At each
-sample only the cross blocks ``C_pq`` are assembled, and ``A x = b`` is
-solved by GMRES in double precision (:func:`bem.linalg.gmres`, the same
-1e-10 relative residual as the direct LU with refinement: the float64
-products play the part of the refinement) left-preconditioned by forward
-block Gauss-Seidel with the self-block inverses
-``A_pp^-1 = (I (x) Q) A_ref^-1 (I (x) Q)^T``: the right-hand side is turned
-into the reference frame, solved with the factors, and turned back.  Block
-Jacobi was measured too and lost: 10 against 7 iterations for the two
-spheres (2 x 320 elements), 18 against 11 for the scallop (2 x 300
-elements, lambda 10), while a Gauss-Seidel step costs only one more cross
-product per part pair below the diagonal.
+sample only the cross blocks ``C_pq`` are assembled.
+
+Split ``A = M + U`` with ``M`` the block lower triangle (self blocks and
+``C_pq``, q < p) and ``U`` the strict block upper triangle.  ``A x = b`` is
+solved as ``A M^-1 y = (I + U M^-1) y = b``, ``x = M^-1 y``, by GMRES
+(:func:`bem.linalg.gmres`) to the same 1e-10 relative residual as the
+direct solve; ``M^-1`` is forward block Gauss-Seidel with the self-block
+inverses ``A_pp^-1 = (I (x) Q) A_ref^-1 (I (x) Q)^T`` (the right-hand side
+turned into the reference frame, solved with the factors, turned back).
+Because the factors are exact to double-precision rounding, ``M M^-1 y = y``
+to rounding and the residual ``b - A x = b - y - U x`` needs neither the
+self blocks nor their products: an iteration costs one solve with each
+part's factors and one product with each cross block.  (Before: a
+single-precision factor as a left preconditioner, with the float64 self
+blocks applied as products, 50 % more memory traffic an iteration for the
+two spheres; a test checks the reported residual against the whole
+assembled matrix.)  Block Jacobi was measured too and lost: 10 against 7
+iterations for the two spheres (2 x 320 elements), 18 against 11 for the
+scallop (2 x 300 elements, lambda 10), while a Gauss-Seidel step costs the
+same products.
 
 A deforming part changes every block, but little from one sample to the
 next: its swimmer's shapes are assembled whole and solved by GMRES
@@ -74,7 +83,7 @@ from bem.operator import QuadratureOptions, assemble, assemble_block, discretise
 from bem.swimmer import RigidPart
 from bem.towed import TowedSolution, deflation, local_origin, solved_near_origin, towed_solution
 
-FORMAT = "stroke-factor-2"
+FORMAT = "stroke-factor-3"
 """Version of the factor files; part of their key."""
 
 MATCH_TOLERANCE = 1e-9
@@ -128,10 +137,12 @@ def orthogonal_match(reference: Surface, other: Surface) -> np.ndarray | None:
     return None
 
 
-def factor_key(surface: Surface, quadrature: QuadratureOptions | None = None) -> str:
-    """Key of a reference surface's factors: its geometry (:func:`bem.batch.shape_key`: absolute nodes
-    to 11 significant digits, elements), bodies, the quadrature settings and :data:`FORMAT`."""
+def factor_key(surface: Surface, quadrature: QuadratureOptions | None = None, dtype: type = np.float64) -> str:
+    """Key of a surface's factors: its geometry (:func:`bem.batch.shape_key`: absolute nodes to 11
+    significant digits, elements), bodies, the quadrature settings, the factors' precision and
+    :data:`FORMAT`."""
     h = hashlib.sha1(FORMAT.encode())
+    h.update(np.dtype(dtype).name.encode())
     h.update(shape_key(surface).encode())
     h.update(np.ascontiguousarray(surface.body, dtype=np.int64).tobytes())
     h.update(repr(quadrature or QuadratureOptions()).encode())
@@ -140,34 +151,36 @@ def factor_key(surface: Surface, quadrature: QuadratureOptions | None = None) ->
 
 @dataclass(frozen=True)
 class PartFactor:
-    """A reference surface's self block and its single-precision LU.
+    """The LU of a surface's deflated single-layer matrix (:mod:`bem.towed`).
 
-    matrix : (3m, 3m) float64 deflated single-layer matrix (:mod:`bem.towed`).
-    lu, piv : :func:`bem.linalg.factor_single` of it; condition : its estimate.
+    lu, piv : :func:`bem.linalg.factor_lu` of it (float64 for a rigid part's
+    self block, float32 for the preconditioner of a deforming swimmer);
+    condition : its 1-norm estimate.
     """
 
-    matrix: np.ndarray
     lu: np.ndarray
     piv: np.ndarray
     condition: float
 
 
-def ensure_factor(surface: Surface, folder: str | Path, quadrature: QuadratureOptions | None = None) -> bool:
-    """Assemble and factor ``surface``'s self block into ``folder`` unless it is already there.
+def ensure_factor(surface: Surface, folder: str | Path, quadrature: QuadratureOptions | None = None,
+                  dtype: type = np.float64) -> bool:
+    """Assemble ``surface``'s matrix and store its LU in precision ``dtype`` into ``folder`` unless
+    it is already there.
 
     Written to a temporary folder and renamed, so an interrupted run leaves
     no half-written factor.  Returns True if a factorization was made.
     """
-    final = Path(folder) / f"factor-{factor_key(surface, quadrature)}"
+    final = Path(folder) / f"factor-{factor_key(surface, quadrature, dtype)}"
     if final.is_dir():
         return False
     Path(folder).mkdir(parents=True, exist_ok=True)
     disc = discretise(surface.translated(-local_origin(surface)), quadrature)  # the same matrix, rounded less
     matrix = assemble(disc, deflation=deflation(disc))
-    lu, piv, condition = linalg.factor_single(matrix)
+    lu, piv, condition = linalg.factor_lu(matrix, dtype, overwrite=True)
+    del matrix
     tmp = Path(tempfile.mkdtemp(dir=folder, prefix=".factor-"))
     try:
-        np.save(tmp / "matrix.npy", np.asfortranarray(matrix))
         np.save(tmp / "lu.npy", lu)
         np.save(tmp / "piv.npy", piv)
         np.save(tmp / "condition.npy", np.array(condition))
@@ -186,8 +199,8 @@ def ensure_factor(surface: Surface, folder: str | Path, quadrature: QuadratureOp
 def load_factor(folder: str, key: str) -> PartFactor:
     """The factor ``key`` from ``folder`` (memory-mapped, kept per process)."""
     path = Path(folder) / f"factor-{key}"
-    return PartFactor(np.load(path / "matrix.npy", mmap_mode="r"), np.load(path / "lu.npy", mmap_mode="r"),
-                      np.load(path / "piv.npy"), float(np.load(path / "condition.npy")))
+    return PartFactor(np.load(path / "lu.npy", mmap_mode="r"), np.load(path / "piv.npy"),
+                      float(np.load(path / "condition.npy")))
 
 
 @dataclass(frozen=True)
@@ -219,31 +232,38 @@ class _BlockSystem:
         self.cross = cross
         self.dofs = [slice(3 * b.rows.start, 3 * b.rows.stop) for b in blocks]
 
-    def apply(self, x: np.ndarray) -> np.ndarray:
-        y = np.empty_like(x)
-        for p, (block, factor) in enumerate(zip(self.blocks, self.factors)):
-            q = block.rotation
-            yp = _turn(q, factor.matrix @ _turn(q.T, x[self.dofs[p]]))
-            for s, dofs in enumerate(self.dofs):
-                if s != p:
-                    yp += self.cross[p, s] @ x[dofs]
-            y[self.dofs[p]] = yp
-        return y
-
     def _self_inverse(self, p: int, r: np.ndarray) -> np.ndarray:
         q = self.blocks[p].rotation
         f = self.factors[p]
-        return _turn(q, linalg.solve_single(f.lu, f.piv, _turn(q.T, r)))
+        return _turn(q, linalg.solve_lu(f.lu, f.piv, _turn(q.T, r)))
 
-    def gauss_seidel(self, r: np.ndarray) -> np.ndarray:
-        """Forward block Gauss-Seidel: ``z_p = A_pp^-1 (r_p - sum_{s<p} C_ps z_s)``."""
-        z = np.empty_like(r)
+    def forward(self, y: np.ndarray) -> np.ndarray:
+        """``M^-1 y``, forward block Gauss-Seidel: ``x_p = A_pp^-1 (y_p - sum_{s<p} C_ps x_s)``."""
+        x = np.empty_like(y)
         for p, dofs in enumerate(self.dofs):
-            rp = r[dofs].copy()
+            rp = y[dofs].copy()
             for s in range(p):
-                rp -= self.cross[p, s] @ z[self.dofs[s]]
-            z[dofs] = self._self_inverse(p, rp)
-        return z
+                rp -= self.cross[p, s] @ x[self.dofs[s]]
+            x[dofs] = self._self_inverse(p, rp)
+        return x
+
+    def upper(self, x: np.ndarray) -> np.ndarray:
+        """``U x``: ``(U x)_p = sum_{s>p} C_ps x_s``."""
+        out = np.zeros_like(x)
+        for p, dofs in enumerate(self.dofs):
+            for s in range(p + 1, len(self.dofs)):
+                out[dofs] += self.cross[p, s] @ x[self.dofs[s]]
+        return out
+
+    def preconditioned(self, y: np.ndarray) -> np.ndarray:
+        """``A M^-1 y = y + U M^-1 y``."""
+        return y + self.upper(self.forward(y))
+
+    def solve(self, rhs: np.ndarray, tol: float) -> tuple[np.ndarray, linalg.SolveInfo]:
+        """``A^-1 rhs`` (3N, c) by GMRES on ``A M^-1 y = rhs``, ``x = M^-1 y``; the residual reported
+        is ``max_k ||rhs_k - A x_k|| / ||rhs_k||``."""
+        y, info = _gmres(self.preconditioned, lambda v: v, rhs, tol)
+        return self.forward(y), info
 
 
 def _gmres(*args, **kwargs) -> tuple[np.ndarray, linalg.SolveInfo]:
@@ -280,8 +300,7 @@ def solve_sample(surface: Surface, blocks: list[RigidBlock], folder: str | Path,
             cross = {(p, s): assemble_block(disc, bp.rows, bs.rows)
                      for p, bp in enumerate(blocks) for s, bs in enumerate(blocks) if p != s}
             assembled = time.perf_counter()
-            system = _BlockSystem(blocks, factors, cross)
-            x, info = _gmres(system.apply, system.gauss_seidel, rhs, tol)
+            x, info = _BlockSystem(blocks, factors, cross).solve(rhs, tol)
             if not info.success:
                 warnings.warn(info.message, NotConvergedWarning, stacklevel=4)
             return x, info, assembled - begin
@@ -326,11 +345,11 @@ class RigidStroke:
                    tuple(factor_key(r, quadrature) for r in references))
 
     def check_memory(self, parts: Sequence[RigidPart]) -> None:
-        """Refuse a stroke whose factors (float64 matrix and float32 LU of each reference
-        surface) and one sample's cross blocks (float64) cannot fit in the available memory:
+        """Refuse a stroke whose factors (float64 LU of each reference surface) and one sample's
+        cross blocks (float64) cannot fit in the available memory:
         :class:`bem.failures.ProblemTooLarge` with a one-line reason and the fix."""
         sizes = [3 * len(p.elements) for p in parts]
-        need = (12 * sum((3 * r.n_elements) ** 2 for r in self.references)
+        need = (8 * sum((3 * r.n_elements) ** 2 for r in self.references)
                 + 8 * (sum(sizes) ** 2 - sum(m * m for m in sizes)))
         have = linalg.available_memory()
         if need > 0.9 * have:
@@ -362,6 +381,11 @@ class RecycledShape:
     def __call__(self, viscosity: float) -> ShapeSolution:
         return shape_solution(solve_sample(self.surface, list(self.blocks), self.folder, viscosity))
 
+
+DEFORMING_PRECISION = np.float32
+"""Precision of a deforming swimmer's preconditioner (:class:`PreconditionedShape`): it is a
+neighbouring shape's matrix, so single precision loses nothing, and its solves are faster
+(22 against 31 ms at 3840 unknowns and six right-hand sides, one thread)."""
 
 DEFORMING_ITERATIONS = 40
 """Most GMRES iterations a deforming shape may take with a neighbour's factor as preconditioner
@@ -397,7 +421,7 @@ class PreconditionedShape:
                 begin = time.perf_counter()
                 matrix = assemble(disc, deflation=deflation(disc))
                 assembled = time.perf_counter()
-                x, info = _gmres(lambda v: matrix @ v, lambda v: linalg.solve_single(factor.lu, factor.piv, v),
+                x, info = _gmres(lambda v: matrix @ v, lambda v: linalg.solve_lu(factor.lu, factor.piv, v),
                                  rhs, max_iterations=self.threshold)
                 if not info.success:
                     x, info = linalg.solve(matrix, rhs, method="lu")

@@ -15,7 +15,7 @@ from bem.geometry import Surface
 from bem.operator import assemble, assemble_block, discretise
 from bem.rotations import about_axis
 from bem.sampling import sample_period
-from bem.stroke_solver import RigidStroke, orthogonal_match
+from bem.stroke_solver import RigidStroke, _BlockSystem, ensure_factor, load_factor, orthogonal_match
 from bem.swimmer import RigidPart
 from bem.towed import deflation
 from validation import paper_swimmers
@@ -100,6 +100,28 @@ def test_recycled_and_direct_give_the_same_resistance_and_thrust(name: str) -> N
     assert recycled.factorizations == (len(RigidStroke.of(swimmer.parts).references) if rigid else 1)
 
 
+def test_reported_residual_is_that_of_the_whole_matrix(tmp_path) -> None:
+    """The recycled solve never forms the self blocks: its residual ``b - y - U x`` rests on the
+    double-precision factors.  Checked against the whole assembled matrix (scallop: two arms that
+    share one factor, one of them mirrored)."""
+    swimmer = paper_swimmers.scallop(**COARSE["scallop"]).swimmer
+    stroke = RigidStroke.of(swimmer.parts)
+    for reference in stroke.references:
+        ensure_factor(reference, tmp_path)
+    blocks = stroke.blocks(swimmer.parts, 0.3)
+    disc = discretise(swimmer.configuration(0.3).surface)
+    whole = assemble(disc, deflation=deflation(disc))
+    cross = {(p, s): assemble_block(disc, a.rows, b.rows) for p, a in enumerate(blocks)
+             for s, b in enumerate(blocks) if p != s}
+    system = _BlockSystem(list(blocks), [load_factor(str(tmp_path), b.key) for b in blocks], cross)
+    rhs = np.random.default_rng(1).normal(size=(whole.shape[0], 6))
+    x, info = system.solve(rhs, 1e-10)
+    true = (np.linalg.norm(rhs - whole @ x, axis=0) / np.linalg.norm(rhs, axis=0)).max()
+    assert info.success and true <= 1e-10
+    # the two differ by the factors' rounding (~1e-16 times the condition number, ~1e3)
+    assert abs(true - info.residual) < 1e-12
+
+
 def test_factors_are_cached_once_for_every_viscosity_and_opening_angle(tmp_path) -> None:
     """A theta0 sweep at a fixed gap, at two viscosities, factors the arm once."""
     made = []
@@ -115,8 +137,8 @@ def test_a_stroke_too_large_for_memory_is_refused_before_any_work(monkeypatch) -
     from bem import failures, linalg
     swimmer = paper_swimmers.scallop(**COARSE["scallop"]).swimmer
     stroke = RigidStroke.of(swimmer.parts)
-    # one 450-unknown factor (12 bytes an entry) and two 450 x 450 cross blocks (8 bytes)
-    need = 12 * 450 ** 2 + 8 * 2 * 450 ** 2
+    # one 450-unknown float64 factor and two 450 x 450 float64 cross blocks
+    need = 8 * 450 ** 2 + 8 * 2 * 450 ** 2
     monkeypatch.setattr(linalg, "available_memory", lambda: int(need / 0.9) + 1)
     stroke.check_memory(swimmer.parts)
     monkeypatch.setattr(linalg, "available_memory", lambda: int(need / 0.9) - 1)
