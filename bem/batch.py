@@ -26,9 +26,10 @@ import signal
 import threading
 import time
 import warnings
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Iterator, Mapping
 from concurrent.futures import FIRST_COMPLETED, Executor, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
+from contextlib import contextmanager
 from dataclasses import dataclass
 from multiprocessing import get_context
 from pathlib import Path
@@ -38,7 +39,7 @@ import numpy as np
 from bem import linalg
 from bem.atomic import atomic_path
 from bem.geometry import Surface
-from bem.operator import QuadratureOptions
+from bem.operator import QuadratureOptions, assemble_block, discretise
 from bem.towed import TowedSolution, solve_towed
 
 ShapeTask = Callable[[float], "ShapeSolution"]
@@ -124,23 +125,27 @@ def free_cores() -> int:
 def compile_kernels() -> float | None:
     """Compile every numba kernel a towed solve runs, here, before any worker starts.
 
-    A towed solve of an octahedron (8 flat elements) runs each kernel once;
+    A towed solve of an octahedron (8 flat elements) and the block between
+    two of them (the recycled solver's cross blocks) run each kernel once;
     numba writes the machine code to its cache, so the workers load it
     instead of each compiling it again.  Returns the seconds taken if
     anything was compiled (the first run after an install), None if every
     kernel came from the cache.
     """
     from bem import kernels
-    from bem.geometry import from_triangles
-    dispatchers = [kernels.assemble_transpose, kernels.single_layer_at, kernels.map_points,
-                   kernels.adaptive_element, kernels.new_stack]
+    from bem.geometry import concatenate, from_triangles
+    dispatchers = [kernels.assemble_transpose, kernels.assemble_block_transpose, kernels.single_layer_at,
+                   kernels.map_points, kernels.adaptive_element, kernels.new_stack]
     misses = sum(sum(d.stats.cache_misses.values()) for d in dispatchers)
     if all(d.signatures for d in dispatchers):
         return None  # already in this process
     start = time.perf_counter()
     points = np.array([[1, 0, 0], [-1, 0, 0], [0, 1, 0], [0, -1, 0], [0, 0, 1], [0, 0, -1]], dtype=float)
     faces = np.array([[0, 2, 4], [2, 1, 4], [1, 3, 4], [3, 0, 4], [2, 0, 5], [1, 2, 5], [3, 1, 5], [0, 3, 5]])
-    solve_towed(from_triangles(points, faces))
+    octahedron = from_triangles(points, faces)
+    solve_towed(octahedron)
+    assemble_block(discretise(concatenate([octahedron, octahedron.translated(np.array([4.0, 0, 0]))])),
+                   slice(0, 8), slice(8, 16))
     compiled = sum(sum(d.stats.cache_misses.values()) for d in dispatchers) > misses
     return time.perf_counter() - start if compiled else None
 
@@ -308,11 +313,11 @@ def _single_thread_worker(parent: int) -> None:
     threading.Thread(target=_watch_parent, args=(parent,), daemon=True).start()
 
 
-def _solve_in_processes(todo: Mapping[str, Surface | ShapeTask], viscosity: float, workers: int,
-                        store: Callable[[str, ShapeSolution], None]) -> None:
-    """One single-threaded process per worker (spawned: no inherited thread pools).
-
-    Results are stored as they finish.  On any exception here (Ctrl-C
+@contextmanager
+def worker_pool(workers: int) -> Iterator[ProcessPoolExecutor]:
+    """``workers`` single-threaded processes (spawned: no inherited thread pools) for
+    :func:`solve_shapes`'s ``executor``, kept as long as the block runs: a caller with many small
+    swimmers (``bem validate``) starts them once.  On any exception in the block (Ctrl-C
     included) the workers are terminated before it propagates.
     """
     env = {"OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1", "NUMBA_NUM_THREADS": "1"}
@@ -321,7 +326,7 @@ def _solve_in_processes(todo: Mapping[str, Surface | ShapeTask], viscosity: floa
     pool = ProcessPoolExecutor(workers, mp_context=get_context("spawn"), initializer=_single_thread_worker,
                                initargs=(os.getpid(),))
     try:
-        _solve_on(pool, todo, viscosity, store)
+        yield pool
     except BaseException:
         processes = list(getattr(pool, "_processes", {}).values())  # the executor has no public kill
         pool.shutdown(wait=False, cancel_futures=True)
@@ -338,6 +343,13 @@ def _solve_in_processes(todo: Mapping[str, Surface | ShapeTask], viscosity: floa
                 os.environ.pop(k, None)
             else:
                 os.environ[k] = v
+
+
+def _solve_in_processes(todo: Mapping[str, Surface | ShapeTask], viscosity: float, workers: int,
+                        store: Callable[[str, ShapeSolution], None]) -> None:
+    """The shapes on a :func:`worker_pool` of their own; results stored as they finish."""
+    with worker_pool(workers) as pool:
+        _solve_on(pool, todo, viscosity, store)
 
 
 def _solve_on(executor: Executor, todo: Mapping[str, Surface | ShapeTask], viscosity: float,

@@ -59,7 +59,8 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--samples", type=int, default=32)
     parser.add_argument("--workers", type=int, default=None)
-    parser.add_argument("--cases", nargs="+", choices=tuple(CASES), default=tuple(CASES))
+    parser.add_argument("--cases", nargs="*", choices=tuple(CASES), default=tuple(CASES),
+                        help="cases to time (none: only --large)")
     parser.add_argument("--direct", action="store_true", help="also time the direct path")
     parser.add_argument("--large", action="store_true", help="also run the scallop at 2 x 4800 elements")
     args = parser.parse_args()

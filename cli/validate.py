@@ -20,6 +20,8 @@ import json
 import sys
 import tempfile
 import time
+from contextlib import ExitStack
+from dataclasses import replace
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -60,13 +62,18 @@ def run(args: argparse.Namespace) -> int:
     level = "full" if args.full else "quick"
     preset = PRESETS[level]
     names = args.cases or list(CASE_NAMES)
-    from validation import bem_cases  # the solver loads here, not with the options (`bem validate --help`)
+    from bem import batch  # the solver loads here, not with the options (`bem validate --help`)
+    from validation import bem_cases
 
     out = Path(args.out) if args.out is not None else None
-    with tempfile.TemporaryDirectory(prefix="bem-validate-") as scratch:
+    with tempfile.TemporaryDirectory(prefix="bem-validate-") as scratch, ExitStack() as workers:
         cache = (out / "cache") if out is not None else Path(scratch)
-        run_settings = bem_cases.preset_settings(level, cache)
         start = time.perf_counter()
+        run_settings = bem_cases.preset_settings(level, cache)
+        if batch.free_cores() > 1:  # one pool for every case: its workers start once, not once per swimmer
+            batch.compile_kernels()
+            pool = workers.enter_context(batch.worker_pool(batch.free_cores()))
+            run_settings = replace(run_settings, executor=pool)
         tables, pictures = [], []
         for name in names:
             say(f"bem validate: {name} ...")
@@ -106,9 +113,9 @@ def _figures(table: Table, settings: bem_cases.Settings, preset: dict, out: Path
             paths.append(figures.net_against_re_p(re_ps, nets, slope, out / "two-spheres-re_p.png"))
         return paths
     if name == "scallop-angles":
-        sweep = preset["sweeps"][name]["theta0s_deg"]
-        peak = bem_cases.angle_of_maximum(sweep, [r.bem for r in table.rows])
-        return [figures.scallop_angle(table, sweep, out / "scallop-f.png", peak)]
+        sweep = preset["sweeps"][name]
+        sweeps = bem_cases.angle_sweeps(table, sweep["lams"], sweep["theta0s_deg"])
+        return [figures.scallop_angle(sweeps, sweep["theta0s_deg"], table.title, out / "scallop-angles.png")]
     if name == "deformed-drag":
         return [figures.drag_against_eps(table, out / "deformed-drag.png")]
     if name == "cylinders":

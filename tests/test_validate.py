@@ -95,10 +95,15 @@ def test_report_and_figures_are_written(tmp_path: Path, two_spheres_table: Table
     drag = Table("deformed-drag", "d", "q", tuple(Row(f"eps={e}", e, 0.066, printed=-0.8, corrected=1 / 15,
                                                       reduced=0.065) for e in (0.3, 0.1)),
                  tolerance=0.05, expected_order=2.0)
-    scallop = Table("scallop-angles", "s", "q", tuple(Row(f"theta0={d}", None, 0.9 * d, corrected=d)
-                                                      for d in (20.0, 28.52, 45.0)), tolerance=0.4)
+    scallop = Table("scallop-angles", "s", "q", tuple(Row(f"lambda={lam} theta0={d}", None, 0.9 * d * lam,
+                                                          corrected=d * lam)
+                                                      for lam in (10.0, 20.0) for d in (20.0, 28.52, 45.0)),
+                    tolerance=0.4)
+    sweeps = bem_cases.angle_sweeps(scallop, (10.0, 20.0), (20.0, 28.52, 45.0))
+    assert [(lam, [r.parameter for r in rows], peak) for lam, rows, peak in sweeps] == [
+        (lam, [f"lambda={lam} theta0={d}" for d in (20.0, 28.52, 45.0)], None) for lam in (10.0, 20.0)]
     more = [figures.drag_against_eps(drag, tmp_path / "drag.png"),
-            figures.scallop_angle(scallop, (20.0, 28.52, 45.0), tmp_path / "f.png", 27.0)]
+            figures.scallop_angle(sweeps, (20.0, 28.52, 45.0), "s", tmp_path / "f.png")]
     for p in (png, re_png, *more):
         assert p.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 

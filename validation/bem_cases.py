@@ -9,6 +9,7 @@ cached in ``Settings.cache_dir`` (a rerun resumes without recomputing).
 """
 from __future__ import annotations
 
+from concurrent.futures import Executor
 from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Callable
@@ -43,7 +44,9 @@ class Settings:
         scales it with the arm area for other lambda).
     cache_dir : where towed solves are stored (None: not stored).
     progress : progress bars on stderr.
-    workers : processes for deforming swimmers (1: this process).
+    workers : processes for the towed solves (1: this process), unless ``executor`` is given.
+    executor : where the towed solves run (:func:`bem.batch.solve_shapes`), e.g. a
+        :func:`bem.batch.worker_pool` kept for a whole validation run (its workers start once).
     """
 
     subdivisions: int = 2
@@ -52,6 +55,7 @@ class Settings:
     cache_dir: Path | None = None
     progress: bool = False
     workers: int = 1
+    executor: Executor | None = None
 
     def __post_init__(self) -> None:
         if self.subdivisions < 0:
@@ -69,7 +73,7 @@ def preset_settings(level: str, cache_dir: Path) -> Settings:
 def _run(builtin: paper_swimmers.Builtin, settings: Settings) -> tuple[float, SwimResult, str]:
     """Slope ``d<net>/dRe_p`` of a built-in swimmer, the run and a one-line description."""
     result = swim(builtin.swimmer, settings.samples, workers=settings.workers,
-                  cache_dir=settings.cache_dir, progress=settings.progress)
+                  cache_dir=settings.cache_dir, progress=settings.progress, executor=settings.executor)
     slope = np.concatenate([result.net_velocity_per_re_p, result.net_angular_velocity_per_re_p])
     elements = result.sampled.records[0].elements
     detail = (f"{elements} el, {settings.samples} samples, {result.sampled.distinct_shapes} shapes, "
@@ -332,26 +336,57 @@ def angle_of_maximum(theta0s_deg, values) -> float | None:
     return float(-c1 / (2 * c2))
 
 
-def scallop_angles(settings: Settings, theta0s_deg=(20.0, 25.0, 28.52, 32.0, 36.0, 45.0),
-                   lam: float = 10.0, eps: float = SCALLOP_EPS, gap: float = SCALLOP_GAP) -> Table:
-    """``d<W>/dRe_p`` against theta0 at fixed lambda and ONE hinge gap (eq 5.6: f, hence the
-    RFT slope, peaks at 28.52 deg); the BEM maximiser is :func:`angle_of_maximum`."""
-    rows = [_scallop_row(settings, f"theta0={deg:g} deg", np.radians(deg), lam, eps, gap)
-            for deg in theta0s_deg]
-    peak = angle_of_maximum(theta0s_deg, [r.bem for r in rows])
-    paper = np.degrees(ref_scallop.theta_max_printed())
-    if peak is None:
-        best = theta0s_deg[int(np.argmax([r.bem for r in rows]))]
-        note = (f"**the BEM maximum over the sampled angles is at the edge, theta0 = {best:g} deg**: "
-                f"no interior maximum to compare with the paper's {paper:.2f} deg")
-    else:
-        note = (f"BEM position of the maximum (parabola through the largest point and its two "
-                f"neighbours): {peak:.2f} deg; paper (maximum of f, eq 5.6): {paper:.2f} deg")
-    return Table("scallop-angles", f"Scallop against theta0, lambda = {lam:g}, eps = {eps:g}, "
-                 f"gap = {gap:.3g} a (eq 5.6)", "d<W>/dRe_p, a = omega = 1", tuple(rows),
-                 tolerance=_RFT_TOLERANCE,
-                 notes=(note, "ratio BEM/RFT: " + ", ".join(f"{r:.3f}" for r in _ratios(rows)),
-                        "tolerance as in the scallop table (RFT is O(1/ln lambda))."))
+def angle_sweeps(table: Table, lams, theta0s_deg) -> list[tuple[float, tuple[Row, ...], float | None]]:
+    """The scallop-angles table split per lambda (rows lambda-major, in ``theta0s_deg`` order):
+    ``(lambda, rows, angle of the BEM maximum or None)`` (:func:`angle_of_maximum`)."""
+    k = len(theta0s_deg)
+    out = []
+    for i, lam in enumerate(lams):
+        rows = table.rows[i * k:(i + 1) * k]
+        out.append((lam, rows, angle_of_maximum(theta0s_deg, [r.bem for r in rows])))
+    return out
+
+
+def scallop_angles(settings: Settings, theta0s_deg=(20.0, 25.0, 28.52, 32.0, 36.0, 40.0, 45.0, 60.0),
+                   lams=(10.0, 20.0), eps: float = SCALLOP_EPS, gap: float = SCALLOP_GAP) -> Table:
+    """``d<W>/dRe_p`` against theta0 at each lambda and ONE hinge gap (eq 5.6: f, hence the RFT
+    slope, peaks at 28.52 deg at every lambda); per lambda the BEM maximiser
+    (:func:`angle_of_maximum`) and a mesh check at the sweep's angle nearest 28.52 deg (half the
+    elements per arm).  The angles start at 20 deg: below it the one gap exceeds what the arms
+    allow at lambda = 10 (:data:`validation.presets.SCALLOP_SMALLEST_THETA0_DEG`)."""
+    paper = float(np.degrees(ref_scallop.theta_max_printed()))
+    check = min(theta0s_deg, key=lambda d: abs(d - paper))
+    coarse = replace(settings, capsule_elements=settings.capsule_elements // 2, progress=False)
+    rows, checks = [], []
+    for lam in lams:
+        rows += [_scallop_row(settings, f"lambda={lam:g} theta0={deg:g} deg", np.radians(deg), lam, eps, gap)
+                 for deg in theta0s_deg]
+        fine = rows[len(rows) - len(theta0s_deg) + list(theta0s_deg).index(check)].bem
+        half = _scallop_row(coarse, "", np.radians(check), lam, eps, gap).bem
+        checks.append(abs(half / fine - 1))
+    table = Table("scallop-angles", f"Scallop against theta0, lambda = {', '.join(f'{x:g}' for x in lams)}, "
+                  f"eps = {eps:g}, gap = {gap:.3g} a (eq 5.6)", "d<W>/dRe_p, a = omega = 1", tuple(rows),
+                  tolerance=_RFT_TOLERANCE)
+    notes = []
+    for (lam, lam_rows, peak), change in zip(angle_sweeps(table, lams, theta0s_deg), checks):
+        values = [r.bem for r in lam_rows]
+        best = int(np.argmax(values))
+        if peak is None:
+            where = (f"**the BEM maximum over {theta0s_deg[0]:g}-{theta0s_deg[-1]:g} deg is at the edge, "
+                     f"theta0 = {theta0s_deg[best]:g} deg**: no interior maximum to compare with RFT's "
+                     f"{paper:.2f} deg")
+        else:
+            drops = ", ".join(f"{1 - values[j] / values[best]:.3f} at {theta0s_deg[j]:g} deg"
+                              for j in (best - 1, best + 1))
+            where = (f"BEM maximum at {peak:.2f} deg (parabola through the largest value, "
+                     f"{theta0s_deg[best]:g} deg, and its neighbours, which lie below it by {drops}); "
+                     f"RFT (the maximum of f, eq 5.6): {paper:.2f} deg")
+        notes.append(f"lambda = {lam:g}: {where}; BEM/RFT "
+                     + ", ".join(f"{r:.3f}" for r in _ratios(lam_rows))
+                     + f"; mesh check at {check:g} deg: {capsule_elements(coarse, lam)} instead of "
+                       f"{capsule_elements(settings, lam)} elements per arm changes the BEM value by {change:.2g}")
+    notes.append("tolerance as in the scallop table (RFT is O(1/ln lambda)).")
+    return replace(table, notes=tuple(notes))
 
 
 def _arm_resistance(settings: Settings, lam: float) -> tuple[ref_slender.Resistance, str]:

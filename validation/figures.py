@@ -68,23 +68,30 @@ def net_against_re_p(re_ps: np.ndarray, nets: np.ndarray, slope: float, path: st
     return _save(fig, path)
 
 
-def scallop_angle(table: Table, theta0s_deg, path: str | Path, bem_peak_deg: float | None = None) -> Path:
-    """``f(theta0)`` (eq 5.6) with the BEM points ``f(theta0) BEM / corrected`` (ERRATA eq 5.5
-    is proportional to f, so this is the BEM's f), at the angles ``theta0s_deg`` of the rows;
-    vertical lines at the paper's maximiser (28.52 deg) and the BEM's (``bem_peak_deg``)."""
-    fig, ax = plt.subplots(figsize=(5, 4))
+def scallop_angle(sweeps: list[tuple[float, tuple, float | None]], theta0s_deg: tuple[float, ...], title: str,
+                  path: str | Path) -> Path:
+    """The scallop's slope against theta0, one curve per lambda, in RFT's units: each BEM value
+    is shown as ``f(theta0) BEM / RFT`` (ERRATA eq 5.5 is ``(1/4) eps^2 lambda ln(lambda) f``, so
+    this divides out RFT's lambda dependence), against RFT's ``f(theta0)`` (eq 5.6, dashed, the
+    same at every lambda); a dotted line at RFT's maximiser (28.52 deg), a dash-dotted one at
+    each lambda's BEM maximum.  ``sweeps``: :func:`validation.bem_cases.angle_sweeps`."""
+    fig, ax = plt.subplots(figsize=(6, 4))
     grid = np.linspace(1.0, 89.0, 300)
-    ax.plot(grid, ref_scallop.f(np.radians(grid)), color="tab:blue", label="f(theta0), eq 5.6 (RFT)")
+    ax.plot(grid, ref_scallop.f(np.radians(grid)), color="0.3", ls="--", label="RFT: f(theta0), eq 5.6")
     theta = np.radians(np.asarray(theta0s_deg, float))
-    bem = [ref_scallop.f(t) * r.bem / r.corrected for t, r in zip(theta, table.rows)]
-    ax.plot(theta0s_deg, bem, "ko", label="BEM: f x BEM / RFT")
+    colors = plt.cm.viridis(np.linspace(0.0, 0.8, len(sweeps)))
+    for (lam, rows, peak), color in zip(sweeps, colors):
+        bem = [ref_scallop.f(t) * r.bem / r.corrected for t, r in zip(theta, rows)]
+        label = f"BEM, lambda = {lam:g}" + ("" if peak is None else f" (maximum {peak:.1f} deg)")
+        ax.plot(theta0s_deg, bem, "o-", color=color, ms=4, label=label)
+        if peak is not None:
+            ax.axvline(peak, color=color, lw=0.8, ls="-.")
     paper = np.degrees(ref_scallop.theta_max_printed())
-    ax.axvline(paper, color="tab:blue", lw=0.8, ls=":", label=f"RFT maximum {paper:.2f} deg")
-    if bem_peak_deg is not None:
-        ax.axvline(bem_peak_deg, color="k", lw=0.8, ls="--", label=f"BEM maximum {bem_peak_deg:.1f} deg")
-    ax.set(xlabel="theta0 (deg)", ylabel="f", title=table.title)
+    ax.axvline(paper, color="0.3", lw=0.8, ls=":", label=f"RFT maximum {paper:.2f} deg")
+    ax.set(xlabel="theta0 (deg)", ylabel="slope / ((1/4) eps^2 lambda ln lambda)", title=title,
+           xlim=(0.0, 90.0))
     ax.title.set_fontsize(8)
-    ax.legend(fontsize=8)
+    ax.legend(fontsize=7)
     return _save(fig, path)
 
 

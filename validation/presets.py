@@ -28,7 +28,8 @@ PRESETS = {
                           "deforming-sphere": dict(epss=(0.2, 0.1)), "deformed-drag": dict(epss=(0.3, 0.2, 0.1)),
                           "scallop": dict(lams=(10.0, 20.0, 40.0)),
                           "scallop-gap": dict(gaps=(4.0, 6.0, SCALLOP_GAP)),
-                          "scallop-angles": dict(theta0s_deg=(20.0, 25.0, 28.52, 32.0, 36.0, 45.0)),
+                          "scallop-angles": dict(theta0s_deg=(20.0, 25.0, 28.52, 32.0, 36.0, 40.0, 45.0, 60.0),
+                                                 lams=(10.0, 20.0)),
                           "cylinders": dict(lams=(10.0, 20.0, 40.0))},
                   re_ps=(0.01, 0.1, 1.0, 10.0)),
     "full": dict(settings=dict(subdivisions=3, samples=32, capsule_elements=800),
@@ -39,7 +40,7 @@ PRESETS = {
                          "scallop": dict(lams=(10.0, 20.0, 40.0)),
                          "scallop-gap": dict(gaps=(4.0, 5.0, 6.0, 7.0, SCALLOP_GAP)),
                          "scallop-angles": dict(theta0s_deg=(20.0, 22.5, 25.0, 27.0, 28.52, 30.0, 32.0,
-                                                             36.0, 45.0, 60.0)),
+                                                             36.0, 40.0, 45.0, 60.0), lams=(10.0, 20.0, 40.0)),
                          "cylinders": dict(lams=(10.0, 20.0, 40.0, 80.0))},
                  re_ps=(0.01, 0.03, 0.1, 0.3, 1.0, 3.0, 10.0)),
 }
