@@ -45,7 +45,7 @@ from pathlib import Path
 
 import numpy as np
 
-from bem.batch import free_cores
+from bem.batch import compile_kernels, free_cores
 from bem.swim_cache import read_swim, swim_key, write_swim
 from bem.swimming import PERIODS, SOLVER, SwimResult, swim
 from bem.swimmer import DOF_NAMES, Swimmer
@@ -100,7 +100,15 @@ LOCAL_CLUSTER_CONFIG = {
     "distributed.scheduler.worker-saturation": 1.0,
     "distributed.nanny.pre-spawn-environ.NUMBA_NUM_THREADS": 1,  # beside Dask's OMP_NUM_THREADS=1 etc.
     "distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_": None,
+    "distributed.worker.preload": ["bem.sweeps"],  # dask_setup: the solver loaded as the worker starts
 }
+
+
+def dask_setup(worker: object) -> None:
+    """Dask's preload hook (``dask worker --preload bem.sweeps``; the local cluster sets it): the
+    worker imports the solver and loads its numba kernels as it starts (:func:`bem.batch.compile_kernels`,
+    from the cache), so that this start-up is paid once per worker, and not inside its first point."""
+    compile_kernels()
 
 
 @contextmanager
@@ -111,8 +119,9 @@ def local_client(workers: int | None = None) -> Iterator:
         each with one thread and single-threaded numerics; the cluster
         listens on 127.0.0.1 only, runs no dashboard and has the settings of
         ``LOCAL_CLUSTER_CONFIG`` (no profiler, monitors once a second, a point
-        handed only to a free worker; on a cluster of your own, the README
-        says which go to the workers and which to the scheduler).  Variables
+        handed only to a free worker, the solver loaded as a worker starts:
+        :func:`dask_setup`; on a cluster of your own, the README says which go
+        to the workers and which to the scheduler).  Variables
         this process already sets (``OMP_NUM_THREADS``, ...) pass on to the
         workers as they are.
     """
