@@ -131,7 +131,7 @@ def local_client(workers: int | None = None) -> Iterator:
     if n < 1:
         raise ValueError(f"workers must be at least 1, got {workers}")
     with dask.config.set(LOCAL_CLUSTER_CONFIG):  # the scheduler and each nanny keep what they read here
-        written = {*dask.config.get("distributed.nanny.pre-spawn-environ"), "PYTHONHASHSEED"}
+        written = {*dask.config.get("distributed.nanny.pre-spawn-environ"), "PYTHONHASHSEED", "__DASK_PARENT_PID"}
         saved = {name: os.environ.get(name) for name in written}
         try:
             cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, host="127.0.0.1",
@@ -147,7 +147,8 @@ def local_client(workers: int | None = None) -> Iterator:
 
 def _restore(saved: dict[str, str | None]) -> None:
     """Put back the variables a nanny writes into this process's environment before it spawns a
-    worker (``distributed.nanny.pre-spawn-environ``, e.g. OMP_NUM_THREADS=1, and PYTHONHASHSEED),
+    worker (``distributed.nanny.pre-spawn-environ``, e.g. OMP_NUM_THREADS=1, PYTHONHASHSEED and
+    the ``__DASK_PARENT_PID`` of its process titles),
     which would pass on to every process started here later; a nanny restarting a dead worker
     writes them again first."""
     for name, value in saved.items():

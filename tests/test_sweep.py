@@ -125,6 +125,9 @@ def test_local_workers_are_single_threaded_and_leave_this_process_alone(monkeypa
     before = dict(os.environ)
     with local_client(1) as client:
         (seen,) = client.run(lambda: {name: os.environ.get(name) for name in names}).values()
+        # bem.sweeps.dask_setup ran as the worker started: the solver and its compiled kernels are loaded
+        (kernels,) = client.run(lambda: [d.signatures != [] for d in _kernel_dispatchers()]).values()
+        assert kernels and all(kernels)
         # a nanny writes the workers' environment into its own process: local_client puts ours back
         # (a nanny restarting a dead worker writes it again: put back when the cluster closes)
         assert dict(os.environ) == before
@@ -132,6 +135,12 @@ def test_local_workers_are_single_threaded_and_leave_this_process_alone(monkeypa
     # glibc's own adaptive trim threshold
     assert seen == {"NUMBA_NUM_THREADS": "1", "OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1",
                     "MALLOC_TRIM_THRESHOLD_": None}
+
+
+def _kernel_dispatchers() -> list:
+    import sys
+    kernels = sys.modules.get("bem.kernels")
+    return [] if kernels is None else [kernels.assemble_transpose, kernels.assemble_block_transpose]
 
 
 def _free_ports(n: int) -> list[int]:
