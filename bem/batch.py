@@ -338,11 +338,16 @@ def worker_pool(workers: int) -> Iterator[ProcessPoolExecutor]:
     else:
         pool.shutdown(wait=True)
     finally:
-        for k, v in saved.items():
-            if v is None:
-                os.environ.pop(k, None)
-            else:
-                os.environ[k] = v
+        put_back_environment(saved)
+
+
+def put_back_environment(saved: Mapping[str, str | None]) -> None:
+    """Set each variable of ``saved`` in ``os.environ`` back to its value (None: not set)."""
+    for name, value in saved.items():
+        if value is None:
+            os.environ.pop(name, None)
+        else:
+            os.environ[name] = value
 
 
 def _solve_in_processes(todo: Mapping[str, Surface | ShapeTask], viscosity: float, workers: int,

@@ -366,6 +366,8 @@ class _History:
     """Trigonometric interpolation of all sampled shape data (one packed series)."""
 
     _layout = (("R", (6, 6)), ("Fd", (6,)), ("xi", (3,)), ("I", (3, 3)), ("H", (3,)))
+    _ends = np.cumsum([math.prod(shape) for _, shape in _layout]).tolist()
+    _fields = {name: (slice(end - math.prod(shape), end), shape) for (name, shape), end in zip(_layout, _ends)}
 
     def __init__(self, samples: PeriodSamples) -> None:
         fields = (samples.resistance, samples.thrust, samples.centroid, samples.inertia,
@@ -374,13 +376,8 @@ class _History:
         self.series = TrigSeries.from_samples(packed, samples.period)
 
     def _field(self, packed: np.ndarray, name: str) -> np.ndarray:
-        start = 0
-        for field, shape in self._layout:
-            size = math.prod(shape)
-            if field == name:
-                return packed[..., start:start + size].reshape(packed.shape[:-1] + shape)
-            start += size
-        raise KeyError(name)
+        where, shape = self._fields[name]
+        return packed[..., where].reshape(packed.shape[:-1] + shape)
 
     def at(self, t: float | np.ndarray) -> _Instant:
         p0, p1, p2 = self.series.jet(t, 2)

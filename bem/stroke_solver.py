@@ -256,14 +256,18 @@ class _BlockSystem:
         return out
 
     def preconditioned(self, y: np.ndarray) -> np.ndarray:
-        """``A M^-1 y = y + U M^-1 y``."""
-        return y + self.upper(self.forward(y))
+        """``A M^-1 y = y + U M^-1 y``; keeps the last ``(y, M^-1 y)`` for :meth:`solve`."""
+        x = self.forward(y)
+        self._last = (y.copy(), x)
+        return y + self.upper(x)
 
     def solve(self, rhs: np.ndarray, tol: float) -> tuple[np.ndarray, linalg.SolveInfo]:
         """``A^-1 rhs`` (3N, c) by GMRES on ``A M^-1 y = rhs``, ``x = M^-1 y``; the residual reported
-        is ``max_k ||rhs_k - A x_k|| / ||rhs_k||``."""
+        is ``max_k ||rhs_k - A x_k|| / ||rhs_k||``.  GMRES's last product is its residual check
+        of the y it returns: its ``M^-1 y`` is that x (one sweep of factor solves fewer)."""
         y, info = _gmres(self.preconditioned, lambda v: v, rhs, tol)
-        return self.forward(y), info
+        last_y, last_x = self._last
+        return (last_x if np.array_equal(last_y, y) else self.forward(y)), info
 
 
 def _gmres(*args, **kwargs) -> tuple[np.ndarray, linalg.SolveInfo]:

@@ -45,7 +45,7 @@ from pathlib import Path
 
 import numpy as np
 
-from bem.batch import compile_kernels, free_cores
+from bem.batch import compile_kernels, free_cores, put_back_environment
 from bem.swim_cache import read_swim, swim_key, write_swim
 from bem.swimming import PERIODS, SOLVER, SwimResult, swim
 from bem.swimmer import DOF_NAMES, Swimmer
@@ -130,6 +130,10 @@ def local_client(workers: int | None = None) -> Iterator:
     n = free_cores() if workers is None else workers
     if n < 1:
         raise ValueError(f"workers must be at least 1, got {workers}")
+    # A nanny writes variables into this process's environment before it spawns a worker (its
+    # ``pre-spawn-environ``, e.g. OMP_NUM_THREADS=1, PYTHONHASHSEED and the ``__DASK_PARENT_PID`` of
+    # its process titles), which would pass on to every process started here later: put back
+    # after the start, and at the end (a nanny restarting a dead worker writes them again first).
     with dask.config.set(LOCAL_CLUSTER_CONFIG):  # the scheduler and each nanny keep what they read here
         written = {*dask.config.get("distributed.nanny.pre-spawn-environ"), "PYTHONHASHSEED", "__DASK_PARENT_PID"}
         saved = {name: os.environ.get(name) for name in written}
@@ -137,25 +141,12 @@ def local_client(workers: int | None = None) -> Iterator:
             cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, host="127.0.0.1",
                                    dashboard_address=None, silence_logs=logging.ERROR)
         finally:
-            _restore(saved)
+            put_back_environment(saved)
     try:
         with cluster, Client(cluster) as client:
             yield client
     finally:
-        _restore(saved)
-
-
-def _restore(saved: dict[str, str | None]) -> None:
-    """Put back the variables a nanny writes into this process's environment before it spawns a
-    worker (``distributed.nanny.pre-spawn-environ``, e.g. OMP_NUM_THREADS=1, PYTHONHASHSEED and
-    the ``__DASK_PARENT_PID`` of its process titles),
-    which would pass on to every process started here later; a nanny restarting a dead worker
-    writes them again first."""
-    for name, value in saved.items():
-        if value is None:
-            os.environ.pop(name, None)
-        else:
-            os.environ[name] = value
+        put_back_environment(saved)
 
 
 def _swim_point(swimmer: Swimmer, samples: int, cache_dir: str | None) -> tuple[SwimResult, str]:

@@ -359,11 +359,11 @@ def scallop_angles(settings: Settings, theta0s_deg=(20.0, 25.0, 28.52, 32.0, 36.
     coarse = replace(settings, capsule_elements=settings.capsule_elements // 2, progress=False)
     rows, checks = [], []
     for lam in lams:
-        rows += [_scallop_row(settings, f"lambda={lam:g} theta0={deg:g} deg", np.radians(deg), lam, eps, gap)
-                 for deg in theta0s_deg]
-        fine = rows[len(rows) - len(theta0s_deg) + list(theta0s_deg).index(check)].bem
+        lam_rows = [_scallop_row(settings, f"lambda={lam:g} theta0={deg:g} deg", np.radians(deg), lam, eps, gap)
+                    for deg in theta0s_deg]
         half = _scallop_row(coarse, "", np.radians(check), lam, eps, gap).bem
-        checks.append(abs(half / fine - 1))
+        checks.append(abs(half / lam_rows[list(theta0s_deg).index(check)].bem - 1))
+        rows += lam_rows
     table = Table("scallop-angles", f"Scallop against theta0, lambda = {', '.join(f'{x:g}' for x in lams)}, "
                   f"eps = {eps:g}, gap = {gap:.3g} a (eq 5.6)", "d<W>/dRe_p, a = omega = 1", tuple(rows),
                   tolerance=_RFT_TOLERANCE)
