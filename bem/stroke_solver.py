@@ -21,7 +21,10 @@ LU-factored in double precision (:func:`bem.linalg.factor_lu`) once per
 distinct reference surface: parts whose surfaces differ only by a
 translation and an orthogonal map, element by element (both arms of the
 scallop, equal spheres), share it (:func:`orthogonal_match`).  At each
-sample only the cross blocks ``C_pq`` are assembled.
+sample only the cross blocks ``C_pq`` are assembled: between large parts
+far apart (the default two spheres) as a low-rank product by adaptive cross
+approximation, to 1e-12 of the block's norm and checked against exact rows
+(:func:`bem.low_rank.cross_block`), else dense.
 
 Split ``A = M + U`` with ``M`` the block lower triangle (self blocks and
 ``C_pq``, q < p) and ``U`` the strict block upper triangle.  ``A x = b`` is
@@ -33,7 +36,9 @@ turned into the reference frame, solved with the factors, turned back).
 Because the factors are exact to double-precision rounding, ``M M^-1 y = y``
 to rounding and the residual ``b - A x = b - y - U x`` needs neither the
 self blocks nor their products: an iteration costs one solve with each
-part's factors and one product with each cross block.  (Before: a
+part's factors and one product with each cross block.  (With a low-rank
+block the residual is that of its approximation, which differs from ``C_pq``
+by about 1e-12 of its norm: R changed by 1e-15 at 2 x 5120 elements.)  (Before: a
 single-precision factor as a left preconditioner, with the float64 self
 blocks applied as products, 50 % more memory traffic an iteration for the
 two spheres; a test checks the reported residual against the whole
@@ -79,7 +84,8 @@ from bem import linalg
 from bem.batch import ShapeSolution, shape_key, shape_solution
 from bem.failures import NotConvergedWarning, ProblemTooLarge
 from bem.geometry import Surface, centroids
-from bem.operator import QuadratureOptions, assemble, assemble_block, discretise
+from bem.low_rank import cross_block
+from bem.operator import QuadratureOptions, assemble, discretise
 from bem.swimmer import RigidPart
 from bem.towed import TowedSolution, deflation, local_origin, solved_near_origin, towed_solution
 
@@ -301,7 +307,7 @@ def solve_sample(surface: Surface, blocks: list[RigidBlock], folder: str | Path,
 
         def recycled(rhs: np.ndarray) -> tuple[np.ndarray, linalg.SolveInfo, float]:
             begin = time.perf_counter()
-            cross = {(p, s): assemble_block(disc, bp.rows, bs.rows)
+            cross = {(p, s): cross_block(disc, bp.rows, bs.rows)
                      for p, bp in enumerate(blocks) for s, bs in enumerate(blocks) if p != s}
             assembled = time.perf_counter()
             x, info = _BlockSystem(blocks, factors, cross).solve(rhs, tol)
