@@ -111,7 +111,7 @@ def aca(disc: Discretisation, targets: slice, sources: slice, tol: float = TOLER
     m = targets.stop - targets.start
     n = sources.stop - sources.start
     max_rank = int(0.5 * 9 * m * n / (3 * m + 3 * n))
-    us = np.empty((3 * m, max_rank + 3), order="F")  # U V = the sum of the crosses so far, in their first `rank` columns
+    us = np.empty((3 * m, max_rank + 3), order="F")  # U V: the crosses so far, in the first `rank` columns
     vs = np.empty((max_rank + 3, 3 * n))
     visited = np.zeros(m, dtype=bool)
     norm2 = 0.0

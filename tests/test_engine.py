@@ -106,9 +106,21 @@ SWIM = [sys.executable, "-m", "cli.main", "swim", "--subdivisions", "2", "--samp
         "--quiet"]
 
 
+def _default_interrupt() -> None:
+    """In the child before it runs: SIGINT as a terminal's Ctrl-C finds it.  A shell that runs the
+    tests as a background job starts them with SIGINT ignored (POSIX), which a child inherits and
+    Python then leaves ignored."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def start_swim(cache: Path) -> subprocess.Popen:
     return subprocess.Popen([*SWIM, "--cache", str(cache)], cwd=REPO, stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True)
+                            stderr=subprocess.PIPE, text=True, preexec_fn=_default_interrupt)
+
+
+def entries(cache: Path) -> list[Path]:
+    """The finished cache entries (the one being written is a hidden ``.<name>.<random>.npz``)."""
+    return [p for p in cache.glob("*.npz") if not p.name.startswith(".")]
 
 
 def wait_for_entries(process: subprocess.Popen, cache: Path, count: int, timeout: float = 300) -> list[int]:
@@ -117,7 +129,7 @@ def wait_for_entries(process: subprocess.Popen, cache: Path, count: int, timeout
     while time.monotonic() < deadline:
         assert process.poll() is None, process.communicate()
         workers = [c.pid for c in psutil.Process(process.pid).children(recursive=True)]
-        if len(list(cache.glob("*.npz"))) >= count and len(workers) >= 2:
+        if len(entries(cache)) >= count and len(workers) >= 2:
             return workers
         time.sleep(0.1)
     process.kill()
@@ -147,13 +159,13 @@ def test_interrupt_stops_fast_keeps_solves_and_resumes(tmp_path, signum) -> None
                                             "run the same command again to resume")
     assert "Traceback" not in err
     assert gone(workers, 2.0)
-    kept = len(list(cache.glob("*.npz")))
+    kept = len(entries(cache))
     assert kept >= 1 and not list(cache.glob(".*"))  # no temporary files left
     resumed = subprocess.run([*SWIM, "--cache", str(cache), "--json"], cwd=REPO, capture_output=True, text=True)
     assert resumed.returncode == 0, resumed.stderr
     import json
     record = json.loads(resumed.stdout)
-    assert record["distinct_shapes"] == 9 and len(list(cache.glob("*.npz"))) == 9
+    assert record["distinct_shapes"] == 9 and len(entries(cache)) == 9
 
 
 def test_workers_exit_when_the_main_process_is_killed(tmp_path) -> None:
