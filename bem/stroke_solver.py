@@ -237,6 +237,7 @@ class _BlockSystem:
         self.factors = factors
         self.cross = cross
         self.dofs = [slice(3 * b.rows.start, 3 * b.rows.stop) for b in blocks]
+        self._last: tuple[np.ndarray, np.ndarray] | None = None  # (y, M^-1 y) of the last product
 
     def _self_inverse(self, p: int, r: np.ndarray) -> np.ndarray:
         q = self.blocks[p].rotation
@@ -272,8 +273,9 @@ class _BlockSystem:
         is ``max_k ||rhs_k - A x_k|| / ||rhs_k||``.  GMRES's last product is its residual check
         of the y it returns: its ``M^-1 y`` is that x (one sweep of factor solves fewer)."""
         y, info = _gmres(self.preconditioned, lambda v: v, rhs, tol)
-        last_y, last_x = self._last
-        return (last_x if np.array_equal(last_y, y) else self.forward(y)), info
+        if self._last is not None and np.array_equal(self._last[0], y):
+            return self._last[1], info
+        return self.forward(y), info  # no product was of this y (GMRES made none: a zero right-hand side)
 
 
 def _gmres(*args, **kwargs) -> tuple[np.ndarray, linalg.SolveInfo]:
