@@ -8,6 +8,7 @@ here is the integral of the Stokeslet alone,
 """
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -80,6 +81,69 @@ def discretise(surface: Surface, options: QuadratureOptions | None = None) -> Di
     singular = sample(surface, TriangleRule(s, t, w))
     return Discretisation(surface, options, coll, normals, nodes, sample(surface, options.leaf), singular,
                           coll.copy(), radii, element_moments(surface))
+
+
+def placed(pieces: Sequence[tuple[Discretisation, np.ndarray, np.ndarray]], surface: Surface) -> Discretisation:
+    """The discretisation of ``surface`` from those of its pieces moved rigidly, no rule recomputed.
+
+    pieces : ``(disc, Q, s)`` in ``surface``'s element order: piece k's
+        elements are ``disc.surface``'s with its nodes at ``Q x + s`` (Q
+        orthogonal, the same node order), as a rigid part of a swimmer is.
+        All with the same quadrature options.
+
+    Every rule lives in its element's parametric coordinates, and its
+    weights are area elements: both intrinsic to the element's shape, which a
+    rigid motion keeps.  So points, nodes, centres and first moments move,
+    normals and normal integrals turn (times ``det Q``: with the node order
+    kept a mirror reverses the parametrisation's orientation, as
+    :func:`discretise` of the moved surface finds too), and weights, radii and
+    areas stay.  The result equals :func:`discretise` of ``surface`` to
+    rounding, for a fraction of its cost (the singular rule is most of it).
+    Pieces whose singular rules have different point counts (panels per
+    element: :func:`bem.quadrature.singular_rule`) are padded to the largest
+    with repeats of an element's own points at zero weight, as that rule pads
+    its own unused panels.
+    """
+    options = pieces[0][0].options
+    if any(repr(d.options) != repr(options) for d, _, _ in pieces):
+        raise ValueError("the pieces were discretised with different quadrature options")
+    if sum(d.surface.n_elements for d, _, _ in pieces) != surface.n_elements:
+        raise ValueError("the pieces' elements are not the surface's")
+    q_singular = max(d.singular.weights.shape[1] for d, _, _ in pieces)
+
+    def point(x: np.ndarray, q: np.ndarray, s: np.ndarray) -> np.ndarray:
+        return x @ q.T + s
+
+    def padded(a: np.ndarray) -> np.ndarray:
+        extra = q_singular - a.shape[1]
+        return a if extra == 0 else np.concatenate([a, np.take(a, np.arange(extra), axis=1, mode="wrap")], axis=1)
+
+    def join(parts: list[np.ndarray]) -> np.ndarray:
+        return np.ascontiguousarray(np.concatenate(parts, axis=0))
+
+    fields: dict[str, list[np.ndarray]] = {name: [] for name in (
+        "collocation", "normals", "nodes", "far_points", "far_weights", "far_normals", "singular_points",
+        "singular_weights", "singular_normals", "centers", "radii", "area", "first", "normal")}
+    for d, q, s in pieces:
+        q, s = np.asarray(q, dtype=float), np.asarray(s, dtype=float)
+        turn = np.linalg.det(q) * q  # normals: the parametrisation's orientation flips under a mirror
+        extra = q_singular - d.singular.weights.shape[1]
+        for name, value in (("collocation", point(d.collocation, q, s)), ("normals", d.normals @ turn.T),
+                            ("nodes", point(d.nodes, q, s)), ("far_points", point(d.far.points, q, s)),
+                            ("far_weights", d.far.weights), ("far_normals", d.far.normals @ turn.T),
+                            ("singular_points", padded(point(d.singular.points, q, s))),
+                            ("singular_weights", np.pad(d.singular.weights, ((0, 0), (0, extra)))),
+                            ("singular_normals", padded(d.singular.normals @ turn.T)),
+                            ("centers", point(d.centers, q, s)), ("radii", d.radii),
+                            ("area", d.moments.area),
+                            ("first", d.moments.first @ q.T + d.moments.area[:, None] * s),
+                            ("normal", d.moments.normal @ turn.T)):
+            fields[name].append(value)
+    f = {name: join(parts) for name, parts in fields.items()}
+    return Discretisation(surface, options, f["collocation"], f["normals"], f["nodes"],
+                          SurfaceSamples(f["far_points"], f["far_weights"], f["far_normals"]),
+                          SurfaceSamples(f["singular_points"], f["singular_weights"], f["singular_normals"]),
+                          f["centers"], f["radii"], ElementMoments(f["area"], f["first"], f["normal"]))
 
 
 def assemble(disc: Discretisation, deflation: tuple[np.ndarray, np.ndarray] | None = None) -> np.ndarray:

@@ -85,7 +85,7 @@ from bem.batch import ShapeSolution, shape_key, shape_solution
 from bem.failures import NotConvergedWarning, ProblemTooLarge
 from bem.geometry import Surface, centroids
 from bem.low_rank import cross_block
-from bem.operator import QuadratureOptions, assemble, discretise
+from bem.operator import Discretisation, QuadratureOptions, assemble, discretise, placed
 from bem.swimmer import RigidPart
 from bem.towed import TowedSolution, deflation, local_origin, solved_near_origin, towed_solution
 
@@ -216,11 +216,16 @@ class RigidBlock:
     rows : its elements (contiguous) in the configuration's surface.
     key : its reference factor (:func:`factor_key`).
     rotation : (3, 3) orthogonal Q with ``A_pp = (I (x) Q) A_ref (I (x) Q)^T``.
+    surface, pose : the part's own surface (body frame, :class:`bem.swimmer.RigidPart`) and its
+        pose ``(Rot, d)`` at this configuration, ``x = Rot X + d``: its discretisation is that of
+        ``surface``, moved (:func:`bem.operator.placed`).
     """
 
     rows: slice
     key: str
     rotation: np.ndarray
+    surface: Surface
+    pose: tuple[np.ndarray, np.ndarray]
 
 
 def _turn(q: np.ndarray, v: np.ndarray) -> np.ndarray:
@@ -302,10 +307,17 @@ def solve_sample(surface: Surface, blocks: list[RigidBlock], folder: str | Path,
     (:func:`bem.towed.solved_near_origin`): a translation changes no block.
     """
 
+    origin = local_origin(surface)  # where solved_near_origin moves the configuration
+
     def local_solve(local: Surface, local_center: np.ndarray | None) -> TowedSolution:
         start = time.perf_counter()
         factors = [load_factor(str(folder), b.key) for b in blocks]
-        disc = discretise(local, quadrature)
+        pieces = []
+        for b in blocks:
+            part, center = _discretised(b.surface, quadrature)  # about the part's own mean node
+            rotation, shift = b.pose
+            pieces.append((part, rotation, rotation @ center + shift - origin))
+        disc = placed(pieces, local)
 
         def recycled(rhs: np.ndarray) -> tuple[np.ndarray, linalg.SolveInfo, float]:
             begin = time.perf_counter()
@@ -320,6 +332,32 @@ def solve_sample(surface: Surface, blocks: list[RigidBlock], folder: str | Path,
         return towed_solution(disc, viscosity, local_center, recycled, start)
 
     return solved_near_origin(surface, center, local_solve)
+
+
+_DISCRETISED: dict[str, tuple[Discretisation, np.ndarray]] = {}
+"""The last :data:`DISCRETISED_KEPT` rigid parts' discretisations in this process (:func:`_discretised`)."""
+
+DISCRETISED_KEPT = 8
+"""Part discretisations kept per process: a swimmer's parts, and those of the last few swimmers of
+a sweep (about 16 MB each at 1280 elements, mostly the singular rule's samples)."""
+
+
+def _discretised(surface: Surface, quadrature: QuadratureOptions | None) -> tuple[Discretisation, np.ndarray]:
+    """The discretisation of ``surface`` moved by ``-c``, and ``c`` (its mean node,
+    :func:`bem.towed.local_origin`: the digits of a part far from its frame's origin are kept),
+    kept per process for the samples that follow.  A rigid part's discretisation at every sample is
+    this one, moved (:func:`bem.operator.placed`): the singular rule alone was 16 % of a two-sphere
+    sample.  Keyed by the exact nodes, elements, bodies and settings."""
+    h = hashlib.sha1(repr(quadrature or QuadratureOptions()).encode())
+    for a in (surface.nodes, surface.elements, surface.body):
+        h.update(np.ascontiguousarray(a).tobytes())
+    key = h.hexdigest()
+    if key not in _DISCRETISED:
+        if len(_DISCRETISED) >= DISCRETISED_KEPT:
+            del _DISCRETISED[next(iter(_DISCRETISED))]  # the oldest
+        center = local_origin(surface)
+        _DISCRETISED[key] = (discretise(surface.translated(-center), quadrature), center)
+    return _DISCRETISED[key]
 
 
 @dataclass(frozen=True)
@@ -373,9 +411,10 @@ class RigidStroke:
         """The parts' blocks at time t: the pose rotation after the map onto the reference."""
         out, start = [], 0
         for part, ref, q in zip(parts, self.part_reference, self.part_map):
-            rotation, _ = part.pose(t)
+            rotation, shift = part.pose(t)
             m = len(part.elements)
-            out.append(RigidBlock(slice(start, start + m), self.keys[ref], rotation @ q))
+            out.append(RigidBlock(slice(start, start + m), self.keys[ref], rotation @ q, part.surface,
+                                  (rotation, shift)))
             start += m
         return tuple(out)
 

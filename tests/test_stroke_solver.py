@@ -11,8 +11,8 @@ import numpy as np
 import pytest
 
 import meshes
-from bem.geometry import Surface
-from bem.operator import assemble, assemble_block, discretise
+from bem.geometry import Surface, concatenate
+from bem.operator import assemble, assemble_block, discretise, placed
 from bem.rotations import about_axis
 from bem.sampling import sample_period
 from bem.stroke_solver import RigidStroke, _BlockSystem, ensure_factor, load_factor, orthogonal_match
@@ -68,6 +68,36 @@ def test_self_block_turns_with_the_part_and_cross_blocks_equal_the_whole_matrix(
     first, second = slice(0, m), slice(m, 2 * m)
     assert np.abs(assemble_block(d, first, second) - whole[:3 * m, 3 * m:]).max() < 1e-14 * np.abs(whole).max()
     assert np.abs(assemble_block(d, second, first) - whole[3 * m:, :3 * m]).max() < 1e-14 * np.abs(whole).max()
+
+
+def test_placed_discretisation_is_that_of_the_moved_surface() -> None:
+    """bem.operator.placed (a rigid part's rules moved, not recomputed) against discretise of the
+    moved surface: a rotated sphere beside a mirrored 6:1 stretched one, whose slivers take more
+    panels in the singular rule (the padding), to round-off in every field and in the matrix."""
+    sphere = meshes.sphere(1.0, 1)
+    stretched = Surface(sphere.nodes * [6.0, 1.0, 1.0], sphere.elements, sphere.body)
+    poses = [(about_axis(2, 0.8) @ about_axis(0, -0.3), np.array([0.5, -9.0, 1.0])),
+             (MIRROR @ about_axis(1, 1.2), np.array([2.0, 4.0, -3.0]))]
+    pieces = [(discretise(s), q, d) for s, (q, d) in zip((sphere, stretched), poses)]
+    assert pieces[0][0].singular.weights.shape[1] < pieces[1][0].singular.weights.shape[1]
+    moved = concatenate([Surface(s.nodes @ q.T + d, s.elements, s.body)
+                         for s, (q, d) in zip((sphere, stretched), poses)])
+    direct, placed_disc = discretise(moved), placed(pieces, moved)
+    def fields(d) -> dict:  # the singular rules are padded differently (zero weights): their integrals
+        w, x = d.singular.weights, d.singular.points
+        r = np.linalg.norm(x - d.collocation[:, None], axis=-1)
+        integrals = np.concatenate([w.sum(axis=1)[:, None], np.einsum("mq,mqd->md", w, x),
+                                    (w / r).sum(axis=1)[:, None]], axis=1)
+        return {"collocation": d.collocation, "normals": d.normals, "nodes": d.nodes, "centers": d.centers,
+                "radii": d.radii, "far points": d.far.points, "far weights": d.far.weights,
+                "far normals": d.far.normals, "areas": d.moments.area, "first moments": d.moments.first,
+                "normal integrals": d.moments.normal, "singular rule's integrals of 1, x, 1/r": integrals}
+
+    for (name, a), b in zip(fields(direct).items(), fields(placed_disc).values()):
+        assert a.shape == b.shape and np.abs(a - b).max() < 1e-13 * max(np.abs(a).max(), 1.0), name
+    reference = assemble(direct, deflation=deflation(direct))
+    error = np.abs(assemble(placed_disc, deflation=deflation(placed_disc)) - reference).max()
+    assert error < 1e-13 * np.abs(reference).max()
 
 
 def test_scallop_arms_share_one_factor_and_unequal_spheres_do_not() -> None:
