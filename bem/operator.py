@@ -8,6 +8,7 @@ here is the integral of the Stokeslet alone,
 """
 from __future__ import annotations
 
+import hashlib
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 
@@ -38,6 +39,14 @@ class QuadratureOptions:
     self_radial: int = 6
     self_angular: int = 6
     leaf: TriangleRule = field(default_factory=radon7)
+
+    def fingerprint(self) -> str:
+        """An exact digest of the settings, for cache keys (``repr`` prints the leaf rule's arrays to
+        8 digits only)."""
+        h = hashlib.sha1(repr((self.eta, self.max_depth, self.self_radial, self.self_angular)).encode())
+        for a in (self.leaf.s, self.leaf.t, self.leaf.w):
+            h.update(np.ascontiguousarray(a, dtype=np.float64).tobytes())
+        return h.hexdigest()
 
 
 @dataclass(frozen=True)
@@ -105,7 +114,7 @@ def placed(pieces: Sequence[tuple[Discretisation, np.ndarray, np.ndarray]], surf
     its own unused panels.
     """
     options = pieces[0][0].options
-    if any(repr(d.options) != repr(options) for d, _, _ in pieces):
+    if any(d.options.fingerprint() != options.fingerprint() for d, _, _ in pieces):
         raise ValueError("the pieces were discretised with different quadrature options")
     if sum(d.surface.n_elements for d, _, _ in pieces) != surface.n_elements:
         raise ValueError("the pieces' elements are not the surface's")

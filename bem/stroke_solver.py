@@ -65,12 +65,14 @@ factors each part once.
 """
 from __future__ import annotations
 
+import collections
 import functools
 import hashlib
 import itertools
 import os
 import shutil
 import tempfile
+import threading
 import time
 import warnings
 from collections.abc import Sequence
@@ -151,7 +153,7 @@ def factor_key(surface: Surface, quadrature: QuadratureOptions | None = None, dt
     h.update(np.dtype(dtype).name.encode())
     h.update(shape_key(surface).encode())
     h.update(np.ascontiguousarray(surface.body, dtype=np.int64).tobytes())
-    h.update(repr(quadrature or QuadratureOptions()).encode())
+    h.update((quadrature or QuadratureOptions()).fingerprint().encode())
     return h.hexdigest()
 
 
@@ -299,6 +301,9 @@ def solve_sample(surface: Surface, blocks: list[RigidBlock], folder: str | Path,
 
     surface : the configuration, elements grouped by part and by body
         (``blocks`` in element order, covering all elements).
+    blocks : this configuration's (:meth:`RigidStroke.blocks` at its time): each part's
+        discretisation is its own surface's, moved to the block's pose, and a configuration
+        whose nodes are not there is refused (ValueError).
     folder : where :func:`ensure_factor` stored each block's factor.
     Returns the :class:`bem.towed.TowedSolution` of :func:`bem.towed.solve_towed`
     (same matrix, same tolerance), its diagnostics saying "gmres" and the
@@ -306,7 +311,6 @@ def solve_sample(surface: Surface, blocks: list[RigidBlock], folder: str | Path,
     :func:`bem.towed.solve_towed` it works about the configuration's mean node
     (:func:`bem.towed.solved_near_origin`): a translation changes no block.
     """
-
     origin = local_origin(surface)  # where solved_near_origin moves the configuration
 
     def local_solve(local: Surface, local_center: np.ndarray | None) -> TowedSolution:
@@ -318,6 +322,10 @@ def solve_sample(surface: Surface, blocks: list[RigidBlock], folder: str | Path,
             rotation, shift = b.pose
             pieces.append((part, rotation, rotation @ center + shift - origin))
         disc = placed(pieces, local)
+        mismatch = np.abs(disc.nodes - local.element_nodes()).max()
+        if mismatch > MATCH_TOLERANCE * max(np.abs(local.nodes).max(), 1.0):
+            raise ValueError(f"the blocks' part surfaces at their poses are {mismatch:.1e} from the configuration's "
+                             "nodes: pass the blocks of this configuration (RigidStroke.blocks at its time)")
 
         def recycled(rhs: np.ndarray) -> tuple[np.ndarray, linalg.SolveInfo, float]:
             begin = time.perf_counter()
@@ -334,12 +342,14 @@ def solve_sample(surface: Surface, blocks: list[RigidBlock], folder: str | Path,
     return solved_near_origin(surface, center, local_solve)
 
 
-_DISCRETISED: dict[str, tuple[Discretisation, np.ndarray]] = {}
-"""The last :data:`DISCRETISED_KEPT` rigid parts' discretisations in this process (:func:`_discretised`)."""
+_DISCRETISED: collections.OrderedDict[str, tuple[Discretisation, np.ndarray]] = collections.OrderedDict()
+"""The :data:`DISCRETISED_KEPT` rigid parts' discretisations used last in this process (:func:`_discretised`)."""
+
+_DISCRETISED_LOCK = threading.Lock()  # a threaded executor may solve samples side by side
 
 DISCRETISED_KEPT = 8
 """Part discretisations kept per process: a swimmer's parts, and those of the last few swimmers of
-a sweep (about 16 MB each at 1280 elements, mostly the singular rule's samples)."""
+a sweep (24 MB each at 1280 elements, mostly the singular rule's samples)."""
 
 
 def _discretised(surface: Surface, quadrature: QuadratureOptions | None) -> tuple[Discretisation, np.ndarray]:
@@ -348,16 +358,21 @@ def _discretised(surface: Surface, quadrature: QuadratureOptions | None) -> tupl
     kept per process for the samples that follow.  A rigid part's discretisation at every sample is
     this one, moved (:func:`bem.operator.placed`): the singular rule alone was 16 % of a two-sphere
     sample.  Keyed by the exact nodes, elements, bodies and settings."""
-    h = hashlib.sha1(repr(quadrature or QuadratureOptions()).encode())
+    h = hashlib.sha1((quadrature or QuadratureOptions()).fingerprint().encode())
     for a in (surface.nodes, surface.elements, surface.body):
         h.update(np.ascontiguousarray(a).tobytes())
     key = h.hexdigest()
-    if key not in _DISCRETISED:
-        if len(_DISCRETISED) >= DISCRETISED_KEPT:
-            del _DISCRETISED[next(iter(_DISCRETISED))]  # the oldest
-        center = local_origin(surface)
-        _DISCRETISED[key] = (discretise(surface.translated(-center), quadrature), center)
-    return _DISCRETISED[key]
+    with _DISCRETISED_LOCK:
+        if key in _DISCRETISED:
+            _DISCRETISED.move_to_end(key)
+            return _DISCRETISED[key]
+    center = local_origin(surface)
+    found = (discretise(surface.translated(-center), quadrature), center)
+    with _DISCRETISED_LOCK:
+        _DISCRETISED[key] = found
+        while len(_DISCRETISED) > DISCRETISED_KEPT:
+            _DISCRETISED.popitem(last=False)  # the least recently used
+    return found
 
 
 @dataclass(frozen=True)

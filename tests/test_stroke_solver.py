@@ -15,7 +15,8 @@ from bem.geometry import Surface, concatenate
 from bem.operator import assemble, assemble_block, discretise, placed
 from bem.rotations import about_axis
 from bem.sampling import sample_period
-from bem.stroke_solver import RigidStroke, _BlockSystem, ensure_factor, load_factor, orthogonal_match
+from bem.stroke_solver import (RigidStroke, _BlockSystem, ensure_factor, load_factor, orthogonal_match,
+                               solve_sample)
 from bem.swimmer import RigidPart
 from bem.towed import deflation
 from validation import paper_swimmers
@@ -148,6 +149,10 @@ def test_reported_residual_is_that_of_the_whole_matrix(tmp_path) -> None:
     x, info = system.solve(rhs, 1e-10)
     true = (np.linalg.norm(rhs - whole @ x, axis=0) / np.linalg.norm(rhs, axis=0)).max()
     assert info.success and true <= 1e-10
+    # the blocks carry the parts' poses (their discretisation is moved there): blocks of another
+    # configuration are refused, not solved on the wrong geometry
+    with pytest.raises(ValueError, match="blocks' part surfaces"):
+        solve_sample(swimmer.configuration(0.3).surface.translated([3.0, 0.0, 0.0]), list(blocks), tmp_path, 1.0)
     # the two differ by the factors' rounding (~1e-16 times the condition number, ~1e3)
     assert abs(true - info.residual) < 1e-12
 

@@ -177,10 +177,9 @@ def dask_cluster():
             c.wait_for_workers(2, timeout=120)
             workers = sorted(c.scheduler_info()["workers"])
         yield address, workers
-    finally:
-        for p in processes:
+    finally:  # the workers first: a worker whose scheduler is gone retries it before it exits
+        for p in reversed(processes):
             p.terminate()
-        for p in processes:
             try:
                 p.wait(timeout=30)
             except subprocess.TimeoutExpired:
