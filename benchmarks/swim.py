@@ -9,7 +9,7 @@ printed with every figure (the machine may be shared).
 
 Cases: ``two-spheres`` (default, 2 x 1280 elements), ``scallop`` (lambda 20,
 theta0 30 deg, 2 x 1200 elements), ``deforming-sphere`` (eps 0.1, 1280
-elements); ``--large`` adds the scallop at lambda 40 with 2 x 4800 elements,
+elements; ``deforming-sphere-5120``, named in ``--cases``, at 5120); ``--large`` adds the scallop at lambda 40 with 2 x 4800 elements,
 whose time and peak memory are printed (its LU would not fit: no ratio).
 ``--direct`` also times the direct path (every distinct shape assembled and
 LU-solved) for the ratio of the two.
@@ -33,7 +33,9 @@ CASES = {
     "two-spheres": lambda: paper_swimmers.two_spheres(),
     "scallop": lambda: paper_swimmers.scallop(theta0=np.radians(30.0), lam=20.0, elements_per_arm=1200),
     "deforming-sphere": lambda: paper_swimmers.deforming_sphere(eps=0.1),
+    "deforming-sphere-5120": lambda: paper_swimmers.deforming_sphere(eps=0.1, subdivisions=4),
 }
+DEFAULT_CASES = ("two-spheres", "scallop", "deforming-sphere")
 
 
 def _load() -> str:
@@ -59,8 +61,10 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--samples", type=int, default=32)
     parser.add_argument("--workers", type=int, default=None)
-    parser.add_argument("--cases", nargs="*", choices=tuple(CASES), default=tuple(CASES),
-                        help="cases to time (none: only --large)")
+    parser.add_argument("--cases", nargs="*", choices=tuple(CASES), default=DEFAULT_CASES,
+                        help="cases to time (none: only --large); deforming-sphere-5120 (the same stroke at "
+                             "5120 elements, where the solves outweigh the period's mesh-independent parts) "
+                             "only when named")
     parser.add_argument("--direct", action="store_true", help="also time the direct path")
     parser.add_argument("--large", action="store_true", help="also run the scallop at 2 x 4800 elements")
     args = parser.parse_args()
