@@ -120,35 +120,26 @@ def placed(pieces: Sequence[tuple[Discretisation, np.ndarray, np.ndarray]], surf
         raise ValueError("the pieces' elements are not the surface's")
     q_singular = max(d.singular.weights.shape[1] for d, _, _ in pieces)
 
-    def point(x: np.ndarray, q: np.ndarray, s: np.ndarray) -> np.ndarray:
-        return x @ q.T + s
-
-    def padded(a: np.ndarray) -> np.ndarray:
-        extra = q_singular - a.shape[1]
-        return a if extra == 0 else np.concatenate([a, np.take(a, np.arange(extra), axis=1, mode="wrap")], axis=1)
-
-    def join(parts: list[np.ndarray]) -> np.ndarray:
-        return np.ascontiguousarray(np.concatenate(parts, axis=0))
-
-    fields: dict[str, list[np.ndarray]] = {name: [] for name in (
-        "collocation", "normals", "nodes", "far_points", "far_weights", "far_normals", "singular_points",
-        "singular_weights", "singular_normals", "centers", "radii", "area", "first", "normal")}
-    for d, q, s in pieces:
+    def moved(d: Discretisation, q: np.ndarray, s: np.ndarray) -> dict[str, np.ndarray]:
         q, s = np.asarray(q, dtype=float), np.asarray(s, dtype=float)
         turn = np.linalg.det(q) * q  # normals: the parametrisation's orientation flips under a mirror
         extra = q_singular - d.singular.weights.shape[1]
-        for name, value in (("collocation", point(d.collocation, q, s)), ("normals", d.normals @ turn.T),
-                            ("nodes", point(d.nodes, q, s)), ("far_points", point(d.far.points, q, s)),
-                            ("far_weights", d.far.weights), ("far_normals", d.far.normals @ turn.T),
-                            ("singular_points", padded(point(d.singular.points, q, s))),
-                            ("singular_weights", np.pad(d.singular.weights, ((0, 0), (0, extra)))),
-                            ("singular_normals", padded(d.singular.normals @ turn.T)),
-                            ("centers", point(d.centers, q, s)), ("radii", d.radii),
-                            ("area", d.moments.area),
-                            ("first", d.moments.first @ q.T + d.moments.area[:, None] * s),
-                            ("normal", d.moments.normal @ turn.T)):
-            fields[name].append(value)
-    f = {name: join(parts) for name, parts in fields.items()}
+
+        def padded(a: np.ndarray) -> np.ndarray:  # repeats of the element's own rule points
+            return np.concatenate([a, np.take(a, np.arange(extra), axis=1, mode="wrap")], axis=1)
+
+        return {"collocation": d.collocation @ q.T + s, "normals": d.normals @ turn.T,
+                "nodes": d.nodes @ q.T + s, "far_points": d.far.points @ q.T + s,
+                "far_weights": d.far.weights, "far_normals": d.far.normals @ turn.T,
+                "singular_points": padded(d.singular.points @ q.T + s),
+                "singular_weights": np.pad(d.singular.weights, ((0, 0), (0, extra))),
+                "singular_normals": padded(d.singular.normals @ turn.T),
+                "centers": d.centers @ q.T + s, "radii": d.radii, "area": d.moments.area,
+                "first": d.moments.first @ q.T + d.moments.area[:, None] * s,
+                "normal": d.moments.normal @ turn.T}
+
+    each = [moved(*piece) for piece in pieces]
+    f = {name: np.ascontiguousarray(np.concatenate([m[name] for m in each], axis=0)) for name in each[0]}
     return Discretisation(surface, options, f["collocation"], f["normals"], f["nodes"],
                           SurfaceSamples(f["far_points"], f["far_weights"], f["far_normals"]),
                           SurfaceSamples(f["singular_points"], f["singular_weights"], f["singular_normals"]),
