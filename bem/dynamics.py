@@ -207,12 +207,15 @@ class MotionResult:
     periods : int
         Periods integrated.
     change : float
-        Estimated distance from the periodic state, relative to the velocity
-        scale: the last period-to-period change of (net motion in the body
-        frame at period start, V at period start), both of the body-fixed
-        working point near the body (the mean centroid), divided by
-        ``1 - exp(-T / relaxation_time)``.  0 when the state is exactly
-        periodic (Stokes limit without gravity), NaN after one period.
+        Estimated distance of the last period from the periodic state,
+        relative to the velocity scale, of the body-fixed working point near
+        the body (the mean centroid).  With inertia and no gravity: the
+        period's own return of V, ``max|V(end) - V(start)|``, times
+        ``max(1, tau / T + tau max|U|)``, divided by ``1 - exp(-T / tau)``
+        (tau = ``relaxation_time``).  Otherwise: the last period-to-period
+        change of (net motion in the body frame at period start, V at period
+        start) divided by the same ``1 - exp(-T / tau)``, NaN after one period.
+        0 when the state is exactly periodic (Stokes limit without gravity).
     success : bool
         The periodic state was reached: ``change < tol``.
     message : str
@@ -752,11 +755,25 @@ def _run_periods(model: _Model, step: Callable, state: np.ndarray, periods: int,
     ``step(state, t_eval) -> (V (n, 6), r (n, 3), Q (n, 3, 3), end_state)`` of the
     working point W (:class:`_Model`); the convergence test is on W's motion,
     the result is P's.
+
+    The distance is estimated in units of ``scale``, with the contraction
+    ``c = exp(-T / relaxation_time)`` of the period map.  With inertia and no
+    gravity the ODE's velocity does not depend on position or orientation, so
+    the period map acts on V alone: a period that starts at V_n and ends at
+    V_n+1 starts ``|V_n+1 - V_n| / (1 - c)`` or less from the periodic V, and
+    its net motion is as close times ``max(1, tau / T + tau max|U|)`` (a start
+    error dV decaying as ``exp(-t / tau)`` moves P by ``tau dU`` and turns it
+    by ``tau dOmega``): the period is judged by itself, and a stiff run from
+    rest stops after its second period.  Otherwise (gravity turns V with the
+    orientation; the Stokes limit's orientation does not relax) the estimate is the
+    period-to-period change of (body-frame net motion, V at the start) over
+    ``1 - c``.
     """
     samples = model.samples
     T = samples.period
     phases = np.append(samples.times, T)
     contraction = np.exp(-T / relaxation_time) if relaxation_time > 0 else 0.0
+    velocity_state = relaxation_time > 0 and not np.any(samples.gravity != 0)
     times, positions, orientations = [], [], []
     previous, change = None, np.nan
     for n in range(periods):
@@ -765,6 +782,12 @@ def _run_periods(model: _Model, step: Callable, state: np.ndarray, periods: int,
         times.append(n * T + phases[first:])
         positions.append(r[first:])
         orientations.append(Q[first:])
+        if velocity_state:
+            reach = max(1.0, relaxation_time / T + relaxation_time * np.abs(V[:, :3]).max())
+            change = float(reach * np.abs(V[-1] - V[0]).max() / scale / (1 - contraction))
+            if change < tol:
+                break
+            continue
         net, spin = _net_motion(r[0], Q[0], r[-1], Q[-1], T)
         current = np.concatenate([Q[0].T @ net, Q[0].T @ spin, V[0]])
         if previous is not None:
@@ -956,8 +979,10 @@ def finite_inertia(samples: PeriodSamples, re_p: float, periods: int = 200, tol:
     term) is stiff when the relaxation time ``~ m / eig(R)`` is small against
     T: implicit Radau, with R, F_d and the mass properties interpolated
     trigonometrically.  Integration stops once ``MotionResult.change < tol``
-    or after ``periods`` periods (``success`` then False, with a
-    :class:`bem.failures.NotConvergedWarning`).
+    (the estimated distance from the periodic state: without gravity a
+    period is judged by its own return of V, so a stiff run from rest stops
+    after two periods) or after ``periods`` periods (``success`` then False,
+    with a :class:`bem.failures.NotConvergedWarning`).
 
     Parameters
     ----------

@@ -462,6 +462,30 @@ def test_first_order_slope_of_rotating_swimmer():
     assert differences[0] / differences[1] == pytest.approx(2.0, abs=0.2)
 
 
+@pytest.mark.parametrize("mass", [0.02, 2.0])
+def test_reported_distance_bounds_the_distance_to_the_periodic_state(mass):
+    """``MotionResult.change`` bounds how far the returned period is from the periodic state.
+
+    Reference: the same ODE integrated from rest for two periods more, its last period
+    (the distance then shrinks by exp(-2 T / tau) more: 1.4e-3 at the slower contraction).  Without gravity the run judges a period by
+    its own return of V: a stiff one (tau / T = 3e-3) stops after its second period, a slow one
+    (tau / T = 0.3) after five (measured: six with the earlier period-to-period test).  Floor: both
+    integrations' own error, measured 5e-11 of the velocity scale at Radau rtol 1e-10 (allowed 1e-9).
+    """
+    from bem.dynamics import _Model
+    s = generic_samples(np.random.default_rng(5), mass=mass, K=8)
+    run = finite_inertia(s, re_p=mass)
+    assert run.success and run.periods == (2 if mass < 0.1 else 5), run.message
+    n = run.periods + 2
+    reference = integrate(s, np.linspace(0, n * T, 8 * n + 1))
+    start = reference.orientations[-9]
+    net = start.T @ (reference.positions[-1] - reference.positions[-9]) / T
+    scale = _Model(s).velocity_scale()
+    run_net = run.orientations[-9].T @ run.net_velocity
+    assert np.abs(run_net - net).max() / scale < run.change + 1e-9
+    assert np.abs(run.v - reference.v[-9:-1]).max() / scale < run.change + 1e-9
+
+
 # --------------------------------------------------------------------------- bad input
 
 
