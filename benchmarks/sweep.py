@@ -13,9 +13,14 @@ for the sweep the cluster's start-up all counted.  In one run it measures
   LocalCluster), and prints the speed-up over the mean of the two (this
   machine's speed drifts over minutes: bracketing cancels a steady drift),
   for each of ``rounds`` sweeps and their median;
-* the scheduling overhead per point: the workers' wall time during the
-  sweep not spent computing a point, ``(workers x wall - sum of the points'
-  own seconds) / points``, as a share of a point's mean compute time;
+* the scheduling overhead per point: from Dask's task stream, a worker's gap
+  between the end of one point and the start of its next (the scheduler's
+  hand-over), as a share of a point's mean compute time; beside it the wait
+  before each worker's first point (the swimmers are built in the calling
+  process first), the idle time after its last (the last points'
+  imbalance), and all the workers' wall time during the sweep not spent
+  computing a point, ``(workers x wall - sum of the points' own seconds) /
+  points``;
 * the start-up, paid once per worker: the cluster's start (processes
   spawned, packages imported) and how many points each worker process then
   ran (the workers stay warm: no start-up per point);
@@ -68,15 +73,40 @@ def _serial(args: argparse.Namespace) -> dict:
 
 
 def _sweep(args: argparse.Namespace) -> dict:
-    """The points on a fresh local cluster: its start-up, the sweep's wall time, each point's own time."""
+    """The points on a fresh local cluster: its start-up, the sweep's wall time, each point's own time,
+    and when each task ran on which worker (Dask's task stream, worker clocks: this machine's), from
+    the sweep's start."""
+    from distributed import get_task_stream
+
     from bem.sweeps import local_client, run_points
-    start = time.perf_counter()
+    start = time.time()
     with local_client(args.workers) as client:
-        started = time.perf_counter()
-        points = run_points(_build(args.subdivisions), {"beta": _betas(args.points)}, args.samples, client=client)
-        finished = time.perf_counter()
+        started = time.time()
+        with get_task_stream(client) as stream:
+            points = run_points(_build(args.subdivisions), {"beta": _betas(args.points)}, args.samples,
+                                client=client)
+        finished = time.time()
+    tasks = [{"worker": task["worker"], "start": part["start"] - started, "stop": part["stop"] - started}
+             for task in stream.data for part in task["startstops"] if part["action"] == "compute"]
     return {**_numbers([p.result for p in points]), "startup": started - start, "wall": finished - started,
-            "worker": [p.workers[0] for p in points]}
+            "worker": [p.workers[0] for p in points], "tasks": tasks}
+
+
+def _idle(tasks: list[dict], wall: float) -> tuple[float, float, float]:
+    """From the task stream: the workers' gaps between one point and their next (the scheduler's
+    hand-over, summed), the mean wait before a worker's first point (the swimmers built in the
+    calling process and sent), and the mean idle time after a worker's last point until the sweep
+    ends (the last points' imbalance)."""
+    by_worker = collections.defaultdict(list)
+    for task in tasks:
+        by_worker[task["worker"]].append((task["start"], task["stop"]))
+    gaps, leads, tails = 0.0, [], []
+    for intervals in by_worker.values():
+        intervals.sort()
+        gaps += sum(b[0] - a[1] for a, b in zip(intervals, intervals[1:]))
+        leads.append(intervals[0][0])
+        tails.append(wall - intervals[-1][1])
+    return gaps, float(np.mean(leads)), float(np.mean(tails))
 
 
 def _timed(args: argparse.Namespace, phase: str) -> tuple[float, dict]:
@@ -139,8 +169,13 @@ def main() -> None:
         print(f"round {i + 1}: one process, one point after another: {before:.1f} s before the sweep, "
               f"{after:.1f} s after, mean {serial_seconds:.1f} s; sweep on the local cluster {sweep_seconds:.1f} s "
               f"(start-up included): speed-up {speedups[-1]:.2f}x")
-        print(f"  scheduling overhead per point {overhead:.2f} s = {overhead / (compute / args.points):.1%} of a "
-              f"point's mean compute time {compute / args.points:.2f} s")
+        gaps, lead, tail = _idle(sweep["tasks"], sweep["wall"])
+        handover = gaps / max(args.points - len(collections.Counter(sweep["worker"])), 1)
+        print(f"  scheduling overhead per point (a worker's gap between one point and its next) "
+              f"{1e3 * handover:.0f} ms = {handover / (compute / args.points):.2%} of a point's mean compute "
+              f"time {compute / args.points:.2f} s; before a worker's first point {lead:.2f} s (the swimmers "
+              f"built here and sent), idle after its last {tail:.2f} s (the last points' imbalance); all "
+              f"idle worker time {overhead:.2f} s a point = {overhead / (compute / args.points):.1%}")
         print(f"  start-up {sweep['startup']:.1f} s, once per worker: {len(per_worker)} worker processes ran "
               f"{', '.join(str(n) for n in per_worker.values())} points")
         # a point's own seconds against the same point in the serial runs around it; each worker's first
