@@ -10,15 +10,15 @@ for the sweep the cluster's start-up all counted.  In one run it measures
 
 * the same points one after another in one process (``swim``, workers=1)
   before and again after each sweep (``bem.sweeps.run_points`` on a fresh
-  LocalCluster), and prints the speed-up over the mean of the two (this
+  LocalCluster, the swimmers built before it starts, as ``bem sweep`` builds
+  every point's swimmer before it starts the cluster), and prints the speed-up over the mean of the two (this
   machine's speed drifts over minutes: bracketing cancels a steady drift),
   for each of ``rounds`` sweeps and their median;
 * the scheduling overhead per point: from Dask's task stream, a worker's gap
   between the end of one point and the start of its next (the scheduler's
   hand-over), as a share of a point's mean compute time; beside it the wait
-  before each worker's first point (the swimmers are built in the calling
-  process first), the idle time after its last (the last points'
-  imbalance), and all the workers' wall time during the sweep not spent
+  before each worker's first point, the idle time after its last (the last
+  points' imbalance), and all the workers' wall time during the sweep not spent
   computing a point, ``(workers x wall - sum of the points' own seconds) /
   points``;
 * the start-up, paid once per worker: the cluster's start (processes
@@ -79,11 +79,13 @@ def _sweep(args: argparse.Namespace) -> dict:
     from distributed import get_task_stream
 
     from bem.sweeps import local_client, run_points
+    build = _build(args.subdivisions)
+    swimmers = {beta: build({"beta": beta}) for beta in _betas(args.points)}  # first, as `bem sweep` does
     start = time.time()
     with local_client(args.workers) as client:
         started = time.time()
         with get_task_stream(client) as stream:
-            points = run_points(_build(args.subdivisions), {"beta": _betas(args.points)}, args.samples,
+            points = run_points(lambda point: swimmers[point["beta"]], {"beta": list(swimmers)}, args.samples,
                                 client=client)
         finished = time.time()
     tasks = [{"worker": task["worker"], "start": part["start"] - started, "stop": part["stop"] - started}
@@ -94,8 +96,8 @@ def _sweep(args: argparse.Namespace) -> dict:
 
 def _idle(tasks: list[dict], wall: float) -> tuple[float, float, float]:
     """From the task stream: the workers' gaps between one point and their next (the scheduler's
-    hand-over, summed), the mean wait before a worker's first point (the swimmers built in the
-    calling process and sent), and the mean idle time after a worker's last point until the sweep
+    hand-over, summed), the mean wait before a worker's first point (the swimmers sent, and the
+    first point's arguments unpickled), and the mean idle time after a worker's last point until the sweep
     ends (the last points' imbalance)."""
     by_worker = collections.defaultdict(list)
     for task in tasks:
@@ -174,7 +176,7 @@ def main() -> None:
         print(f"  scheduling overhead per point (a worker's gap between one point and its next) "
               f"{1e3 * handover:.0f} ms = {handover / (compute / args.points):.2%} of a point's mean compute "
               f"time {compute / args.points:.2f} s; before a worker's first point {lead:.2f} s (the swimmers "
-              f"built here and sent), idle after its last {tail:.2f} s (the last points' imbalance); all "
+              f"sent), idle after its last {tail:.2f} s (the last points' imbalance); all "
               f"idle worker time {overhead:.2f} s a point = {overhead / (compute / args.points):.1%}")
         print(f"  start-up {sweep['startup']:.1f} s, once per worker: {len(per_worker)} worker processes ran "
               f"{', '.join(str(n) for n in per_worker.values())} points")
