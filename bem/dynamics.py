@@ -209,13 +209,15 @@ class MotionResult:
     change : float
         Estimated distance of the last period from the periodic state,
         relative to the velocity scale, of the body-fixed working point near
-        the body (the mean centroid).  With inertia and no gravity: the
-        period's own return of V, ``max|V(end) - V(start)|``, times
-        ``max(1, tau / T + tau max|U|)``, divided by ``1 - exp(-T / tau)``
-        (tau = ``relaxation_time``).  Otherwise: the last period-to-period
-        change of (net motion in the body frame at period start, V at period
-        start) divided by the same ``1 - exp(-T / tau)``, NaN after one period.
-        0 when the state is exactly periodic (Stokes limit without gravity).
+        the body (the mean centroid).  With inertia, no gravity and a fast
+        relaxation (``exp(-T / tau) <= STIFF_CONTRACTION``, tau =
+        ``relaxation_time``), from the second period on: the period's own
+        return of V, ``max|V(end) - V(start)|``, times ``max(1, tau / T + tau
+        max|U|)`` (U over the period's samples), divided by ``1 - exp(-T /
+        tau)``.  Otherwise: the last period-to-period change of (net motion in
+        the body frame at period start, V at period start) divided by the same
+        ``1 - exp(-T / tau)``.  NaN after one period; 0 when the state is
+        exactly periodic (Stokes limit without gravity).
     success : bool
         The periodic state was reached: ``change < tol``.
     message : str
@@ -748,6 +750,14 @@ stroke that nothing drives at the samples (thrust, weight and shape velocity zer
 had a scale of 1e-17 and the implicit integrator resolved the rounding noise, for hours."""
 
 
+STIFF_CONTRACTION = 1e-3
+"""Largest contraction ``exp(-T / tau)`` of the period map for which a finite-Re_p period without
+gravity is judged by its own return of V (:func:`_run_periods`): relaxation at least 6.9 times
+faster than the period, so that one period leaves a start error shrunk a thousandfold, whatever an
+inertia that varies over the period does to it on the way (at tau ~ T an inertia varying tenfold
+lets the error grow within the period: the own-return estimate then fell 1.7 times short)."""
+
+
 def _run_periods(model: _Model, step: Callable, state: np.ndarray, periods: int, tol: float,
                  relaxation_time: float, scale: float, re_p: float) -> MotionResult:
     """Integrate whole periods until the estimated distance to the periodic state is below ``tol``.
@@ -757,23 +767,25 @@ def _run_periods(model: _Model, step: Callable, state: np.ndarray, periods: int,
     the result is P's.
 
     The distance is estimated in units of ``scale``, with the contraction
-    ``c = exp(-T / relaxation_time)`` of the period map.  With inertia and no
-    gravity the ODE's velocity does not depend on position or orientation, so
-    the period map acts on V alone: a period that starts at V_n and ends at
-    V_n+1 starts ``|V_n+1 - V_n| / (1 - c)`` or less from the periodic V, and
-    its net motion is as close times ``max(1, tau / T + tau max|U|)`` (a start
-    error dV decaying as ``exp(-t / tau)`` moves P by ``tau dU`` and turns it
-    by ``tau dOmega``): the period is judged by itself, and a stiff run from
-    rest stops after its second period.  Otherwise (gravity turns V with the
-    orientation; the Stokes limit's orientation does not relax) the estimate is the
-    period-to-period change of (body-frame net motion, V at the start) over
-    ``1 - c``.
+    ``c = exp(-T / relaxation_time)`` of the period map.  With inertia, no
+    gravity and a stiff period (``c <= STIFF_CONTRACTION``), from the second
+    period on: the ODE's velocity does not depend on position or orientation,
+    so the period map acts on V alone, and a period that starts at V_n and
+    ends at V_n+1 starts about ``|V_n+1 - V_n| / (1 - c)`` from the periodic
+    V; its net motion is as close times ``max(1, tau / T + tau max|U|)`` (a
+    start error dV decaying as ``exp(-t / tau)`` moves W by ``tau dU`` and
+    turns it by ``tau dOmega``).  The period is judged by itself, and a stiff
+    run from rest stops after its second period.  Otherwise (gravity turns V
+    with the orientation; the Stokes limit's orientation does not relax; a
+    slow relaxation, where a time-varying inertia can let an error grow
+    within the period before it decays) the estimate is the period-to-period
+    change of (body-frame net motion, V at the start) over ``1 - c``.
     """
     samples = model.samples
     T = samples.period
     phases = np.append(samples.times, T)
     contraction = np.exp(-T / relaxation_time) if relaxation_time > 0 else 0.0
-    velocity_state = relaxation_time > 0 and not np.any(samples.gravity != 0)
+    stiff = 0 < contraction <= STIFF_CONTRACTION and not np.any(samples.gravity != 0)
     times, positions, orientations = [], [], []
     previous, change = None, np.nan
     for n in range(periods):
@@ -782,19 +794,17 @@ def _run_periods(model: _Model, step: Callable, state: np.ndarray, periods: int,
         times.append(n * T + phases[first:])
         positions.append(r[first:])
         orientations.append(Q[first:])
-        if velocity_state:
+        if stiff and n > 0:
             reach = max(1.0, relaxation_time / T + relaxation_time * np.abs(V[:, :3]).max())
             change = float(reach * np.abs(V[-1] - V[0]).max() / scale / (1 - contraction))
-            if change < tol:
-                break
-            continue
-        net, spin = _net_motion(r[0], Q[0], r[-1], Q[-1], T)
-        current = np.concatenate([Q[0].T @ net, Q[0].T @ spin, V[0]])
-        if previous is not None:
-            change = float(np.abs(current - previous).max() / scale / (1 - contraction))
-            if change < tol:
-                break
-        previous = current
+        else:
+            net, spin = _net_motion(r[0], Q[0], r[-1], Q[-1], T)
+            current = np.concatenate([Q[0].T @ net, Q[0].T @ spin, V[0]])
+            if previous is not None:
+                change = float(np.abs(current - previous).max() / scale / (1 - contraction))
+            previous = current
+        if change < tol:
+            break
     orientations = np.concatenate(orientations)
     positions = model.position_of_p(np.concatenate(positions), orientations)
     start = positions.shape[0] - samples.n_samples - 1
@@ -979,9 +989,9 @@ def finite_inertia(samples: PeriodSamples, re_p: float, periods: int = 200, tol:
     term) is stiff when the relaxation time ``~ m / eig(R)`` is small against
     T: implicit Radau, with R, F_d and the mass properties interpolated
     trigonometrically.  Integration stops once ``MotionResult.change < tol``
-    (the estimated distance from the periodic state: without gravity a
-    period is judged by its own return of V, so a stiff run from rest stops
-    after two periods) or after ``periods`` periods (``success`` then False,
+    (the estimated distance from the periodic state: without gravity and
+    with a relaxation much faster than the period, a period is judged by its
+    own return of V, so such a run from rest usually stops after two periods) or after ``periods`` periods (``success`` then False,
     with a :class:`bem.failures.NotConvergedWarning`).
 
     Parameters

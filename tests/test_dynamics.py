@@ -462,27 +462,52 @@ def test_first_order_slope_of_rotating_swimmer():
     assert differences[0] / differences[1] == pytest.approx(2.0, abs=0.2)
 
 
-@pytest.mark.parametrize("mass", [0.02, 2.0])
-def test_reported_distance_bounds_the_distance_to_the_periodic_state(mass):
+def _spinning_sphere_with_varying_inertia(K=8):
+    """A sphere free only to spin about z, driven by a constant torque, its Izz varying tenfold
+    over the period (``I0 (1 + 0.9 cos omega t)``), relaxation time about T: within a period
+    Omega = L / Izz can grow while the angular momentum L relaxes."""
+    t = T * np.arange(K) / K
+    kr = 8 * np.pi * MU * A**3
+    i0 = T * kr / 1.9
+    inertia = np.zeros((K, 3, 3))
+    inertia[:, 0, 0] = inertia[:, 1, 1] = i0
+    inertia[:, 2, 2] = i0 * (1 + 0.9 * np.cos(OMEGA * t))
+    thrust = np.zeros((K, 6))
+    thrust[:, 5] = 0.1 * kr
+    return PeriodSamples(T, np.repeat(sphere_resistance_about(np.zeros(3), A)[None], K, 0), thrust, 1.0,
+                         np.zeros((K, 3)), inertia, np.zeros((K, 3)), np.eye(6)[:, 5:], np.zeros(3))
+
+
+@pytest.mark.parametrize("case, tol, periods, more", [("stiff", 1e-8, 2, 2), ("slow", 1e-5, 5, 4),
+                                                      ("varying inertia", 1e-4, 4, 8)])
+def test_reported_distance_bounds_the_distance_to_the_periodic_state(case, tol, periods, more):
     """``MotionResult.change`` bounds how far the returned period is from the periodic state.
 
-    Reference: the same ODE integrated from rest for two periods more, its last period
-    (the distance then shrinks by exp(-2 T / tau) more: 1.4e-3 at the slower contraction).  Without gravity the run judges a period by
-    its own return of V: a stiff one (tau / T = 3e-3) stops after its second period, a slow one
-    (tau / T = 0.3) after five (measured: six with the earlier period-to-period test).  Floor: both
-    integrations' own error, measured 5e-11 of the velocity scale at Radau rtol 1e-10 (allowed 1e-9).
+    Reference: the same ODE integrated from rest for ``more`` periods more, its last period (the
+    distance shrinks by exp(-more T / tau) more: below 3.5e-4 in every case).  A stiff run (tau / T = 3e-3, no gravity) judges a
+    period by its own return of V and stops after its second period (three with the
+    period-to-period test); its error is then the integrations' own, measured 5e-11 of the
+    velocity scale at Radau rtol 1e-10 (allowed 1e-9).  The slower ones (tau / T = 0.3, and tau
+    about T with the inertia varying tenfold) keep the period-to-period test, at a tolerance loose
+    enough for the error to stand above that floor: there the own-return estimate fell 1.7 times
+    short of the true error of the varying-inertia run (8.98e-5 against 1.49e-4, stopping a
+    period early).
     """
     from bem.dynamics import _Model
-    s = generic_samples(np.random.default_rng(5), mass=mass, K=8)
-    run = finite_inertia(s, re_p=mass)
-    assert run.success and run.periods == (2 if mass < 0.1 else 5), run.message
-    n = run.periods + 2
+    s = {"stiff": lambda: generic_samples(np.random.default_rng(5), mass=0.02, K=8),
+         "slow": lambda: generic_samples(np.random.default_rng(5), mass=2.0, K=8),
+         "varying inertia": _spinning_sphere_with_varying_inertia}[case]()
+    run = finite_inertia(s, re_p=1.0, tol=tol)
+    assert run.success and run.periods == periods, run.message
+    n = run.periods + more
     reference = integrate(s, np.linspace(0, n * T, 8 * n + 1))
-    start = reference.orientations[-9]
+    start, end = reference.orientations[-9], reference.orientations[-1]
     net = start.T @ (reference.positions[-1] - reference.positions[-9]) / T
+    spin = start.T @ Rotation.from_matrix(end @ start.T).as_rotvec() / T
     scale = _Model(s).velocity_scale()
-    run_net = run.orientations[-9].T @ run.net_velocity
-    assert np.abs(run_net - net).max() / scale < run.change + 1e-9
+    run_start = run.orientations[-9]
+    run_net = np.concatenate([run_start.T @ run.net_velocity, run_start.T @ run.net_angular_velocity])
+    assert np.abs(run_net - np.concatenate([net, spin])).max() / scale < run.change + 1e-9
     assert np.abs(run.v - reference.v[-9:-1]).max() / scale < run.change + 1e-9
 
 
