@@ -785,7 +785,7 @@ def _run_periods(model: _Model, step: Callable, state: np.ndarray, periods: int,
     T = samples.period
     phases = np.append(samples.times, T)
     contraction = np.exp(-T / relaxation_time) if relaxation_time > 0 else 0.0
-    stiff = 0 < contraction <= STIFF_CONTRACTION and not np.any(samples.gravity != 0)
+    stiff = relaxation_time > 0 and contraction <= STIFF_CONTRACTION and not np.any(samples.gravity != 0)
     times, positions, orientations = [], [], []
     previous, change = None, np.nan
     for n in range(periods):
