@@ -478,15 +478,16 @@ def _spinning_sphere_with_varying_inertia(K=8):
                          np.zeros((K, 3)), inertia, np.zeros((K, 3)), np.eye(6)[:, 5:], np.zeros(3))
 
 
-@pytest.mark.parametrize("case, tol, periods, more", [("stiff", 1e-8, 2, 2), ("slow", 1e-5, 5, 4),
-                                                      ("varying inertia", 1e-4, 4, 8)])
+@pytest.mark.parametrize("case, tol, periods, more", [("stiff", 1e-8, 2, 2), ("stiffest", 1e-8, 2, 1),
+                                                      ("slow", 1e-5, 5, 4), ("varying inertia", 1e-4, 4, 8)])
 def test_reported_distance_bounds_the_distance_to_the_periodic_state(case, tol, periods, more):
     """``MotionResult.change`` bounds how far the returned period is from the periodic state.
 
     Reference: the same ODE integrated from rest for ``more`` periods more, its last period (the
     distance shrinks by exp(-more T / tau) more: below 3.5e-4 in every case).  A stiff run (tau / T = 3e-3, no gravity) judges a
     period by its own return of V and stops after its second period (three with the
-    period-to-period test); its error is then the integrations' own, measured 5e-11 of the
+    period-to-period test), as does the stiffest (tau / T = 5e-5, whose contraction exp(-T / tau)
+    underflows to 0, as the deforming sphere's does); its error is then the integrations' own, measured 5e-11 of the
     velocity scale at Radau rtol 1e-10 (allowed 1e-9).  The slower ones (tau / T = 0.3, and tau
     about T with the inertia varying tenfold) keep the period-to-period test, at a tolerance loose
     enough for the error to stand above that floor: there the own-return estimate fell 1.7 times
@@ -495,6 +496,7 @@ def test_reported_distance_bounds_the_distance_to_the_periodic_state(case, tol, 
     """
     from bem.dynamics import _Model
     s = {"stiff": lambda: generic_samples(np.random.default_rng(5), mass=0.02, K=8),
+         "stiffest": lambda: generic_samples(np.random.default_rng(5), mass=3e-4, K=8),
          "slow": lambda: generic_samples(np.random.default_rng(5), mass=2.0, K=8),
          "varying inertia": _spinning_sphere_with_varying_inertia}[case]()
     run = finite_inertia(s, re_p=1.0, tol=tol)
