@@ -213,11 +213,13 @@ class MotionResult:
         relaxation (``exp(-T / tau) <= STIFF_CONTRACTION``, tau =
         ``relaxation_time``), from the second period on: the period's own
         return of V, ``max|V(end) - V(start)|``, times ``max(1, tau / T + tau
-        max|U|)`` (U over the period's samples), divided by ``1 - exp(-T /
+        max|V|)`` (V over the period's samples), divided by ``1 - exp(-T /
         tau)``.  Otherwise: the last period-to-period change of (net motion in
         the body frame at period start, V at period start) divided by the same
         ``1 - exp(-T / tau)``.  NaN after one period; 0 when the state is
-        exactly periodic (Stokes limit without gravity).
+        exactly periodic (Stokes limit without gravity).  An estimate of the
+        distance of the exact solution: it does not see the integration's own
+        error, of order ``rtol`` of the velocity scale.
     success : bool
         The periodic state was reached: ``change < tol``.
     message : str
@@ -753,9 +755,13 @@ had a scale of 1e-17 and the implicit integrator resolved the rounding noise, fo
 STIFF_CONTRACTION = 1e-3
 """Largest contraction ``exp(-T / tau)`` of the period map for which a finite-Re_p period without
 gravity is judged by its own return of V (:func:`_run_periods`): relaxation at least 6.9 times
-faster than the period, so that one period leaves a start error shrunk a thousandfold, whatever an
-inertia that varies over the period does to it on the way (at tau ~ T an inertia varying tenfold
-lets the error grow within the period: the own-return estimate then fell 1.7 times short)."""
+faster than the period.  An error in a rotation rate, ``dOmega = dL / I``, grows within a period
+only where the inertia falls faster than ``I_max / tau`` (its angular momentum error dL decays at
+rate ``k / I``, k the rotational resistance, ``tau = I_max / k``): here faster than
+``6.9 I_max / T``, which an inertia varying by one harmonic cannot do (at most
+``pi I_max / T``, for a variation by the whole inertia).  At tau ~ T an inertia varying tenfold
+let the error grow so, and the own-return estimate fell 1.7 times short: those runs keep the
+period-to-period test."""
 
 
 def _run_periods(model: _Model, step: Callable, state: np.ndarray, periods: int, tol: float,
@@ -772,10 +778,12 @@ def _run_periods(model: _Model, step: Callable, state: np.ndarray, periods: int,
     period on: the ODE's velocity does not depend on position or orientation,
     so the period map acts on V alone, and a period that starts at V_n and
     ends at V_n+1 starts about ``|V_n+1 - V_n| / (1 - c)`` from the periodic
-    V; its net motion is as close times ``max(1, tau / T + tau max|U|)`` (a
+    V; its net motion is as close times ``max(1, tau / T + tau max|V|)`` (a
     start error dV decaying as ``exp(-t / tau)`` moves W by ``tau dU`` and
-    turns it by ``tau dOmega``).  The period is judged by itself, and a stiff
-    run from rest stops after its second period.  Otherwise (gravity turns V
+    turns it by ``tau dOmega``, which turns W's velocity and rotation by
+    ``tau dOmega |U|`` and ``tau dOmega |Omega|``).  The period is judged by
+    itself, one period earlier than by the period-to-period test: from rest,
+    a run with ``c`` below ``tol`` stops after its second period.  Otherwise (gravity turns V
     with the orientation; the Stokes limit's orientation does not relax; a
     slow relaxation, where a time-varying inertia can let an error grow
     within the period before it decays) the estimate is the period-to-period
@@ -795,7 +803,7 @@ def _run_periods(model: _Model, step: Callable, state: np.ndarray, periods: int,
         positions.append(r[first:])
         orientations.append(Q[first:])
         if stiff and n > 0:
-            reach = max(1.0, relaxation_time / T + relaxation_time * np.abs(V[:, :3]).max())
+            reach = max(1.0, relaxation_time / T + relaxation_time * np.abs(V).max())
             change = float(reach * np.abs(V[-1] - V[0]).max() / scale / (1 - contraction))
         else:
             net, spin = _net_motion(r[0], Q[0], r[-1], Q[-1], T)
@@ -843,6 +851,8 @@ def stokes_limit(samples: PeriodSamples, periods: int = 50, tol: float = 1e-9,
         Relative tolerance of the kinematics integration (DOP853).
     """
     _check_rtol(rtol)
+    if periods < 1:
+        raise ValueError(f"periods must be >= 1, got {periods}")
     model = _Model(samples)
     scale = model.velocity_scale()
     gravity = np.any(samples.gravity != 0)
@@ -989,9 +999,10 @@ def finite_inertia(samples: PeriodSamples, re_p: float, periods: int = 200, tol:
     term) is stiff when the relaxation time ``~ m / eig(R)`` is small against
     T: implicit Radau, with R, F_d and the mass properties interpolated
     trigonometrically.  Integration stops once ``MotionResult.change < tol``
-    (the estimated distance from the periodic state: without gravity and
+    (the estimated distance from the periodic state; without gravity and
     with a relaxation much faster than the period, a period is judged by its
-    own return of V, so such a run from rest usually stops after two periods) or after ``periods`` periods (``success`` then False,
+    own return of V, one period earlier: from rest such a run usually stops
+    after two) or after ``periods`` periods (``success`` then False,
     with a :class:`bem.failures.NotConvergedWarning`).
 
     Parameters

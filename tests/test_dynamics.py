@@ -462,13 +462,14 @@ def test_first_order_slope_of_rotating_swimmer():
     assert differences[0] / differences[1] == pytest.approx(2.0, abs=0.2)
 
 
-def _spinning_sphere_with_varying_inertia(K=8):
+def _spinning_sphere_with_varying_inertia(periods_per_tau=1.0, K=8):
     """A sphere free only to spin about z, driven by a constant torque, its Izz varying tenfold
-    over the period (``I0 (1 + 0.9 cos omega t)``), relaxation time about T: within a period
-    Omega = L / Izz can grow while the angular momentum L relaxes."""
+    over the period (``I0 (1 + 0.9 cos omega t)``), the largest relaxation time Izz_max / k
+    = T / ``periods_per_tau``: at tau ~ T, Omega = L / Izz can grow within a period while the
+    angular momentum L relaxes."""
     t = T * np.arange(K) / K
     kr = 8 * np.pi * MU * A**3
-    i0 = T * kr / 1.9
+    i0 = T / periods_per_tau * kr / 1.9
     inertia = np.zeros((K, 3, 3))
     inertia[:, 0, 0] = inertia[:, 1, 1] = i0
     inertia[:, 2, 2] = i0 * (1 + 0.9 * np.cos(OMEGA * t))
@@ -479,7 +480,8 @@ def _spinning_sphere_with_varying_inertia(K=8):
 
 
 @pytest.mark.parametrize("case, tol, periods, more", [("stiff", 1e-8, 2, 2), ("stiffest", 1e-8, 2, 1),
-                                                      ("slow", 1e-5, 5, 4), ("varying inertia", 1e-4, 4, 8)])
+                                                      ("slow", 1e-5, 5, 4), ("varying inertia", 1e-4, 4, 8),
+                                                      ("varying inertia, stiff", 1e-8, 2, 2)])
 def test_reported_distance_bounds_the_distance_to_the_periodic_state(case, tol, periods, more):
     """``MotionResult.change`` bounds how far the returned period is from the periodic state.
 
@@ -487,7 +489,8 @@ def test_reported_distance_bounds_the_distance_to_the_periodic_state(case, tol, 
     distance shrinks by exp(-more T / tau) more: below 3.5e-4 in every case).  A stiff run (tau / T = 3e-3, no gravity) judges a
     period by its own return of V and stops after its second period (three with the
     period-to-period test), as does the stiffest (tau / T = 5e-5, whose contraction exp(-T / tau)
-    underflows to 0, as the deforming sphere's does); its error is then the integrations' own, measured 5e-11 of the
+    underflows to 0, as the deforming sphere's does) and the tenfold varying inertia at
+    tau / T = 0.14 (just inside the fast relaxation); its error is then the integrations' own, measured 5e-11 of the
     velocity scale at Radau rtol 1e-10 (allowed 1e-9).  The slower ones (tau / T = 0.3, and tau
     about T with the inertia varying tenfold) keep the period-to-period test, at a tolerance loose
     enough for the error to stand above that floor: there the own-return estimate fell 1.7 times
@@ -498,7 +501,8 @@ def test_reported_distance_bounds_the_distance_to_the_periodic_state(case, tol, 
     s = {"stiff": lambda: generic_samples(np.random.default_rng(5), mass=0.02, K=8),
          "stiffest": lambda: generic_samples(np.random.default_rng(5), mass=3e-4, K=8),
          "slow": lambda: generic_samples(np.random.default_rng(5), mass=2.0, K=8),
-         "varying inertia": _spinning_sphere_with_varying_inertia}[case]()
+         "varying inertia": _spinning_sphere_with_varying_inertia,
+         "varying inertia, stiff": lambda: _spinning_sphere_with_varying_inertia(7.0)}[case]()
     run = finite_inertia(s, re_p=1.0, tol=tol)
     assert run.success and run.periods == periods, run.message
     n = run.periods + more
@@ -526,6 +530,8 @@ def test_bad_input_is_rejected_with_a_reason():
                       s.free, s.gravity)
     with pytest.raises(ValueError, match="gravity = 0"):
         first_order(s, re_p=1.0)
+    with pytest.raises(ValueError, match="periods must be >= 1"):
+        stokes_limit(s, periods=0)  # with gravity: it integrates period by period
     with pytest.raises(ValueError, match="outside the free directions"):
         rotator = PeriodSamples(T, s.resistance, s.thrust, s.mass, s.centroid, s.inertia,
                                 s.internal_momentum, np.eye(6)[:, 5:], s.gravity)
