@@ -760,8 +760,8 @@ only where the inertia falls faster than ``I_max / tau`` (its angular momentum e
 rate ``k / I``, k the rotational resistance, ``tau = I_max / k``): here faster than
 ``6.9 I_max / T``, which an inertia varying by one harmonic cannot do (at most
 ``pi I_max / T``, for a variation by the whole inertia).  At tau ~ T an inertia varying tenfold
-let the error grow so, and the own-return estimate fell 1.7 times short: those runs keep the
-period-to-period test."""
+let the error grow so, and the own-return estimate with a spread factor of U alone fell 1.7
+times short (``tests/test_dynamics.py``): those runs keep the period-to-period test."""
 
 
 def _run_periods(model: _Model, step: Callable, state: np.ndarray, periods: int, tol: float,

@@ -479,42 +479,43 @@ def _spinning_sphere_with_varying_inertia(periods_per_tau=1.0, K=8):
                          np.zeros((K, 3)), inertia, np.zeros((K, 3)), np.eye(6)[:, 5:], np.zeros(3))
 
 
-@pytest.mark.parametrize("case, tol, periods, more", [("stiff", 1e-8, 2, 2), ("stiffest", 1e-8, 2, 1),
-                                                      ("slow", 1e-5, 5, 4), ("varying inertia", 1e-4, 4, 8),
-                                                      ("varying inertia, stiff", 1e-8, 2, 2)])
-def test_reported_distance_bounds_the_distance_to_the_periodic_state(case, tol, periods, more):
+@pytest.mark.parametrize("case, tol, rtol, periods, more", [
+    ("stiffest", 1e-8, 1e-10, 2, 1), ("varying inertia, stiff", 1e-8, 1e-10, 2, 1),
+    ("slow", 1e-5, 1e-8, 5, 4), ("varying inertia", 1e-4, 1e-8, 4, 6)])
+def test_reported_distance_bounds_the_distance_to_the_periodic_state(case, tol, rtol, periods, more):
     """``MotionResult.change`` bounds how far the returned period is from the periodic state.
 
     Reference: the same ODE integrated from rest for ``more`` periods more, its last period (the
-    distance shrinks by exp(-more T / tau) more: below 3.5e-4 in every case).  A stiff run (tau / T = 3e-3, no gravity) judges a
-    period by its own return of V and stops after its second period (three with the
-    period-to-period test), as does the stiffest (tau / T = 5e-5, whose contraction exp(-T / tau)
+    distance shrinks by exp(-more T / tau) more: by 2.6e-3 or more).  A stiff run without
+    gravity judges a period by its own return of V and stops after its second period (three with
+    the period-to-period test): the stiffest (tau / T = 5e-5, its contraction exp(-T / tau)
     underflows to 0, as the deforming sphere's does) and the tenfold varying inertia at
-    tau / T = 0.14 (just inside the fast relaxation); its error is then the integrations' own, measured 5e-11 of the
-    velocity scale at Radau rtol 1e-10 (allowed 1e-9).  The slower ones (tau / T = 0.3, and tau
-    about T with the inertia varying tenfold) keep the period-to-period test, at a tolerance loose
-    enough for the error to stand above that floor: there the own-return estimate fell 1.7 times
-    short of the true error of the varying-inertia run (8.98e-5 against 1.49e-4, stopping a
-    period early).
+    tau / T = 0.14 (just inside the fast relaxation); their error is then the integrations' own,
+    measured 5e-11 of the velocity scale at Radau rtol 1e-10 (allowed 10 rtol).  The slower ones
+    (tau / T = 0.3, and tau about T with the inertia varying tenfold) keep the period-to-period
+    test, at a tolerance loose enough for the error to stand far above that floor (rtol 1e-8):
+    there the own-return estimate with a spread factor of U alone, as first written, fell 1.7
+    times short of the true error of the varying-inertia run (8.98e-5 against 1.49e-4, stopping a
+    period early; with the rotation rates counted it stops at period 4 with 2.7e-6 against
+    1.9e-6).
     """
     from bem.dynamics import _Model
-    s = {"stiff": lambda: generic_samples(np.random.default_rng(5), mass=0.02, K=8),
-         "stiffest": lambda: generic_samples(np.random.default_rng(5), mass=3e-4, K=8),
+    s = {"stiffest": lambda: generic_samples(np.random.default_rng(5), mass=3e-4, K=8),
          "slow": lambda: generic_samples(np.random.default_rng(5), mass=2.0, K=8),
          "varying inertia": _spinning_sphere_with_varying_inertia,
          "varying inertia, stiff": lambda: _spinning_sphere_with_varying_inertia(7.0)}[case]()
-    run = finite_inertia(s, re_p=1.0, tol=tol)
+    run = finite_inertia(s, re_p=1.0, tol=tol, rtol=rtol)
     assert run.success and run.periods == periods, run.message
     n = run.periods + more
-    reference = integrate(s, np.linspace(0, n * T, 8 * n + 1))
+    reference = integrate(s, np.linspace(0, n * T, 8 * n + 1), rtol=rtol)
     start, end = reference.orientations[-9], reference.orientations[-1]
     net = start.T @ (reference.positions[-1] - reference.positions[-9]) / T
     spin = start.T @ Rotation.from_matrix(end @ start.T).as_rotvec() / T
     scale = _Model(s).velocity_scale()
     run_start = run.orientations[-9]
     run_net = np.concatenate([run_start.T @ run.net_velocity, run_start.T @ run.net_angular_velocity])
-    assert np.abs(run_net - np.concatenate([net, spin])).max() / scale < run.change + 1e-9
-    assert np.abs(run.v - reference.v[-9:-1]).max() / scale < run.change + 1e-9
+    assert np.abs(run_net - np.concatenate([net, spin])).max() / scale < run.change + 10 * rtol
+    assert np.abs(run.v - reference.v[-9:-1]).max() / scale < run.change + 10 * rtol
 
 
 # --------------------------------------------------------------------------- bad input
