@@ -783,11 +783,12 @@ def _run_periods(model: _Model, step: Callable, state: np.ndarray, periods: int,
     turns it by ``tau dOmega``, which turns W's velocity and rotation by
     ``tau dOmega |U|`` and ``tau dOmega |Omega|``).  The period is judged by
     itself, one period earlier than by the period-to-period test: from rest,
-    a run with ``c`` below ``tol`` stops after its second period.  Otherwise (gravity turns V
-    with the orientation; the Stokes limit's orientation does not relax; a
-    slow relaxation, where a time-varying inertia can let an error grow
-    within the period before it decays) the estimate is the period-to-period
-    change of (body-frame net motion, V at the start) over ``1 - c``.
+    a run with ``c`` below ``tol`` stops after its second period.  Otherwise
+    (gravity turns V with the orientation; the Stokes limit's orientation
+    does not relax; a slow relaxation, where a time-varying inertia can let
+    an error grow within the period before it decays) the estimate is the
+    period-to-period change of (body-frame net motion, V at the start) over
+    ``1 - c``.
     """
     samples = model.samples
     T = samples.period
@@ -802,9 +803,10 @@ def _run_periods(model: _Model, step: Callable, state: np.ndarray, periods: int,
         times.append(n * T + phases[first:])
         positions.append(r[first:])
         orientations.append(Q[first:])
-        if stiff and n > 0:
-            reach = max(1.0, relaxation_time / T + relaxation_time * np.abs(V).max())
-            change = float(reach * np.abs(V[-1] - V[0]).max() / scale / (1 - contraction))
+        if stiff:  # the first period has no estimate (change stays NaN), as below
+            if n > 0:
+                reach = max(1.0, relaxation_time / T + relaxation_time * np.abs(V).max())
+                change = float(reach * np.abs(V[-1] - V[0]).max() / scale / (1 - contraction))
         else:
             net, spin = _net_motion(r[0], Q[0], r[-1], Q[-1], T)
             current = np.concatenate([Q[0].T @ net, Q[0].T @ spin, V[0]])

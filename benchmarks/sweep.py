@@ -11,8 +11,9 @@ for the sweep the cluster's start-up all counted.  In one run it measures
 * the same points one after another in one process (``swim``, workers=1)
   before and again after each sweep (``bem.sweeps.run_points`` on a fresh
   LocalCluster, the swimmers built before it starts, as ``bem sweep`` builds
-  every point's swimmer before it starts the cluster), and prints the speed-up over the mean of the two (this
-  machine's speed drifts over minutes: bracketing cancels a steady drift),
+  every point's swimmer before it starts the cluster), and prints the
+  speed-up over the mean of the two (this machine's speed drifts over
+  minutes: bracketing cancels a steady drift),
   for each of ``rounds`` sweeps and their median;
 * the scheduling overhead per point: from Dask's task stream, a worker's gap
   between the end of one point and the start of its next (the scheduler's
@@ -172,7 +173,7 @@ def main() -> None:
               f"{after:.1f} s after, mean {serial_seconds:.1f} s; sweep on the local cluster {sweep_seconds:.1f} s "
               f"(start-up included): speed-up {speedups[-1]:.2f}x")
         gaps, lead, tail = _idle(sweep["tasks"], sweep["wall"])
-        handover = gaps / max(args.points - len(collections.Counter(sweep["worker"])), 1)
+        handover = gaps / max(args.points - len(per_worker), 1)
         print(f"  scheduling overhead per point (a worker's gap between one point and its next) "
               f"{1e3 * handover:.0f} ms = {handover / (compute / args.points):.2%} of a point's mean compute "
               f"time {compute / args.points:.2f} s; before a worker's first point {lead:.2f} s (the swimmers "
