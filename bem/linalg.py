@@ -125,8 +125,23 @@ def _info(method: str, iterations: int, residual: float, condition: float, tol: 
     return SolveInfo(method, iterations, residual, condition, success, message)
 
 
+def product(matrix: np.ndarray, x: np.ndarray) -> np.ndarray:
+    """``matrix @ x`` for a dense (n, m) matrix and x (m,) or (m, c) with a few columns.
+
+    Computed as ``(x^T matrix^T)^T``: for a few columns OpenBLAS's kernel for
+    that orientation reads the matrix about twice as fast (3840 unknowns, six
+    columns, one thread: 15 against 29 ms, for either memory order of the
+    matrix; two threads: 10 against 23 ms), and an iterative solve is mostly
+    these products.  The same numbers to rounding (the sums are ordered
+    differently).
+    """
+    if x.ndim == 1:
+        return matrix @ x
+    return (np.ascontiguousarray(x.T) @ matrix.T).T
+
+
 def _residual(matrix: np.ndarray, x: np.ndarray, rhs: np.ndarray) -> tuple[np.ndarray, float]:
-    r = rhs - matrix @ x
+    r = rhs - product(matrix, x)
     rel = np.linalg.norm(r, axis=0) / np.maximum(np.linalg.norm(rhs, axis=0), np.finfo(float).tiny)
     return r, float(rel.max())
 
@@ -189,7 +204,7 @@ def _solve_gmres(matrix: np.ndarray, rhs: np.ndarray, tol: float,
                  max_iterations: int) -> tuple[np.ndarray, SolveInfo]:
     """GMRES left-preconditioned by the inverse 3x3 diagonal blocks of ``matrix``."""
     inv_blocks = _block_jacobi(matrix)
-    return gmres(lambda v: matrix @ v, lambda v: _precondition(inv_blocks, v), rhs, tol, max_iterations)
+    return gmres(lambda v: product(matrix, v), lambda v: _precondition(inv_blocks, v), rhs, tol, max_iterations)
 
 
 def gmres(apply: Callable[[np.ndarray], np.ndarray], precondition: Callable[[np.ndarray], np.ndarray],

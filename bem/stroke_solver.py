@@ -86,7 +86,7 @@ from bem import linalg
 from bem.batch import ShapeSolution, shape_key, shape_solution
 from bem.failures import NotConvergedWarning, ProblemTooLarge
 from bem.geometry import Surface, centroids
-from bem.low_rank import cross_block
+from bem.low_rank import LowRankBlock, cross_block
 from bem.operator import Discretisation, QuadratureOptions, assemble, discretise, placed
 from bem.swimmer import RigidPart
 from bem.towed import TowedSolution, deflation, local_origin, solved_near_origin, towed_solution
@@ -257,7 +257,7 @@ class _BlockSystem:
         for p, dofs in enumerate(self.dofs):
             rp = y[dofs].copy()
             for s in range(p):
-                rp -= self.cross[p, s] @ x[self.dofs[s]]
+                rp -= _product(self.cross[p, s], x[self.dofs[s]])
             x[dofs] = self._self_inverse(p, rp)
         return x
 
@@ -266,7 +266,7 @@ class _BlockSystem:
         out = np.zeros_like(x)
         for p, dofs in enumerate(self.dofs):
             for s in range(p + 1, len(self.dofs)):
-                out[dofs] += self.cross[p, s] @ x[self.dofs[s]]
+                out[dofs] += _product(self.cross[p, s], x[self.dofs[s]])
         return out
 
     def preconditioned(self, y: np.ndarray) -> np.ndarray:
@@ -283,6 +283,11 @@ class _BlockSystem:
         if self._last is not None and np.array_equal(self._last[0], y):
             return self._last[1], info
         return self.forward(y), info  # no product was of this y (GMRES made none: a zero right-hand side)
+
+
+def _product(block: np.ndarray | LowRankBlock, x: np.ndarray) -> np.ndarray:
+    """``block @ x`` for a cross block, dense (:func:`bem.linalg.product`) or low-rank."""
+    return linalg.product(block, x) if isinstance(block, np.ndarray) else block @ x
 
 
 def _gmres(*args, **kwargs) -> tuple[np.ndarray, linalg.SolveInfo]:
@@ -487,8 +492,9 @@ class PreconditionedShape:
                 begin = time.perf_counter()
                 matrix = assemble(disc, deflation=deflation(disc))
                 assembled = time.perf_counter()
-                x, info = _gmres(lambda v: matrix @ v, lambda v: linalg.solve_lu(factor.lu, factor.piv, v),
-                                 rhs, max_iterations=self.threshold)
+                x, info = _gmres(lambda v: linalg.product(matrix, v),
+                                 lambda v: linalg.solve_lu(factor.lu, factor.piv, v), rhs,
+                                 max_iterations=self.threshold)
                 if not info.success:
                     x, info = linalg.solve(matrix, rhs, method="lu")
                 return x, info, assembled - begin
