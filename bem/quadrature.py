@@ -136,7 +136,7 @@ def singular_rule(metric_factor: np.ndarray, point: tuple[float, float],
             z = z0[:, None] + xz[None, :] * width[:, None]  # (m, nz)
             on_edge = foot[:, None, :] + (d[:, None] * np.sinh(z))[..., None] * tau[:, None, :]
             pts = xu[None, :, None, None] * on_edge[:, None, :, :]  # (m, nu, nz, 2)
-            xi = np.einsum("mij,mabj->mabi", inv, pts) + p
+            xi = (pts.reshape(m, -1, 2) @ inv.transpose(0, 2, 1)).reshape(pts.shape) + p  # inv . pts per point
             scale = np.where(active, width * d ** 2 / det, 0.0)
             w = (wu[:, None] * wz[None, :])[None] * xu[None, :, None] * scale[:, None, None] \
                 * np.cosh(z)[:, None, :]
