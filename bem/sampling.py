@@ -40,8 +40,8 @@ from bem.mesh_checks import check_bodies_apart
 from bem.mass import MassProperties, mass_properties
 from bem.quadrature import gauss_triangle
 from bem.rotations import LEVI_CIVITA
-from bem.stroke_solver import (DEFORMING_PRECISION, PreconditionedShape, RecycledShape, RigidStroke, ensure_factor,
-                               factor_key)
+from bem.stroke_solver import (DEFORMING_PRECISION, PreconditionedShape, RecycledShape, RigidStroke, central_shape,
+                               ensure_factor, factor_key)
 from bem.swimmer import Configuration, RigidPart, Swimmer, shape_velocity
 
 VOLUME_WARNING = 1e-3
@@ -141,7 +141,8 @@ def sample_period(swimmer: Swimmer, samples: int = 32, workers: int | None = Non
         cluster's, runs them there).
     solver : "recycled" (:mod:`bem.stroke_solver`): when every part is
         rigid, each distinct part's self block is factored once and every
-        sample solved by GMRES; with a deforming part, the t = 0 shape is
+        sample solved by GMRES; with a deforming part, the shape in the
+        middle of the stroke (:func:`bem.stroke_solver.central_shape`) is
         factored and preconditions GMRES at the other shapes (a shape that
         needs more than :data:`bem.stroke_solver.DEFORMING_ITERATIONS` is
         factored itself).  "direct": every distinct shape is assembled and
@@ -179,7 +180,8 @@ def sample_period(swimmer: Swimmer, samples: int = 32, workers: int | None = Non
                                        stroke.blocks(swimmer.parts, float(times[first_of[k]])), folder)
                       for k in distinct}
         elif recycled:
-            anchor = configurations[0].surface
+            surfaces = [configurations[first_of[k]].surface for k in distinct]
+            anchor = surfaces[central_shape(surfaces)]
             factorizations = int(ensure_factor(anchor, folder, dtype=DEFORMING_PRECISION))
             key = factor_key(anchor, dtype=DEFORMING_PRECISION)
             shapes = {k: PreconditionedShape(configurations[first_of[k]].surface, key, folder)

@@ -453,6 +453,18 @@ class RecycledShape:
         return shape_solution(solve_sample(self.surface, list(self.blocks), self.folder, viscosity))
 
 
+def central_shape(surfaces: Sequence[Surface]) -> int:
+    """Index of the surface whose largest node distance to the others is least, each taken about its
+    mean node (a translation changes no block): the shape whose factorization preconditions a
+    deforming swimmer's others (:class:`PreconditionedShape`).  GMRES iterations grow with the
+    distance from the preconditioning shape (the deforming sphere, eps 0.1, 1280 elements: 3 at the
+    shape itself, 8 at the next sample, 15 at a quarter period), so the middle of the stroke
+    serves the farthest shape best.  All surfaces must have the same elements."""
+    nodes = np.array([s.nodes - local_origin(s) for s in surfaces])  # (S, n, 3)
+    farthest = [np.linalg.norm(nodes - nodes[i], axis=-1).max() for i in range(len(surfaces))]
+    return int(np.argmin(farthest))
+
+
 DEFORMING_PRECISION = np.float32
 """Precision of a deforming swimmer's preconditioner (:class:`PreconditionedShape`): it is a
 neighbouring shape's matrix, so single precision loses nothing, and its solves are faster

@@ -15,8 +15,8 @@ from bem.geometry import Surface, concatenate
 from bem.operator import assemble, assemble_block, discretise, placed
 from bem.rotations import about_axis
 from bem.sampling import sample_period
-from bem.stroke_solver import (RigidStroke, _BlockSystem, ensure_factor, load_factor, orthogonal_match,
-                               solve_sample)
+from bem.stroke_solver import (RigidStroke, _BlockSystem, central_shape, ensure_factor, load_factor,
+                               orthogonal_match, solve_sample)
 from bem.swimmer import RigidPart
 from bem.towed import deflation
 from validation import paper_swimmers
@@ -44,6 +44,15 @@ def test_orthogonal_match_finds_mirror_rotation_and_translation_and_rejects_othe
     # the same nodes turned inside out (orientation reversed) do not share the operator's deflation
     flipped = Surface(arm.nodes, arm.elements[:, [0, 2, 1, 5, 4, 3]], arm.body)
     assert orthogonal_match(arm, flipped) is None
+
+
+def test_central_shape_is_the_middle_of_the_stroke_wherever_each_shape_lies() -> None:
+    """Spheres of radius 1.0 .. 1.4 in a shuffled order, each elsewhere: the largest node distance
+    from radius r to the others is 0.2 + |r - 1.2|, least at r = 1.2."""
+    radii = [1.3, 1.0, 1.4, 1.2, 1.1]
+    spheres = [meshes.sphere(r, 1, center=(7.0 * i, -3.0 * i, 1.0)) for i, r in enumerate(radii)]
+    assert central_shape(spheres) == 3
+    assert central_shape(spheres[:3]) == 0  # 1.3 is 0.3 from 1.0 and 0.1 from 1.4
 
 
 def test_self_block_turns_with_the_part_and_cross_blocks_equal_the_whole_matrix() -> None:
