@@ -138,8 +138,11 @@ def local_client(workers: int | None = None) -> Iterator:
         written = {*dask.config.get("distributed.nanny.pre-spawn-environ"), "PYTHONHASHSEED", "__DASK_PARENT_PID"}
         saved = {name: os.environ.get(name) for name in written}
         try:
+            # no dashboard; the scheduler's own HTTP routes (health, metrics) on a free port, not on
+            # 8787, where another cluster's would make Dask warn "Port 8787 is already in use"
             cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, host="127.0.0.1",
-                                   dashboard_address=None, silence_logs=logging.ERROR)
+                                   dashboard_address=None, scheduler_kwargs={"dashboard_address": "127.0.0.1:0"},
+                                   silence_logs=logging.ERROR)
         finally:
             put_back_environment(saved)
     try:

@@ -137,6 +137,14 @@ def test_local_workers_are_single_threaded_and_leave_this_process_alone(monkeypa
                     "MALLOC_TRIM_THRESHOLD_": None}
 
 
+def test_a_second_local_cluster_starts_without_a_port_warning(client, recwarn) -> None:
+    """Each local cluster's scheduler serves its HTTP routes (no dashboard) on a free loopback port:
+    one started beside another (a second sweep) does not make Dask warn that 8787 is in use."""
+    with local_client(1):
+        pass
+    assert not [w for w in recwarn if "already in use" in str(w.message)]
+
+
 def _kernel_dispatchers() -> list:
     import sys
     kernels = sys.modules.get("bem.kernels")
