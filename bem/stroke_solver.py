@@ -162,7 +162,7 @@ class PartFactor:
     """The LU of a surface's deflated single-layer matrix (:mod:`bem.towed`).
 
     lu, piv : :func:`bem.linalg.factor_lu` of it (float64 for a rigid part's
-    self block, float32 for the preconditioner of a deforming swimmer);
+    self block, :data:`DEFORMING_PRECISION` for the preconditioner of a deforming swimmer);
     condition : its 1-norm estimate.
     """
 
@@ -465,10 +465,15 @@ def central_shape(surfaces: Sequence[Surface]) -> int:
     return int(np.argmin(farthest))
 
 
-DEFORMING_PRECISION = np.float32
-"""Precision of a deforming swimmer's preconditioner (:class:`PreconditionedShape`): it is a
-neighbouring shape's matrix, so single precision loses nothing, and its solves are faster
-(22 against 31 ms at 3840 unknowns and six right-hand sides, one thread)."""
+DEFORMING_PRECISION = np.float64
+"""Precision of a deforming swimmer's preconditioner (:class:`PreconditionedShape`).  Double: the
+deforming sphere (eps 0.1, 1280 elements) takes 1 to 8 iterations a shape with it against 3 to 13
+with a single-precision factor, whose rounding GMRES has to remove too, for a factorization twice
+as dear, made once (``python benchmarks/swim.py --cases deforming-sphere``, the two alternated:
+periods 6.9 and 6.3 s against 7.3 and 6.8 s).  Which one solves faster depends on the machine's
+BLAS: on this 2-core machine one thread solved six right-hand sides at 3840 unknowns in 15.6 ms
+with the float64 factors and 18.5 ms with float32 ones in one state, 31 against 22 ms in an
+earlier one."""
 
 DEFORMING_ITERATIONS = 40
 """Most GMRES iterations a deforming shape may take with a neighbour's factor as preconditioner
@@ -482,8 +487,8 @@ class PreconditionedShape:
     :func:`bem.batch.solve_shape`).
 
     The whole matrix is assembled (a deformation changes every block), and
-    solved by GMRES left-preconditioned with the single-precision LU of a
-    neighbouring sample's matrix (``key`` in ``folder``, same elements); if
+    solved by GMRES left-preconditioned with the LU (:data:`DEFORMING_PRECISION`) of another
+    sample's matrix (``key`` in ``folder``, same elements: :func:`central_shape`'s); if
     GMRES has not converged within ``threshold`` iterations, this shape's own
     matrix is factored (the direct solve, a new factorization, reported as
     method "lu").
