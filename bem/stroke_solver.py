@@ -454,15 +454,23 @@ class RecycledShape:
 
 
 def central_shape(surfaces: Sequence[Surface]) -> int:
-    """Index of the surface whose largest node distance to the others is least, each taken about its
-    mean node (a translation changes no block): the shape whose factorization preconditions a
-    deforming swimmer's others (:class:`PreconditionedShape`).  GMRES iterations grow with the
-    distance from the preconditioning shape (the deforming sphere, eps 0.1, 1280 elements: 3 at the
-    shape itself, 8 at the next sample, 15 at a quarter period), so the middle of the stroke
-    serves the farthest shape best.  All surfaces must have the same elements."""
+    """Index of the surface whose largest node distance to the others is least, each taken about the
+    mean of its element nodes (:func:`bem.towed.local_origin`: a translation changes no block): the
+    shape whose factorization preconditions a deforming swimmer's others (:class:`PreconditionedShape`).
+    GMRES iterations grow with the distance from the preconditioning shape, if slowly past the
+    first step (the deforming sphere, eps 0.1, 1280 elements, double-precision factor: 1 at the
+    shape itself, 6 at the next sample, 7 or 8 up to a quarter period away; 56 in all against 67
+    with the t = 0 shape's factor), so the middle of the stroke serves the farthest shape best.  Distances
+    within 1e-9 of the least count as equal and the first such surface is taken, so that swimmers
+    equal to rounding choose the same one.  ValueError if the surfaces' elements differ."""
+    if any(s.elements.shape != surfaces[0].elements.shape or np.any(s.elements != surfaces[0].elements)
+           for s in surfaces[1:]):
+        raise ValueError("a deforming swimmer's shapes must all have the same elements (node count and "
+                         "connectivity) to share a preconditioner")
     nodes = np.array([s.nodes - local_origin(s) for s in surfaces])  # (S, n, 3)
-    farthest = [np.linalg.norm(nodes - nodes[i], axis=-1).max() for i in range(len(surfaces))]
-    return int(np.argmin(farthest))
+    farthest = np.array([np.linalg.norm(nodes - nodes[i], axis=-1).max() for i in range(len(surfaces))])
+    size = max(float(np.abs(nodes).max()), np.finfo(float).tiny)
+    return int(np.flatnonzero(farthest <= farthest.min() + 1e-9 * size)[0])
 
 
 DEFORMING_PRECISION = np.float64
@@ -475,9 +483,25 @@ BLAS: on this 2-core machine one thread solved six right-hand sides at 3840 unkn
 with the float64 factors and 18.5 ms with float32 ones in one state, 31 against 22 ms in an
 earlier one."""
 
+def check_deforming_memory(n_elements: int, processes: int) -> None:
+    """Refuse a deforming swimmer's recycled solve that cannot fit in the available memory, before
+    any work: the preconditioning factor (:data:`DEFORMING_PRECISION`, memory-mapped, so the
+    processes share one copy) and, in each of ``processes`` solving shapes side by side, a shape's
+    float64 matrix and the single-precision copy of a shape factored itself.  Raises
+    :class:`bem.failures.ProblemTooLarge` with a one-line reason and the fix."""
+    n = 3 * n_elements
+    need = np.dtype(DEFORMING_PRECISION).itemsize * n * n + processes * 12 * n * n
+    have = linalg.available_memory()
+    if need > 0.9 * have:
+        raise ProblemTooLarge(
+            f"{n_elements} elements of a deforming swimmer need {need / 2**30:.1f} GiB for the recycled solve "
+            f"on {processes} process(es) side by side but {have / 2**30:.1f} GiB are available: use a coarser "
+            "mesh or fewer workers")
+
+
 DEFORMING_ITERATIONS = 40
-"""Most GMRES iterations a deforming shape may take with a neighbour's factor as preconditioner
-before it is factored itself (:class:`PreconditionedShape`)."""
+"""Most GMRES iterations a deforming shape may take with the central shape's factor as
+preconditioner (:func:`central_shape`) before it is factored itself (:class:`PreconditionedShape`)."""
 
 
 @dataclass(frozen=True)

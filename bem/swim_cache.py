@@ -58,7 +58,7 @@ from bem.stroke_solver import DEFORMING_ITERATIONS
 from bem.swimming import PERIODS, SOLVER, SwimResult
 from bem.swimmer import RigidPart, Swimmer
 
-SWIM_FORMAT = 2
+SWIM_FORMAT = 3
 """Version of the swim entries' key and layout; entries of other versions are never read."""
 
 _TYPES = {cls.__name__: cls for cls in (SwimResult, SampledSwimmer, SampleRecord, PeriodSamples,

@@ -15,8 +15,8 @@ from bem.geometry import Surface, concatenate
 from bem.operator import assemble, assemble_block, discretise, placed
 from bem.rotations import about_axis
 from bem.sampling import sample_period
-from bem.stroke_solver import (RigidStroke, _BlockSystem, central_shape, ensure_factor, load_factor,
-                               orthogonal_match, solve_sample)
+from bem.stroke_solver import (RigidStroke, _BlockSystem, central_shape, check_deforming_memory, ensure_factor,
+                               load_factor, orthogonal_match, solve_sample)
 from bem.swimmer import RigidPart
 from bem.towed import deflation
 from validation import paper_swimmers
@@ -53,6 +53,10 @@ def test_central_shape_is_the_middle_of_the_stroke_wherever_each_shape_lies() ->
     spheres = [meshes.sphere(r, 1, center=(7.0 * i, -3.0 * i, 1.0)) for i, r in enumerate(radii)]
     assert central_shape(spheres) == 3
     assert central_shape(spheres[:3]) == 0  # 1.3 is 0.3 from 1.0 and 0.1 from 1.4
+    assert central_shape([spheres[1], spheres[4], spheres[3]]) == 1  # 1.1: 0.1 from both
+    assert central_shape([spheres[1], spheres[3]]) == 0  # a tie: the first
+    with pytest.raises(ValueError, match="same elements"):
+        central_shape([spheres[0], meshes.sphere(1.0, 2)])
 
 
 def test_self_block_turns_with_the_part_and_cross_blocks_equal_the_whole_matrix() -> None:
@@ -136,7 +140,7 @@ def test_recycled_and_direct_give_the_same_resistance_and_thrust(name: str) -> N
     assert recycled.solver == "recycled"
     assert all(r.method == "gmres" for r in recycled.records if r.solved)
     rigid = name != "deforming-sphere"
-    # rigid: one factor per distinct part; deforming: the t = 0 shape preconditions the others
+    # rigid: one factor per distinct part; deforming: the central shape preconditions the others
     assert recycled.factorizations == (len(RigidStroke.of(swimmer.parts).references) if rigid else 1)
 
 
@@ -188,3 +192,16 @@ def test_a_stroke_too_large_for_memory_is_refused_before_any_work(monkeypatch) -
     monkeypatch.setattr(linalg, "available_memory", lambda: int(need / 0.9) - 1)
     with pytest.raises(failures.ProblemTooLarge, match="300 elements in 2 rigid parts need"):
         sample_period(swimmer, 4, workers=1)
+
+
+def test_a_deforming_stroke_too_large_for_memory_is_refused_before_any_work(monkeypatch, tmp_path) -> None:
+    from bem import failures, linalg
+    swimmer = paper_swimmers.deforming_sphere(**COARSE["deforming-sphere"]).swimmer
+    n = 3 * swimmer.configuration(0.0).surface.n_elements
+    need = 8 * n * n + 2 * 12 * n * n  # the shared float64 factor; two processes' matrix and float32 copy
+    monkeypatch.setattr(linalg, "available_memory", lambda: int(need / 0.9) - 1)
+    with pytest.raises(failures.ProblemTooLarge, match="elements of a deforming swimmer need .* on 2 process"):
+        sample_period(swimmer, 8, workers=2, cache_dir=tmp_path)
+    assert not list(tmp_path.iterdir())  # nothing factored, nothing stored
+    monkeypatch.setattr(linalg, "available_memory", lambda: int(need / 0.9) + 1)
+    check_deforming_memory(n // 3, 2)
