@@ -89,6 +89,7 @@ def test_local_cluster_equals_in_process_and_resumes_from_the_cache(client, refe
 
 def test_sweep_table_and_data_frame(client, reference, cache) -> None:
     pandas = pytest.importorskip("pandas")
+    sweep(build, GRID, SAMPLES, client=client, cache_dir=cache)  # fills the cache when run alone
     frame = sweep(build, GRID, SAMPLES, client=client, cache_dir=cache, frame=True)  # all from the cache
     assert isinstance(frame, pandas.DataFrame) and list(frame.columns[:3]) == ["beta", "Re_p", "period"]
     records = frame.to_dict("records")
