@@ -150,6 +150,13 @@ def compile_kernels() -> float | None:
     return time.perf_counter() - start if compiled else None
 
 
+def process_count(workers: int | None, shapes: int) -> int:
+    """How many processes :func:`solve_shapes` solves ``shapes`` shapes on: ``workers`` (default one
+    per core this process may use, :func:`free_cores`), at least 1 and at most one per shape."""
+    n = free_cores() if workers is None else max(1, int(workers))
+    return min(n, max(shapes, 1))
+
+
 def shape_solution(sol: TowedSolution) -> ShapeSolution:
     """What the swimmer keeps of a towed solution."""
     d = sol.diagnostics
@@ -204,8 +211,7 @@ def solve_shapes(surfaces: Mapping[str, Surface | ShapeTask], viscosity: float, 
                 warnings.warn(f"cache entry {path} is corrupt ({corrupt}): recomputing and replacing it",
                               stacklevel=2)
         todo[key] = surface
-    workers = free_cores() if workers is None else max(1, int(workers))
-    workers = min(workers, len(todo)) if todo else 1
+    workers = process_count(workers, len(todo))
     bar = None
     if progress and todo:
         from tqdm import tqdm

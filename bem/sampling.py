@@ -31,7 +31,7 @@ from pathlib import Path
 import numpy as np
 
 from bem.arguments import SOLVERS, one_of
-from bem.batch import free_cores, shape_key, solve_shapes
+from bem.batch import process_count, shape_key, solve_shapes
 from bem.dynamics import PeriodSamples, TrigSeries
 from bem.failures import ProblemTooLarge
 from bem.geometry import SurfaceSamples, sample as sample_surface
@@ -180,8 +180,7 @@ def sample_period(swimmer: Swimmer, samples: int = 32, workers: int | None = Non
                                        stroke.blocks(swimmer.parts, float(times[first_of[k]])), folder)
                       for k in distinct}
         elif recycled:
-            processes = 1 if executor is not None else min(free_cores() if workers is None else max(1, workers),
-                                                           len(distinct))
+            processes = 1 if executor is not None else process_count(workers, len(distinct))
             check_deforming_memory(configurations[0].surface.n_elements, processes)
             surfaces = [configurations[first_of[k]].surface for k in distinct]
             anchor = surfaces[central_shape(surfaces)]

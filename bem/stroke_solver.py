@@ -483,6 +483,7 @@ BLAS: on this 2-core machine one thread solved six right-hand sides at 3840 unkn
 with the float64 factors and 18.5 ms with float32 ones in one state, 31 against 22 ms in an
 earlier one."""
 
+
 def check_deforming_memory(n_elements: int, processes: int) -> None:
     """Refuse a deforming swimmer's recycled solve that cannot fit in the available memory, before
     any work: the preconditioning factor (:data:`DEFORMING_PRECISION`, memory-mapped, so the
