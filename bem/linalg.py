@@ -227,9 +227,11 @@ def gmres(apply: Callable[[np.ndarray], np.ndarray], precondition: Callable[[np.
     r_true = rhs.copy()
     rhs_norm = np.maximum(np.linalg.norm(rhs, axis=0), np.finfo(float).tiny)
     rel = float((np.linalg.norm(r_true, axis=0) / rhs_norm).max())
-    target = 0.1 * tol * np.linalg.norm(precondition(rhs), axis=0)
+    r = precondition(rhs)  # the first cycle's residual, x = 0
+    target = 0.1 * tol * np.linalg.norm(r, axis=0)
     while total < max_iterations and rel > tol:
-        r = precondition(r_true)
+        if total > 0:  # a restart: the residual of the x so far
+            r = precondition(r_true)
         beta = np.linalg.norm(r, axis=0)
         basis = np.zeros((restart + 1, n, c))
         hess = np.zeros((restart + 1, restart, c))

@@ -92,7 +92,8 @@ def discretise(surface: Surface, options: QuadratureOptions | None = None) -> Di
                           coll.copy(), radii, element_moments(surface))
 
 
-def placed(pieces: Sequence[tuple[Discretisation, np.ndarray, np.ndarray]], surface: Surface) -> Discretisation:
+def placed(pieces: Sequence[tuple[Discretisation, np.ndarray, np.ndarray]], surface: Surface,
+           singular: bool = True) -> Discretisation:
     """The discretisation of ``surface`` from those of its pieces moved rigidly, no rule recomputed.
 
     pieces : ``(disc, Q, s)`` in ``surface``'s element order: piece k's
@@ -112,28 +113,37 @@ def placed(pieces: Sequence[tuple[Discretisation, np.ndarray, np.ndarray]], surf
     element: :func:`bem.quadrature.singular_rule`) are padded to the largest
     with repeats of an element's own points at zero weight, as that rule pads
     its own unused panels.
+
+    singular : False leaves the singular rule out (no points): it serves only an
+    element's integral over itself, so the result still gives the blocks
+    between bodies (:func:`assemble_block`) and the fields off the surface,
+    while :func:`assemble` refuses it.  Moving that rule's points is most of
+    the cost (42 ms of a 2 x 1200-element configuration, measured with it).
     """
     options = pieces[0][0].options
     if any(d.options.fingerprint() != options.fingerprint() for d, _, _ in pieces):
         raise ValueError("the pieces were discretised with different quadrature options")
     if sum(d.surface.n_elements for d, _, _ in pieces) != surface.n_elements:
         raise ValueError("the pieces' elements are not the surface's")
-    q_singular = max(d.singular.weights.shape[1] for d, _, _ in pieces)
+    q_singular = max(d.singular.weights.shape[1] for d, _, _ in pieces) if singular else 0
 
     def moved(d: Discretisation, q: np.ndarray, s: np.ndarray) -> dict[str, np.ndarray]:
         q, s = np.asarray(q, dtype=float), np.asarray(s, dtype=float)
         turn = np.linalg.det(q) * q  # normals: the parametrisation's orientation flips under a mirror
         extra = q_singular - d.singular.weights.shape[1]
+        m = d.surface.n_elements
 
         def padded(a: np.ndarray) -> np.ndarray:  # repeats of the element's own rule points
             return np.concatenate([a, np.take(a, np.arange(extra), axis=1, mode="wrap")], axis=1)
 
+        rule = ({"singular_points": padded(d.singular.points @ q.T + s),
+                 "singular_weights": np.pad(d.singular.weights, ((0, 0), (0, extra))),
+                 "singular_normals": padded(d.singular.normals @ turn.T)} if singular else
+                {"singular_points": np.empty((m, 0, 3)), "singular_weights": np.empty((m, 0)),
+                 "singular_normals": np.empty((m, 0, 3))})
         return {"collocation": d.collocation @ q.T + s, "normals": d.normals @ turn.T,
                 "nodes": d.nodes @ q.T + s, "far_points": d.far.points @ q.T + s,
-                "far_weights": d.far.weights, "far_normals": d.far.normals @ turn.T,
-                "singular_points": padded(d.singular.points @ q.T + s),
-                "singular_weights": np.pad(d.singular.weights, ((0, 0), (0, extra))),
-                "singular_normals": padded(d.singular.normals @ turn.T),
+                "far_weights": d.far.weights, "far_normals": d.far.normals @ turn.T, **rule,
                 "centers": d.centers @ q.T + s, "radii": d.radii, "area": d.moments.area,
                 "first": d.moments.first @ q.T + d.moments.area[:, None] * s,
                 "normal": d.moments.normal @ turn.T}
@@ -158,6 +168,9 @@ def assemble(disc: Discretisation, deflation: tuple[np.ndarray, np.ndarray] | No
     the matrix itself in Fortran order: LAPACK takes it without a copy.
     """
     n = disc.surface.n_elements
+    if disc.singular.weights.shape[1] == 0 and n > 0:
+        raise ValueError("this discretisation has no singular rule (placed(..., singular=False)): it cannot give "
+                         "an element's integral over itself; discretise the surface, or place it with the rule")
     row, col = deflation if deflation is not None else (np.zeros((n, 3)), np.zeros((n, 3)))
     out_t = np.empty((3 * n, 3 * n))
     o = disc.options

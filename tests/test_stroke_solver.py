@@ -112,6 +112,17 @@ def test_placed_discretisation_is_that_of_the_moved_surface() -> None:
     reference = assemble(direct, deflation=deflation(direct))
     error = np.abs(assemble(placed_disc, deflation=deflation(placed_disc)) - reference).max()
     assert error < 1e-13 * np.abs(reference).max()
+    # without the singular rule (the recycled solver's): the same blocks between the two bodies,
+    # and no whole matrix (whose diagonal needs that rule)
+    bare = placed(pieces, moved, singular=False)
+    assert bare.singular.weights.shape[1] == 0
+    n = sphere.n_elements
+    for rows, cols in ((slice(0, n), slice(n, 2 * n)), (slice(n, 2 * n), slice(0, n))):
+        block = assemble_block(bare, rows, cols)
+        assert np.abs(block - reference[3 * rows.start:3 * rows.stop, 3 * cols.start:3 * cols.stop]).max() \
+            < 1e-13 * np.abs(reference).max()
+    with pytest.raises(ValueError, match="no singular rule"):
+        assemble(bare)
 
 
 def test_scallop_arms_share_one_factor_and_unequal_spheres_do_not() -> None:
