@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import hashlib
 from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -112,48 +112,65 @@ def placed(pieces: Sequence[tuple[Discretisation, np.ndarray, np.ndarray]], surf
     Pieces whose singular rules have different point counts (panels per
     element: :func:`bem.quadrature.singular_rule`) are padded to the largest
     with repeats of an element's own points at zero weight, as that rule pads
-    its own unused panels.
+    its own unused panels.  The result equals :func:`discretise` of
+    ``surface`` to rounding.
 
-    singular : False leaves the singular rule out (no points): it serves only an
-    element's integral over itself, so the result still gives the blocks
-    between bodies (:func:`assemble_block`) and the fields off the surface,
-    while :func:`assemble` refuses it.  Moving that rule's points is most of
-    the cost (42 ms of a 2 x 1200-element configuration, measured with it).
+    singular : False leaves the singular rule out (:func:`without_singular_rule`;
+    the pieces may lack it too): the result still gives the blocks between
+    bodies and the fields off the surface, while :func:`assemble` refuses it.
+    Moving that rule's points was most of placing two 1200-element parts
+    (of 42 ms a configuration with it).
     """
     options = pieces[0][0].options
     if any(d.options.fingerprint() != options.fingerprint() for d, _, _ in pieces):
         raise ValueError("the pieces were discretised with different quadrature options")
     if sum(d.surface.n_elements for d, _, _ in pieces) != surface.n_elements:
         raise ValueError("the pieces' elements are not the surface's")
-    q_singular = max(d.singular.weights.shape[1] for d, _, _ in pieces) if singular else 0
+    if singular and any(d.singular.weights.shape[1] == 0 for d, _, _ in pieces):
+        raise ValueError("a piece has no singular rule (without_singular_rule): place the pieces with "
+                         "singular=False, or discretise them whole")
+    q_singular = max(d.singular.weights.shape[1] for d, _, _ in pieces)
 
     def moved(d: Discretisation, q: np.ndarray, s: np.ndarray) -> dict[str, np.ndarray]:
         q, s = np.asarray(q, dtype=float), np.asarray(s, dtype=float)
         turn = np.linalg.det(q) * q  # normals: the parametrisation's orientation flips under a mirror
         extra = q_singular - d.singular.weights.shape[1]
-        m = d.surface.n_elements
 
         def padded(a: np.ndarray) -> np.ndarray:  # repeats of the element's own rule points
             return np.concatenate([a, np.take(a, np.arange(extra), axis=1, mode="wrap")], axis=1)
 
-        rule = ({"singular_points": padded(d.singular.points @ q.T + s),
-                 "singular_weights": np.pad(d.singular.weights, ((0, 0), (0, extra))),
-                 "singular_normals": padded(d.singular.normals @ turn.T)} if singular else
-                {"singular_points": np.empty((m, 0, 3)), "singular_weights": np.empty((m, 0)),
-                 "singular_normals": np.empty((m, 0, 3))})
-        return {"collocation": d.collocation @ q.T + s, "normals": d.normals @ turn.T,
-                "nodes": d.nodes @ q.T + s, "far_points": d.far.points @ q.T + s,
-                "far_weights": d.far.weights, "far_normals": d.far.normals @ turn.T, **rule,
-                "centers": d.centers @ q.T + s, "radii": d.radii, "area": d.moments.area,
-                "first": d.moments.first @ q.T + d.moments.area[:, None] * s,
-                "normal": d.moments.normal @ turn.T}
+        out = {"collocation": d.collocation @ q.T + s, "normals": d.normals @ turn.T,
+               "nodes": d.nodes @ q.T + s, "far_points": d.far.points @ q.T + s,
+               "far_weights": d.far.weights, "far_normals": d.far.normals @ turn.T,
+               "centers": d.centers @ q.T + s, "radii": d.radii, "area": d.moments.area,
+               "first": d.moments.first @ q.T + d.moments.area[:, None] * s,
+               "normal": d.moments.normal @ turn.T}
+        if singular:
+            out.update(singular_points=padded(d.singular.points @ q.T + s),
+                       singular_weights=np.pad(d.singular.weights, ((0, 0), (0, extra))),
+                       singular_normals=padded(d.singular.normals @ turn.T))
+        return out
 
     each = [moved(*piece) for piece in pieces]
     f = {name: np.ascontiguousarray(np.concatenate([m[name] for m in each], axis=0)) for name in each[0]}
+    rule = (SurfaceSamples(f["singular_points"], f["singular_weights"], f["singular_normals"]) if singular
+            else _no_rule(surface.n_elements))
     return Discretisation(surface, options, f["collocation"], f["normals"], f["nodes"],
-                          SurfaceSamples(f["far_points"], f["far_weights"], f["far_normals"]),
-                          SurfaceSamples(f["singular_points"], f["singular_weights"], f["singular_normals"]),
+                          SurfaceSamples(f["far_points"], f["far_weights"], f["far_normals"]), rule,
                           f["centers"], f["radii"], ElementMoments(f["area"], f["first"], f["normal"]))
+
+
+def _no_rule(m: int) -> SurfaceSamples:
+    """A rule with no points on each of m elements."""
+    return SurfaceSamples(np.empty((m, 0, 3)), np.empty((m, 0)), np.empty((m, 0, 3)))
+
+
+def without_singular_rule(disc: Discretisation) -> Discretisation:
+    """``disc`` without its singular rule (no points).  That rule serves only an element's integral
+    over itself: the result gives the blocks between bodies (:func:`assemble_block`) and the fields
+    off the surface as ``disc`` does, while :func:`assemble` refuses it.  It is most of a
+    discretisation's memory (22 of 23 MB at 1280 elements)."""
+    return replace(disc, singular=_no_rule(disc.surface.n_elements))
 
 
 def assemble(disc: Discretisation, deflation: tuple[np.ndarray, np.ndarray] | None = None) -> np.ndarray:
@@ -189,6 +206,10 @@ def assemble_block(disc: Discretisation, targets: slice, sources: slice) -> np.n
     element, no deflation term).  Shape (3 len(targets), 3 len(sources)),
     equal to the same rows and columns of the whole matrix.
     """
+    body = disc.surface.body
+    if np.intersect1d(body[targets], body[sources]).size:
+        raise ValueError("the targets and sources of a block share a body: its self and deflation terms are "
+                         "only in the whole matrix (assemble)")
     n_t = targets.stop - targets.start
     n_s = sources.stop - sources.start
     out_t = np.empty((3 * n_s, 3 * n_t))

@@ -87,7 +87,8 @@ from bem.batch import ShapeSolution, shape_key, shape_solution
 from bem.failures import NotConvergedWarning, ProblemTooLarge
 from bem.geometry import Surface, centroids
 from bem.low_rank import LowRankBlock, cross_block
-from bem.operator import Discretisation, QuadratureOptions, assemble, discretise, placed
+from bem.operator import (Discretisation, QuadratureOptions, assemble, discretise, placed,
+                          without_singular_rule)
 from bem.swimmer import RigidPart
 from bem.towed import TowedSolution, deflation, local_origin, solved_near_origin, towed_solution
 
@@ -355,15 +356,18 @@ _DISCRETISED_LOCK = threading.Lock()  # a threaded executor may solve samples si
 
 DISCRETISED_KEPT = 8
 """Part discretisations kept per process: a swimmer's parts, and those of the last few swimmers of
-a sweep (24 MB each at 1280 elements, mostly the singular rule's samples)."""
+a sweep (without their singular rule, :func:`bem.operator.without_singular_rule`: 0.8 MB each
+at 1280 elements)."""
 
 
 def _discretised(surface: Surface, quadrature: QuadratureOptions | None) -> tuple[Discretisation, np.ndarray]:
     """The discretisation of ``surface`` moved by ``-c``, and ``c`` (its mean node,
     :func:`bem.towed.local_origin`: the digits of a part far from its frame's origin are kept),
     kept per process for the samples that follow.  A rigid part's discretisation at every sample is
-    this one, moved (:func:`bem.operator.placed`): the singular rule alone was 16 % of a two-sphere
-    sample.  Keyed by the exact nodes, elements, bodies and settings."""
+    this one, moved (:func:`bem.operator.placed`): computing the singular rule alone was 16 % of a
+    two-sphere sample.  Kept without that rule, which no block between parts and no field off the
+    surface uses (:func:`bem.operator.without_singular_rule`).  Keyed by the exact nodes, elements,
+    bodies and settings."""
     h = hashlib.sha1((quadrature or QuadratureOptions()).fingerprint().encode())
     for a in (surface.nodes, surface.elements, surface.body):
         h.update(np.ascontiguousarray(a).tobytes())
@@ -373,7 +377,7 @@ def _discretised(surface: Surface, quadrature: QuadratureOptions | None) -> tupl
             _DISCRETISED.move_to_end(key)
             return _DISCRETISED[key]
     center = local_origin(surface)
-    found = (discretise(surface.translated(-center), quadrature), center)
+    found = (without_singular_rule(discretise(surface.translated(-center), quadrature)), center)
     with _DISCRETISED_LOCK:
         _DISCRETISED[key] = found
         while len(_DISCRETISED) > DISCRETISED_KEPT:

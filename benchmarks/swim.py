@@ -4,7 +4,7 @@ For each case the script times one LAPACK float64 LU (``scipy.linalg.lu_factor``
 of the whole deflated 3N x 3N matrix of the swimmer's shape at t = 0, then
 one period of :func:`bem.swimming.swim` (32 samples, default workers and solver,
 no cache), then the LU again, and prints the ratio of the period to the mean
-of the two LUs: a figure that carries over between machines and loads far
+of the LUs either side of it: a figure that carries over between machines and loads far
 better than seconds.  Bracketing the period cancels a steady drift of the
 machine's speed (on the 2-core machine this was written on, one LU of the
 scallop took 2.55 s in one run and 3.82 s in the next, a minute apart).  The
@@ -75,21 +75,21 @@ def main() -> None:
     for name in args.cases:
         builtin = CASES[name]()
         elements = builtin.swimmer.configuration(0.0).surface.n_elements
-        before = (lu_seconds(builtin), _load())
-        solvers = ("recycled", "direct") if args.direct else ("recycled",)
-        periods = [(solver, *period_seconds(builtin, args.samples, args.workers, solver), _load())
-                   for solver in solvers]
-        after = (lu_seconds(builtin), _load())
-        lu = 0.5 * (before[0] + after[0])
+        before = lu_seconds(builtin)
         print(f"{name}, {elements} elements: one float64 LU of the {3 * elements}-unknown matrix "
-              f"{before[0]:.2f} s before the period ({before[1]}), {after[0]:.2f} s after ({after[1]}), "
-              f"mean {lu:.2f} s", flush=True)
-        for solver, seconds, result, load in periods:
+              f"{before:.2f} s ({_load()})", flush=True)
+        for solver in ("recycled", "direct") if args.direct else ("recycled",):
+            seconds, result = period_seconds(builtin, args.samples, args.workers, solver)
+            load = _load()
+            after = lu_seconds(builtin)  # each period between two LUs
+            lu = 0.5 * (before + after)
             summary = result.sampled.solver_summary
             print(f"  {solver}: one period ({args.samples} samples, {result.sampled.distinct_shapes} distinct "
-                  f"shapes) {seconds:.1f} s = {seconds / lu:.2f} LU ({load}); "
-                  f"{summary['factorizations']} factorization(s), iterations {summary['iterations']}, "
-                  f"worst residual {summary['worst_residual']:.1e}", flush=True)
+                  f"shapes) {seconds:.1f} s ({load}), then an LU {after:.2f} s ({_load()}): "
+                  f"{seconds / lu:.2f} LU (their mean {lu:.2f} s); {summary['factorizations']} "
+                  f"factorization(s), iterations {summary['iterations']}, worst residual "
+                  f"{summary['worst_residual']:.1e}", flush=True)
+            before = after
     if args.large:
         builtin = paper_swimmers.scallop(theta0=np.radians(30.0), lam=40.0, elements_per_arm=4800)
         elements = builtin.swimmer.configuration(0.0).surface.n_elements

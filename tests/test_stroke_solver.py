@@ -12,7 +12,7 @@ import pytest
 
 import meshes
 from bem.geometry import Surface, concatenate
-from bem.operator import assemble, assemble_block, discretise, placed
+from bem.operator import assemble, assemble_block, discretise, placed, without_singular_rule
 from bem.rotations import about_axis
 from bem.sampling import sample_period
 from bem.stroke_solver import (RigidStroke, _BlockSystem, central_shape, check_deforming_memory, ensure_factor,
@@ -123,6 +123,16 @@ def test_placed_discretisation_is_that_of_the_moved_surface() -> None:
             < 1e-13 * np.abs(reference).max()
     with pytest.raises(ValueError, match="no singular rule"):
         assemble(bare)
+    # pieces kept without their rule (the recycled solver's cache) place only without it
+    stripped = [(without_singular_rule(d), q, s) for d, q, s in pieces]
+    again = placed(stripped, moved, singular=False)
+    assert np.array_equal(assemble_block(again, slice(0, n), slice(n, 2 * n)),
+                          assemble_block(bare, slice(0, n), slice(n, 2 * n)))
+    with pytest.raises(ValueError, match="a piece has no singular rule"):
+        placed(stripped, moved)
+    # a block within one body would lack its self and deflation terms: refused
+    with pytest.raises(ValueError, match="share a body"):
+        assemble_block(direct, slice(0, n), slice(n - 1, 2 * n))
 
 
 def test_scallop_arms_share_one_factor_and_unequal_spheres_do_not() -> None:
