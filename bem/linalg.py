@@ -221,6 +221,8 @@ def gmres(apply: Callable[[np.ndarray], np.ndarray], precondition: Callable[[np.
     at every restart.  Written by hand because scipy's GMRES takes one
     right-hand side at a time.
     """
+    if restart < 1 or max_iterations < 0:
+        raise ValueError(f"GMRES needs restart >= 1 and max_iterations >= 0, got {restart} and {max_iterations}")
     n, c = rhs.shape
     x = np.zeros((n, c))
     total = 0

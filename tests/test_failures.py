@@ -36,6 +36,12 @@ def test_gmres_at_its_iteration_limit_warns_and_reports_failure() -> None:
     assert not info.success and info.residual > 1e-12 and "GMRES" in info.message
     _, info = linalg.solve(matrix, rhs, method="gmres", tol=1e-10)
     assert info.success and info.residual <= 1e-10
+    # no iteration at all is a zero solution that says so; a restart length of 0 would never end
+    with pytest.warns(NotConvergedWarning, match="after 0 iteration"):
+        x, info = linalg.solve(matrix, rhs, method="gmres", max_iterations=0)
+    assert not info.success and not np.any(x)
+    with pytest.raises(ValueError, match="restart >= 1"):
+        linalg.gmres(lambda v: matrix @ v, lambda v: v, rhs, restart=0)
 
 
 def test_finite_inertia_short_of_the_periodic_state_warns() -> None:
