@@ -319,15 +319,28 @@ def body_volumes(surface: Surface) -> BodyVolume:
     a polynomial because ``n dS = x_s x x_t ds dt``); the degree-8 rule makes
     both exact to round-off.
     """
+    samples, offset = body_samples(surface)
+    volume, centroid = frame_volumes(samples, surface.body, surface.n_bodies)
+    return BodyVolume(volume, offset + centroid)
+
+
+def body_samples(surface: Surface) -> tuple[SurfaceSamples, np.ndarray]:
+    """The degree-8 rule's samples (:func:`sample`) of each body about its own node mean
+    (:func:`body_frames`), and the (K, 3) node means: what the moments of :func:`body_volumes`
+    and :func:`bem.mass.mass_properties` integrate."""
     local, offset = body_frames(surface)
-    smp = sample(local, gauss_triangle(8))
-    nds = smp.normals * smp.weights[..., None]
-    k = surface.n_bodies
-    vol_e = np.einsum("mqd,mqd->m", smp.points, nds) / 3.0
-    mom_e = 0.5 * np.einsum("mq,mqd->md", np.einsum("mqd,mqd->mq", smp.points, smp.points), nds)
-    volume = np.bincount(surface.body, vol_e, minlength=k)
-    moment = np.stack([np.bincount(surface.body, mom_e[:, d], minlength=k) for d in range(3)], axis=1)
-    return BodyVolume(volume, offset + moment / volume[:, None])
+    return sample(local, gauss_triangle(8)), offset
+
+
+def frame_volumes(samples: SurfaceSamples, body: np.ndarray, n_bodies: int) -> tuple[np.ndarray, np.ndarray]:
+    """(K,) volume and (K, 3) volume centroid of each body from :func:`body_samples` (the centroid
+    about the body's node mean)."""
+    nds = samples.normals * samples.weights[..., None]
+    vol_e = np.einsum("mqd,mqd->m", samples.points, nds) / 3.0
+    mom_e = 0.5 * np.einsum("mq,mqd->md", np.einsum("mqd,mqd->mq", samples.points, samples.points), nds)
+    volume = np.bincount(body, vol_e, minlength=n_bodies)
+    moment = np.stack([np.bincount(body, mom_e[:, d], minlength=n_bodies) for d in range(3)], axis=1)
+    return volume, moment / volume[:, None]
 
 
 def outward_volumes(surface: Surface) -> BodyVolume:

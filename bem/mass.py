@@ -17,8 +17,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from bem.geometry import Surface, body_frames, body_volumes, sample
-from bem.quadrature import gauss_triangle
+from bem.geometry import Surface, body_samples, frame_volumes
 
 
 @dataclass(frozen=True)
@@ -44,20 +43,21 @@ class MassProperties:
 
 
 def mass_properties(surface: Surface, density: float = 1.0) -> MassProperties:
-    """Volume and centroid per body from :func:`bem.geometry.body_volumes`, second moments here.
+    """Volume and centroid per body as :func:`bem.geometry.body_volumes` gives them, second moments
+    here, all from one sampling (:func:`bem.geometry.body_samples`).
 
     Each body's moments are integrated about its own node mean
     (:func:`bem.geometry.body_frames`) and moved to the centroids by the
     parallel-axis theorem, so nothing depends on where the bodies sit.
     """
-    local, offset = body_frames(surface)
-    bodies = body_volumes(local)
-    vol, arm = bodies.volume, bodies.centroid  # arm: centroid from the body's node mean
-    smp = sample(local, gauss_triangle(8))
+    smp, offset = body_samples(surface)
+    vol, arm = frame_volumes(smp, surface.body, surface.n_bodies)  # arm: centroid from the body's node mean
     x = smp.points
     xn = np.einsum("mqd,mqd->mq", x, smp.normals) * smp.weights  # (x . n) dS
     second = np.zeros((surface.n_bodies, 3, 3))
-    np.add.at(second, surface.body, np.einsum("mq,mqi,mqj->mij", xn, x, x) / 5.0)
+    for k in range(surface.n_bodies):  # a (3, P) (P, 3) product per body
+        points = x[surface.body == k].reshape(-1, 3)
+        second[k] = (points * xn[surface.body == k].reshape(-1, 1)).T @ points / 5.0
     body_second = density * (second - vol[:, None, None] * np.einsum("ki,kj->kij", arm, arm))
     body_centroid = offset + arm
     total = float(vol.sum())

@@ -126,7 +126,7 @@ def shape_velocity(configuration: Configuration, s: np.ndarray, t: np.ndarray) -
     """(m, q, 3) shape velocity (no slip) at the parametric points ``(s, t)`` (q,) of every element:
     the node velocities interpolated by the 6-node shape functions, the surface's own map."""
     weights = shape_functions(np.asarray(s, float), np.asarray(t, float))  # (q, 6)
-    return np.einsum("qk,mkd->mqd", weights, configuration.node_velocity[configuration.surface.elements])
+    return np.matmul(weights, configuration.node_velocity[configuration.surface.elements])  # (m, q, 3)
 
 
 @dataclass(frozen=True)
