@@ -47,6 +47,18 @@ iterations for the two spheres (2 x 320 elements), 18 against 11 for the
 scallop (2 x 300 elements, lambda 10), while a Gauss-Seidel step costs the
 same products.
 
+Mirror pairs.  Two parts, one body each, that are each other's image under
+an orthogonal involution element by element (the scallop's arms at every
+sample) decouple exactly into the pair's sum and difference
+(:class:`_MirrorPair`): one cross block is assembled instead of two, only
+body 0's six motions are solved (body 1's are their mirror), and an
+iteration is one solve with the shared factor and one product with the cross
+block for both halves, against two of each for Gauss-Seidel.  It takes more
+iterations (10 to 13 against 7 to 9 at 2 x 1200 elements) for fewer memory
+reads in all; the conditions are checked on the configuration, its
+right-hand sides and a few block columns, and any other pair takes the
+Gauss-Seidel path.
+
 A deforming part changes every block, but little from one sample to the
 next: its swimmer's shapes are assembled whole and solved by GMRES
 preconditioned with one sample's factorization (:class:`PreconditionedShape`).
@@ -76,7 +88,7 @@ import threading
 import time
 import warnings
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -87,7 +99,7 @@ from bem.batch import ShapeSolution, shape_key, shape_solution
 from bem.failures import NotConvergedWarning, ProblemTooLarge
 from bem.geometry import Surface, centroids
 from bem.low_rank import LowRankBlock, cross_block
-from bem.operator import (Discretisation, QuadratureOptions, assemble, discretise, placed,
+from bem.operator import (Discretisation, QuadratureOptions, assemble, assemble_block, discretise, placed,
                           without_singular_rule)
 from bem.swimmer import RigidPart
 from bem.towed import TowedSolution, deflation, local_origin, solved_near_origin, towed_solution
@@ -287,6 +299,134 @@ class _BlockSystem:
         return self.forward(y), info  # no product was of this y (GMRES made none: a zero right-hand side)
 
 
+MIRROR_CHECKS = 3
+"""Block columns of a mirror pair's upper cross block compared with the mirrored lower one
+(:class:`_MirrorPair`) before only the lower one is assembled."""
+
+
+@dataclass(frozen=True)
+class _MirrorPair:
+    """Two parts, one body each, that are each other's image under an orthogonal involution
+    ``x -> S (x - p) + p`` element by element (the scallop's arms, in every configuration of its
+    stroke), solved in the pair's symmetric and antisymmetric parts.
+
+    With ``S~ = I (x) S``, the blocks obey ``A_11 = S~ A_00 S~`` and ``C_01 = S~ C_10 S~``
+    (the rotation identity of the module doc), so in ``(x_0, z_1 = S~ x_1)`` the system is
+    ``[[A_00, B], [B, A_00]]`` with ``B = S~ C_10``: its sum ``s = x_0 + z_1`` and difference
+    ``d = x_0 - z_1`` solve ``(A_00 +- B) (s, d) = b_0 +- S~ b_1``, each by GMRES on
+    ``(I +- B A_00^-1) w = b_0 +- S~ b_1``, ``(s, d) = A_00^-1 w``, both side by side in one
+    GMRES: an iteration is one solve with the part's factor and one product with ``C_10`` for
+    both.  Body 1's unit motions are body 0's mirrored, ``T = diag(S, det(S) S)``, so only body
+    0's six columns are solved and body 1's follow as ``x' = P x T`` with ``P`` the swap of the
+    parts and ``S~`` (checked on the right-hand sides, not assumed).  Against the forward block
+    Gauss-Seidel of :class:`_BlockSystem` (2 x 1200 scallop arms, lambda 20, one thread): 10
+    iterations of one solve and one product on 12 columns instead of 7 of two solves and two
+    products on 12, 0.41 to 0.52 s against 0.74 to 0.77 s a sample, the answers the same to
+    1e-10.  The residual reported is that of each of the original columns, from GMRES's last
+    product (the factor is exact to rounding, so ``A_00 A_00^-1 w = w``).
+    """
+
+    s: np.ndarray
+    rotation: np.ndarray  # Q_0 of part 0 (A_00 = (I (x) Q_0) A_ref (I (x) Q_0)^T)
+    rows: tuple[slice, slice]
+    columns: tuple[slice, slice]
+
+    @classmethod
+    def of(cls, blocks: Sequence[RigidBlock], disc: Discretisation, rhs: np.ndarray) -> "_MirrorPair | None":
+        """The pair of ``blocks`` if they are mirror images as the class needs, else None."""
+        if len(blocks) != 2 or blocks[0].key != blocks[1].key:
+            return None
+        r0, r1 = blocks[0].rows, blocks[1].rows
+        if r1.stop - r1.start != r0.stop - r0.start:
+            return None
+        body = disc.surface.body
+        k0, k1 = int(body[r0.start]), int(body[r1.start])
+        if np.any(body[r0] != k0) or np.any(body[r1] != k1) or rhs.shape[1] != 6 * disc.surface.n_bodies:
+            return None
+        s = blocks[1].rotation @ blocks[0].rotation.T
+        if np.abs(s @ s - np.eye(3)).max() > 1e-12:
+            return None
+        c0, c1 = disc.collocation[r0], disc.collocation[r1]  # each element's corners may be relabelled
+        p = 0.5 * (c0.mean(axis=0) + c1.mean(axis=0))
+        size = max(float(np.abs(c0 - p).max()), np.finfo(float).tiny)
+        if max(np.abs((c0 - p) @ s.T + p - c1).max(), np.abs((c1 - p) @ s.T + p - c0).max()) > MATCH_TOLERANCE * size:
+            return None
+        pair = cls(s, blocks[0].rotation, (r0, r1), (slice(6 * k0, 6 * k0 + 6), slice(6 * k1, 6 * k1 + 6)))
+        b = rhs[:, pair.columns[0]]
+        mirrored = pair._swap(b) @ pair._motions()
+        if np.abs(mirrored - rhs[:, pair.columns[1]]).max() > 1e-12 * max(np.abs(rhs).max(), 1.0):
+            return None
+        # C_01 = S~ C_10 S~ rests on the rules being the same on an element whatever its corners'
+        # order: checked on a few block columns, C_01 (. , j) = S~ C_10 (. , j) S
+        for j in np.linspace(0, r0.stop - r0.start - 1, MIRROR_CHECKS).round().astype(int):
+            upper = assemble_block(disc, r0, slice(r1.start + j, r1.start + j + 1))
+            lower = assemble_block(disc, r1, slice(r0.start + j, r0.start + j + 1))
+            if np.abs(upper - pair._mirror(lower @ s)).max() > 1e-12 * np.abs(upper).max():
+                return None
+        return pair
+
+    def _mirror(self, v: np.ndarray) -> np.ndarray:
+        """``S~ v`` for v (3m, c)."""
+        return _turn(self.s, v)
+
+    def _swap(self, v: np.ndarray) -> np.ndarray:
+        """``P v``: part 0's rows of v mirrored into part 1's, and part 1's into part 0's."""
+        d0, d1 = (slice(3 * r.start, 3 * r.stop) for r in self.rows)
+        out = np.empty_like(v)
+        out[d0], out[d1] = self._mirror(v[d1]), self._mirror(v[d0])
+        return out
+
+    def _motions(self) -> np.ndarray:
+        """T = diag(S, det(S) S): body 0's unit motions mirrored are body 1's (T is its own inverse)."""
+        t = np.zeros((6, 6))
+        t[:3, :3] = self.s
+        t[3:, 3:] = np.linalg.det(self.s) * self.s
+        return t
+
+    def solve(self, factor: PartFactor, lower: np.ndarray | LowRankBlock, rhs: np.ndarray,
+              tol: float) -> tuple[np.ndarray, linalg.SolveInfo]:
+        """``A^-1 rhs`` with ``lower`` = ``C_10``; the residual reported is
+        ``max_k ||rhs_k - A x_k|| / ||rhs_k||`` over all of rhs's columns."""
+        d0, d1 = (slice(3 * r.start, 3 * r.stop) for r in self.rows)
+        q = self.rotation
+        b = rhs[:, self.columns[0]]
+        b0, b1 = b[d0], self._mirror(b[d1])
+        sides = np.concatenate([b0 + b1, b0 - b1], axis=1)  # (3m, 12): sum, difference
+        sign = np.repeat([1.0, -1.0], b.shape[1])
+        last: dict[str, np.ndarray] = {}
+
+        def inverse(w: np.ndarray) -> np.ndarray:  # A_00^-1
+            return _turn(q, linalg.solve_lu(factor.lu, factor.piv, _turn(q.T, w)))
+
+        def apply(w: np.ndarray) -> np.ndarray:
+            y = inverse(w)
+            out = w + sign * self._mirror(_product(lower, y))
+            last.update(w=w.copy(), y=y, out=out)
+            return out
+
+        w, info = _gmres(apply, lambda v: v, sides, tol)
+        if "w" in last and np.array_equal(last["w"], w):
+            y, residual = last["y"], sides - last["out"]
+        else:  # no product was of this w (a zero right-hand side)
+            y, residual = inverse(w), sides - apply(w)
+        c = b.shape[1]
+        x = np.zeros_like(rhs)
+        x[d0, self.columns[0]] = 0.5 * (y[:, :c] + y[:, c:])
+        x[d1, self.columns[0]] = self._mirror(0.5 * (y[:, :c] - y[:, c:]))
+        r = np.zeros_like(b)
+        r[d0], r[d1] = 0.5 * (residual[:, :c] + residual[:, c:]), self._mirror(0.5 * (residual[:, :c] - residual[:, c:]))
+        t = self._motions()
+        x[:, self.columns[1]] = self._swap(x[:, self.columns[0]]) @ t
+        r_all = np.concatenate([r, self._swap(r) @ t], axis=1)
+        b_all = np.concatenate([b, rhs[:, self.columns[1]]], axis=1)
+        rel = float((np.linalg.norm(r_all, axis=0) / np.maximum(np.linalg.norm(b_all, axis=0),
+                                                                   np.finfo(float).tiny)).max())
+        success = rel <= tol
+        message = (f"GMRES on the mirror pair's sum and difference: relative residual {rel:.1e} after "
+                   f"{info.iterations} iteration(s)" + ("" if success else f", above the tolerance {tol:.0e}"))
+        return x, replace(info, residual=rel, success=success, message=message)
+
+
 def _product(block: np.ndarray | LowRankBlock, x: np.ndarray) -> np.ndarray:
     """``block @ x`` for a cross block, dense (:func:`bem.linalg.product`) or low-rank."""
     return linalg.product(block, x) if isinstance(block, np.ndarray) else block @ x
@@ -336,10 +476,16 @@ def solve_sample(surface: Surface, blocks: list[RigidBlock], folder: str | Path,
 
         def recycled(rhs: np.ndarray) -> tuple[np.ndarray, linalg.SolveInfo, float]:
             begin = time.perf_counter()
-            cross = {(p, s): cross_block(disc, bp.rows, bs.rows)
-                     for p, bp in enumerate(blocks) for s, bs in enumerate(blocks) if p != s}
-            assembled = time.perf_counter()
-            x, info = _BlockSystem(blocks, factors, cross).solve(rhs, tol)
+            pair = _MirrorPair.of(blocks, disc, rhs)
+            if pair is not None:  # one cross block, half the columns, one factor solve an iteration
+                lower = cross_block(disc, blocks[1].rows, blocks[0].rows)
+                assembled = time.perf_counter()
+                x, info = pair.solve(factors[0], lower, rhs, tol)
+            else:
+                cross = {(p, s): cross_block(disc, bp.rows, bs.rows)
+                         for p, bp in enumerate(blocks) for s, bs in enumerate(blocks) if p != s}
+                assembled = time.perf_counter()
+                x, info = _BlockSystem(blocks, factors, cross).solve(rhs, tol)
             if not info.success:
                 warnings.warn(info.message, NotConvergedWarning, stacklevel=4)
             return x, info, assembled - begin

@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 import meshes
-from bem.geometry import Surface, concatenate
+from bem.geometry import Surface, concatenate, outward_volumes
 from bem.operator import assemble, assemble_block, discretise, placed, without_singular_rule
 from bem.rotations import about_axis
 from bem.sampling import sample_period
@@ -189,6 +189,48 @@ def test_reported_residual_is_that_of_the_whole_matrix(tmp_path) -> None:
         solve_sample(swimmer.configuration(0.3).surface.translated([3.0, 0.0, 0.0]), list(blocks), tmp_path, 1.0)
     # the two differ by the factors' rounding (~1e-16 times the condition number, ~1e3)
     assert abs(true - info.residual) < 1e-12
+
+
+def test_the_scallop_s_mirrored_arms_are_solved_as_sum_and_difference(tmp_path) -> None:
+    """The scallop's arms are each other's mirror image in every configuration: solved as the
+    pair's sum and difference from one cross block and body 0's six motions, the answer is the
+    block Gauss-Seidel one and the residual reported is each original column's against the whole
+    matrix.  A pair that is not mirrored (one arm moved) takes the general path."""
+    from bem.stroke_solver import _MirrorPair
+    from bem.towed import rigid_velocities
+    swimmer = paper_swimmers.scallop(**COARSE["scallop"]).swimmer
+    stroke = RigidStroke.of(swimmer.parts)
+    for reference in stroke.references:
+        ensure_factor(reference, tmp_path)
+    blocks = stroke.blocks(swimmer.parts, 0.3)
+    surface = swimmer.configuration(0.3).surface
+    disc = discretise(surface)
+    whole = assemble(disc, deflation=deflation(disc))
+    vols = outward_volumes(surface)
+    rhs = np.zeros((surface.n_elements, 3, 12))
+    for k in range(2):
+        on = surface.body == k
+        rhs[on, :, 6 * k:6 * k + 6] = rigid_velocities(disc.collocation[on], vols.centroid[k])
+    rhs = rhs.reshape(whole.shape[0], 12)
+    pair = _MirrorPair.of(blocks, disc, rhs)
+    assert pair is not None and np.allclose(pair.s, MIRROR, atol=1e-12)
+    factor = load_factor(str(tmp_path), blocks[0].key)
+    x, info = pair.solve(factor, assemble_block(disc, blocks[1].rows, blocks[0].rows), rhs, 1e-10)
+    true = (np.linalg.norm(rhs - whole @ x, axis=0) / np.linalg.norm(rhs, axis=0)).max()
+    assert info.success and true <= 1e-10 and abs(true - info.residual) < 1e-12
+    assert "mirror pair" in info.message
+    cross = {(p, s): assemble_block(disc, a.rows, b.rows) for p, a in enumerate(blocks)
+             for s, b in enumerate(blocks) if p != s}
+    general, _ = _BlockSystem(list(blocks), [factor, factor], cross).solve(rhs, 1e-10)
+    assert np.abs(x - general).max() < 1e-8 * np.abs(general).max()
+    # the second arm 0.05 a off its mirror position: not a mirror pair
+    moved = Surface(surface.nodes.copy(), surface.elements, surface.body)
+    arm = np.unique(surface.elements[blocks[1].rows])
+    moved.nodes[arm] += [0.0, 0.05, 0.0]
+    moved_disc = discretise(moved)
+    assert _MirrorPair.of(blocks, moved_disc, rhs) is None
+    # right-hand sides that are not body 0's mirrored for body 1: not either
+    assert _MirrorPair.of(blocks, disc, np.random.default_rng(2).normal(size=rhs.shape)) is None
 
 
 def test_factors_are_cached_once_for_every_viscosity_and_opening_angle(tmp_path) -> None:
