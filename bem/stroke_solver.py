@@ -323,7 +323,9 @@ class _MirrorPair:
     iterations of one solve and one product on 12 columns instead of 7 of two solves and two
     products on 12, 0.41 to 0.52 s against 0.74 to 0.77 s a sample, the answers the same to
     1e-10.  The residual reported is that of each of the original columns, from GMRES's last
-    product (the factor is exact to rounding, so ``A_00 A_00^-1 w = w``).
+    product (the factor is exact to rounding, so ``A_00 A_00^-1 w = w``); the inner tolerance is
+    tightened where T mixes body 0's columns into one of body 1's (a mirror plane not along the
+    axes), so that every original column meets ``tol``.
     """
 
     s: np.ndarray
@@ -341,7 +343,8 @@ class _MirrorPair:
             return None
         body = disc.surface.body
         k0, k1 = int(body[r0.start]), int(body[r1.start])
-        if np.any(body[r0] != k0) or np.any(body[r1] != k1) or rhs.shape[1] != 6 * disc.surface.n_bodies:
+        if (k0 == k1 or np.any(body[r0] != k0) or np.any(body[r1] != k1)
+                or rhs.shape[1] != 6 * disc.surface.n_bodies):
             return None
         s = blocks[1].rotation @ blocks[0].rotation.T
         if np.abs(s @ s - np.eye(3)).max() > 1e-12:
@@ -404,7 +407,13 @@ class _MirrorPair:
             last.update(w=w.copy(), y=y, out=out)
             return out
 
-        w, info = _gmres(apply, lambda v: v, sides, tol)
+        # body 1's column k is body 0's residuals mixed by T's column k: tight enough for all of them
+        t = self._motions()
+        norms = np.linalg.norm(b, axis=0)
+        mixed = np.abs(t).T @ norms
+        inner = tol * min(1.0, float(np.min(np.linalg.norm(rhs[:, self.columns[1]], axis=0)
+                                            / np.maximum(mixed, np.finfo(float).tiny))))
+        w, info = _gmres(apply, lambda v: v, sides, inner)
         if "w" in last and np.array_equal(last["w"], w):
             y, residual = last["y"], sides - last["out"]
         else:  # no product was of this w (a zero right-hand side)
@@ -415,7 +424,6 @@ class _MirrorPair:
         x[d1, self.columns[0]] = self._mirror(0.5 * (y[:, :c] - y[:, c:]))
         r = np.zeros_like(b)
         r[d0], r[d1] = 0.5 * (residual[:, :c] + residual[:, c:]), self._mirror(0.5 * (residual[:, :c] - residual[:, c:]))
-        t = self._motions()
         x[:, self.columns[1]] = self._swap(x[:, self.columns[0]]) @ t
         r_all = np.concatenate([r, self._swap(r) @ t], axis=1)
         b_all = np.concatenate([b, rhs[:, self.columns[1]]], axis=1)

@@ -233,6 +233,33 @@ def test_the_scallop_s_mirrored_arms_are_solved_as_sum_and_difference(tmp_path) 
     assert _MirrorPair.of(blocks, disc, np.random.default_rng(2).normal(size=rhs.shape)) is None
 
 
+@pytest.mark.parametrize("turn", ["mirror skewed", "rotation by pi"])
+def test_a_mirror_pair_in_any_orientation_gives_the_direct_answer(turn, tmp_path) -> None:
+    """Two 150-element scallop arms whose involution is a mirror in a plane off the axes (T mixes
+    the motions) or a rotation by pi (det S = +1): the pair's path against the direct solve."""
+    from bem.towed import solve_towed
+    arm = meshes.scallop_arm(1.0, 6.0, meshes.scallop_gap(0.4, 1.0, 1.0), 150)
+    if turn == "mirror skewed":
+        other, lab = meshes.mirrored_x(arm), about_axis(2, 0.7) @ about_axis(0, 0.4)
+        poses = (lab @ about_axis(1, -0.5), lab @ about_axis(1, 0.5))
+    else:  # arm 1 is arm 0 turned by pi about z
+        other = Surface(arm.nodes, arm.elements, arm.body)
+        poses = (about_axis(1, -0.5), about_axis(2, np.pi) @ about_axis(1, -0.5))
+    parts = (RigidPart(arm, lambda t, q=poses[0]: (q, np.zeros(3))),
+             RigidPart(other, lambda t, q=poses[1]: (q, np.zeros(3))))
+    stroke = RigidStroke.of(parts)
+    for reference in stroke.references:
+        ensure_factor(reference, tmp_path)
+    assert len(stroke.references) == 1
+    blocks = stroke.blocks(parts, 0.0)
+    surface = concatenate([Surface(p.nodes(0.0), p.elements, p.surface.body) for p in parts])
+    solution = solve_sample(surface, list(blocks), tmp_path, 1.0)
+    assert "mirror pair" in solution.diagnostics.message and solution.diagnostics.success
+    direct = solve_towed(surface)
+    grand = direct.grand_resistance
+    assert np.abs(solution.grand_resistance - grand).max() < 1e-10 * np.abs(grand).max()
+
+
 def test_factors_are_cached_once_for_every_viscosity_and_opening_angle(tmp_path) -> None:
     """A theta0 sweep at a fixed gap, at two viscosities, factors the arm once."""
     made = []
