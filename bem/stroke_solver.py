@@ -101,6 +101,7 @@ from bem.geometry import Surface, centroids
 from bem.low_rank import LowRankBlock, cross_block
 from bem.operator import (Discretisation, QuadratureOptions, assemble, assemble_block, discretise, placed,
                           without_singular_rule)
+from bem.quadrature import TriangleRule
 from bem.swimmer import RigidPart
 from bem.towed import TowedSolution, deflation, local_origin, solved_near_origin, towed_solution
 
@@ -125,15 +126,18 @@ def _node_permutations() -> list[np.ndarray]:
 _PERMUTATIONS = _node_permutations()
 
 
-def orthogonal_match(reference: Surface, other: Surface) -> np.ndarray | None:
+def orthogonal_match(reference: Surface, other: Surface,
+                     quadrature: QuadratureOptions | None = None) -> np.ndarray | None:
     """Orthogonal Q with ``other = Q (reference - c_ref) + c_other`` element by element, or None.
 
     Element e of ``other`` must be the image of element e of ``reference``
-    (any relabelling of its corners); ``c`` are the mean element nodes.
-    Q comes from the orthogonal Procrustes problem (SVD) for each corner
-    relabelling, and is accepted when every node matches to
-    :data:`MATCH_TOLERANCE` times the part's size and the outward normals
-    at the collocation points map onto each other (``n_other = Q n_ref``).
+    (a relabelling of its corners that the quadrature's leaf rule does not
+    see, :func:`_rule_invariant`: the rules then sample the same points of
+    each element, and the matrices are equal to rounding); ``c`` are the
+    mean element nodes.  Q comes from the orthogonal Procrustes problem
+    (SVD) for each corner relabelling, and is accepted when every node
+    matches to :data:`MATCH_TOLERANCE` times the part's size and the outward
+    normals at the collocation points map onto each other (``n_other = Q n_ref``).
     """
     if reference.elements.shape != other.elements.shape or np.any(reference.body != other.body):
         return None
@@ -145,7 +149,10 @@ def orthogonal_match(reference: Surface, other: Surface) -> np.ndarray | None:
     if abs(np.linalg.norm(oth, axis=-1).max() - size) > MATCH_TOLERANCE * size:
         return None
     target = oth.reshape(-1, 3)
+    leaf = (quadrature or QuadratureOptions()).leaf
     for perm in _PERMUTATIONS:
+        if not _rule_invariant(leaf, perm[:3]):
+            continue
         source = ref[:, perm].reshape(-1, 3)
         u, _, vt = np.linalg.svd(target.T @ source)
         q = u @ vt
@@ -156,6 +163,21 @@ def orthogonal_match(reference: Surface, other: Surface) -> np.ndarray | None:
         if np.abs(n_ref @ q.T - n_oth).max() < 1e-6:
             return q
     return None
+
+
+def _rule_invariant(rule: TriangleRule, corners: np.ndarray) -> bool:
+    """Whether ``rule`` has the same points and weights after an element's corners are relabelled
+    (new corner i is old corner ``corners[i]``), to 1e-12.  The default leaf rule (Radon's 7
+    points) is fully symmetric; a collapsed Gauss rule is not, and a part relabelled so would get
+    another part's factor wrong at the rule's error (6.6e-9 in R, measured with
+    ``gauss_triangle(5)``).  The singular rule and the adaptive subdivision do not depend on the
+    corners' order."""
+    lam = np.stack([1.0 - rule.s - rule.t, rule.s, rule.t], axis=1)
+    mu = np.empty_like(lam)
+    mu[:, corners] = lam
+    scale = max(float(np.abs(rule.w).max()), np.finfo(float).tiny)
+    gap = np.abs(mu[:, None, :] - lam[None, :, :]).max(axis=2) + np.abs(rule.w[:, None] - rule.w[None, :]) / scale
+    return bool(np.all(gap.min(axis=1) < 1e-12))
 
 
 def factor_key(surface: Surface, quadrature: QuadratureOptions | None = None, dtype: type = np.float64) -> str:
@@ -561,7 +583,7 @@ class RigidStroke:
         owner, maps = [], []
         for part in parts:
             for i, ref in enumerate(references):
-                q = orthogonal_match(ref, part.surface)
+                q = orthogonal_match(ref, part.surface, quadrature)
                 if q is not None:
                     owner.append(i)
                     maps.append(q)

@@ -44,6 +44,15 @@ def test_orthogonal_match_finds_mirror_rotation_and_translation_and_rejects_othe
     # the same nodes turned inside out (orientation reversed) do not share the operator's deflation
     flipped = Surface(arm.nodes, arm.elements[:, [0, 2, 1, 5, 4, 3]], arm.body)
     assert orthogonal_match(arm, flipped) is None
+    # a mirror image whose elements list their corners from another one: the same factor under the
+    # symmetric default leaf rule, not under a collapsed Gauss rule, which samples other points of
+    # a relabelled element (the shared factor was 6.6e-9 off in R)
+    from bem.operator import QuadratureOptions
+    from bem.quadrature import gauss_triangle
+    relabelled = Surface(arm.nodes * [-1.0, 1.0, 1.0], arm.elements[:, [1, 0, 2, 3, 5, 4]], arm.body)
+    assert np.allclose(orthogonal_match(arm, relabelled), MIRROR, atol=1e-12)
+    assert orthogonal_match(arm, relabelled, QuadratureOptions(leaf=gauss_triangle(5))) is None
+    assert orthogonal_match(arm, meshes.mirrored_x(arm), QuadratureOptions(leaf=gauss_triangle(5))) is not None
 
 
 def test_central_shape_is_the_middle_of_the_stroke_wherever_each_shape_lies() -> None:
