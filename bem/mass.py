@@ -56,8 +56,9 @@ def mass_properties(surface: Surface, density: float = 1.0) -> MassProperties:
     xn = np.einsum("mqd,mqd->mq", x, smp.normals) * smp.weights  # (x . n) dS
     second = np.zeros((surface.n_bodies, 3, 3))
     for k in range(surface.n_bodies):  # a (3, P) (P, 3) product per body
-        points = x[surface.body == k].reshape(-1, 3)
-        second[k] = (points * xn[surface.body == k].reshape(-1, 1)).T @ points / 5.0
+        on = surface.body == k
+        points = x[on].reshape(-1, 3)
+        second[k] = (points * xn[on].reshape(-1, 1)).T @ points / 5.0
     body_second = density * (second - vol[:, None, None] * np.einsum("ki,kj->kij", arm, arm))
     body_centroid = offset + arm
     total = float(vol.sum())

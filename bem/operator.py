@@ -206,8 +206,8 @@ def assemble_block(disc: Discretisation, targets: slice, sources: slice) -> np.n
     element, no deflation term).  Shape (3 len(targets), 3 len(sources)),
     equal to the same rows and columns of the whole matrix.
     """
-    body = disc.surface.body
-    if np.intersect1d(body[targets], body[sources]).size:
+    body, k = disc.surface.body, disc.surface.n_bodies
+    if np.any(np.bincount(body[targets], minlength=k) * np.bincount(body[sources], minlength=k)):  # 5 us, no sort
         raise ValueError("the targets and sources of a block share a body: its self and deflation terms are "
                          "only in the whole matrix (assemble)")
     n_t = targets.stop - targets.start

@@ -272,6 +272,12 @@ def _turn(q: np.ndarray, v: np.ndarray) -> np.ndarray:
     return np.matmul(q, v.reshape(m, 3, -1)).reshape(v.shape)
 
 
+def _self_solve(q: np.ndarray, factor: PartFactor, r: np.ndarray) -> np.ndarray:
+    """``A_pp^-1 r = (I (x) Q) A_ref^-1 (I (x) Q)^T r``: r turned into the reference frame, solved with
+    the reference's factors, turned back."""
+    return _turn(q, linalg.solve_lu(factor.lu, factor.piv, _turn(q.T, r)))
+
+
 class _BlockSystem:
     """The configuration's matrix as self factors plus assembled cross blocks (module doc)."""
 
@@ -282,11 +288,6 @@ class _BlockSystem:
         self.dofs = [slice(3 * b.rows.start, 3 * b.rows.stop) for b in blocks]
         self._last: tuple[np.ndarray, np.ndarray] | None = None  # (y, M^-1 y) of the last product
 
-    def _self_inverse(self, p: int, r: np.ndarray) -> np.ndarray:
-        q = self.blocks[p].rotation
-        f = self.factors[p]
-        return _turn(q, linalg.solve_lu(f.lu, f.piv, _turn(q.T, r)))
-
     def forward(self, y: np.ndarray) -> np.ndarray:
         """``M^-1 y``, forward block Gauss-Seidel: ``x_p = A_pp^-1 (y_p - sum_{s<p} C_ps x_s)``."""
         x = np.empty_like(y)
@@ -294,7 +295,7 @@ class _BlockSystem:
             rp = y[dofs].copy()
             for s in range(p):
                 rp -= _product(self.cross[p, s], x[self.dofs[s]])
-            x[dofs] = self._self_inverse(p, rp)
+            x[dofs] = _self_solve(self.blocks[p].rotation, self.factors[p], rp)
         return x
 
     def upper(self, x: np.ndarray) -> np.ndarray:
@@ -413,7 +414,6 @@ class _MirrorPair:
         """``A^-1 rhs`` with ``lower`` = ``C_10``; the residual reported is
         ``max_k ||rhs_k - A x_k|| / ||rhs_k||`` over all of rhs's columns."""
         d0, d1 = (slice(3 * r.start, 3 * r.stop) for r in self.rows)
-        q = self.rotation
         b = rhs[:, self.columns[0]]
         b0, b1 = b[d0], self._mirror(b[d1])
         sides = np.concatenate([b0 + b1, b0 - b1], axis=1)  # (3m, 12): sum, difference
@@ -421,7 +421,7 @@ class _MirrorPair:
         last: dict[str, np.ndarray] = {}
 
         def inverse(w: np.ndarray) -> np.ndarray:  # A_00^-1
-            return _turn(q, linalg.solve_lu(factor.lu, factor.piv, _turn(q.T, w)))
+            return _self_solve(self.rotation, factor, w)
 
         def apply(w: np.ndarray) -> np.ndarray:
             y = inverse(w)
