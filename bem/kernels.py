@@ -265,26 +265,27 @@ def assemble_transpose(coll, elem_nodes, far_pts, far_w, self_pts, self_w, cente
 
 
 @njit(cache=True, parallel=True, fastmath=True)
-def assemble_block_transpose(targets, elem_nodes, far_pts, far_w, self_pts, self_w, centers, radii,
+def assemble_block_transpose(targets, self_index, elem_nodes, far_pts, far_w, self_pts, self_w, centers, radii,
                              leaf_s, leaf_t, leaf_w, eta, max_depth, out_t):
     """Fill ``out_t`` (3M x 3P, C order) with the transpose of the block
 
         B[3i+a, 3j+b] = int_{E_j} G_ab(x_i - y) dS_y
 
     between P targets ``targets`` (P, 3) and M source elements (arrays as in
-    :func:`assemble_transpose`, restricted to the sources), none of the
-    targets on a source element (the blocks between two bodies: no
-    singular element, no deflation).  Same regimes and the same arithmetic
-    as :func:`assemble_transpose`, so a block equals the corresponding part
-    of the whole matrix.
+    :func:`assemble_transpose`, restricted to the sources); ``self_index``
+    (M,) int: the target that is source j's own collocation point, integrated
+    with its singular rule, or -1 for none (the blocks between two bodies
+    have none).  No deflation term.  Same regimes and the same arithmetic as
+    :func:`assemble_transpose`, so a block equals the corresponding part of
+    the whole matrix.
     """
     cx = np.ascontiguousarray(targets[:, 0])
     cy = np.ascontiguousarray(targets[:, 1])
     cz = np.ascontiguousarray(targets[:, 2])
     for j in prange(elem_nodes.shape[0]):
         acc = np.zeros((6, targets.shape[0]))
-        _source_column(j, -1, cx, cy, cz, targets, elem_nodes, far_pts, far_w, self_pts, self_w, centers, radii,
-                       leaf_s, leaf_t, leaf_w, eta, max_depth, acc)
+        _source_column(j, self_index[j], cx, cy, cz, targets, elem_nodes, far_pts, far_w, self_pts, self_w,
+                       centers, radii, leaf_s, leaf_t, leaf_w, eta, max_depth, acc)
         _store_column(acc, 3 * j, out_t)
 
 

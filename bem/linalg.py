@@ -26,6 +26,7 @@ import numpy as np
 import psutil
 import scipy.linalg as sla
 from scipy.linalg import lapack
+from threadpoolctl import ThreadpoolController
 
 from bem.failures import NotConvergedWarning, ProblemTooLarge
 
@@ -40,8 +41,9 @@ TOLERANCE = 1e-10
 class SolveInfo:
     """What a solve did and how well.
 
-    method : "lu", "lu64" (double-precision fallback) or "gmres".
-    iterations : refinement steps (LU) or GMRES iterations.
+    method : "lu", "lu64" (double-precision fallback), "gmres", or "mirror-lu" (LUs of the
+        mirror-symmetry blocks, :func:`bem.symmetry.mirrored_solve`).
+    iterations : refinement steps (LU: the most of any block) or GMRES iterations.
     residual : ``max_k ||A x_k - b_k|| / ||b_k||`` over right-hand sides.
     condition : LAPACK 1-norm condition estimate (LU only, else ``nan``).
     success : the residual reached the requested tolerance.
@@ -54,6 +56,18 @@ class SolveInfo:
     condition: float
     success: bool
     message: str
+
+
+_CONTROLLER: list[ThreadpoolController] = []
+
+
+def one_blas_thread():
+    """A context in which BLAS and LAPACK run on one thread (threadpoolctl).  The controller is
+    made once per process: ``threadpoolctl.threadpool_limits`` looks up the loaded libraries on
+    every call, 1.7 to 3.5 ms against 0.03 ms, and the solvers enter this context once a sample."""
+    if not _CONTROLLER:
+        _CONTROLLER.append(ThreadpoolController())
+    return _CONTROLLER[0].limit(limits=1, user_api="blas")
 
 
 def available_memory() -> int:
@@ -94,12 +108,15 @@ def check_memory(n_elements: int, method: str = "auto") -> str:
 
 
 def solve(matrix: np.ndarray, rhs: np.ndarray, method: str = "auto",
-          tol: float = TOLERANCE, max_iterations: int = 500) -> tuple[np.ndarray, SolveInfo]:
+          tol: float = TOLERANCE, max_iterations: int = 500,
+          estimate_condition: bool = True) -> tuple[np.ndarray, SolveInfo]:
     """Solve ``matrix @ x = rhs`` for all columns of ``rhs``.
 
     matrix : (n, n) float64, Fortran order preferred (not modified).
     rhs : (n, c) float64.
     tol : relative residual at which refinement / GMRES stops.
+    estimate_condition : False leaves out the LU's condition estimate (``SolveInfo.condition``
+        nan): 3.4 of a 26 ms solve at 1000 unknowns.
 
     A solve that ends above ``tol`` (GMRES at ``max_iterations``, or a
     double-precision LU of a nearly singular matrix) warns with
@@ -108,7 +125,7 @@ def solve(matrix: np.ndarray, rhs: np.ndarray, method: str = "auto",
     """
     method = choose_method(matrix.shape[0], method)
     if method == "lu":
-        x, info = _solve_lu(matrix, rhs, tol)
+        x, info = _solve_lu(matrix, rhs, tol, estimate_condition)
     else:
         x, info = _solve_gmres(matrix, rhs, tol, max_iterations)
     if not info.success:
@@ -146,15 +163,19 @@ def _residual(matrix: np.ndarray, x: np.ndarray, rhs: np.ndarray) -> tuple[np.nd
     return r, float(rel.max())
 
 
-def factor_lu(matrix: np.ndarray, dtype: type = np.float32,
-              overwrite: bool = False) -> tuple[np.ndarray, np.ndarray, float]:
+def factor_lu(matrix: np.ndarray, dtype: type = np.float32, overwrite: bool = False,
+              estimate_condition: bool = True) -> tuple[np.ndarray, np.ndarray, float]:
     """LAPACK LU of ``matrix`` rounded to ``dtype`` (float32 or float64): ``(lu, piv, condition)``.
 
     lu, piv : as :func:`scipy.linalg.lu_factor` (``dtype``, Fortran order).
-    condition : 1-norm condition estimate of the rounded matrix (``?gecon``).
+    condition : 1-norm condition estimate of the rounded matrix (``?gecon``; nan without
+        ``estimate_condition``).
     overwrite : a Fortran-ordered ``matrix`` already in ``dtype`` becomes ``lu`` (no copy).
     """
     rounded = np.asarray(matrix, dtype=dtype, order="F") if overwrite else np.array(matrix, dtype=dtype, order="F")
+    if not estimate_condition:
+        lu, piv = sla.lu_factor(rounded, overwrite_a=True, check_finite=False)
+        return lu, piv, float("nan")
     prefix = "s" if rounded.dtype == np.float32 else "d"
     anorm = float(getattr(lapack, prefix + "lange")("1", rounded))
     lu, piv = sla.lu_factor(rounded, overwrite_a=True, check_finite=False)
@@ -168,8 +189,9 @@ def solve_lu(lu: np.ndarray, piv: np.ndarray, rhs: np.ndarray) -> np.ndarray:
                                                                                                 copy=False)
 
 
-def _solve_lu(matrix: np.ndarray, rhs: np.ndarray, tol: float) -> tuple[np.ndarray, SolveInfo]:
-    lu, piv, condition = factor_lu(matrix)
+def _solve_lu(matrix: np.ndarray, rhs: np.ndarray, tol: float,
+              estimate_condition: bool = True) -> tuple[np.ndarray, SolveInfo]:
+    lu, piv, condition = factor_lu(matrix, estimate_condition=estimate_condition)
     x = solve_lu(lu, piv, rhs)
     r, rel = _residual(matrix, x, rhs)
     steps = 0

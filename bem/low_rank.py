@@ -40,8 +40,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from threadpoolctl import threadpool_limits
 
+from bem import linalg
 from bem.operator import Discretisation, assemble_block
 
 MIN_PAIRS = 1_000_000
@@ -164,7 +164,7 @@ def cross_block(disc: Discretisation, targets: slice, sources: slice) -> np.ndar
     :func:`bem.operator.assemble_block`."""
     pairs = (targets.stop - targets.start) * (sources.stop - sources.start)
     if pairs >= MIN_PAIRS and well_separated(disc, targets, sources):
-        with threadpool_limits(limits=1, user_api="blas"):
+        with linalg.one_blas_thread():
             block = aca(disc, targets, sources)
         if block is not None:
             return block

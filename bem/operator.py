@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import hashlib
 from collections.abc import Sequence
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -79,17 +79,31 @@ class Discretisation:
         return 3 * self.surface.n_elements
 
 
-def discretise(surface: Surface, options: QuadratureOptions | None = None) -> Discretisation:
+def discretise(surface: Surface, options: QuadratureOptions | None = None, singular: bool = True) -> Discretisation:
+    """The collocation data and rules of ``surface``.
+
+    singular : False leaves out the singular rule (each element's integral over itself, most of
+    the cost and of the memory: 22 of 23 MB at 1280 elements): the result gives the blocks between
+    bodies (:func:`assemble_block`), the rows it is asked for (:func:`assemble_rows`, which then
+    computes the rule for those rows alone) and the fields off the surface, while :func:`assemble`
+    refuses it.
+    """
     options = options or QuadratureOptions()
     coll, normals = centroids(surface)
     nodes = np.ascontiguousarray(surface.element_nodes())
     radii = np.linalg.norm(nodes - coll[:, None, :], axis=-1).max(axis=1)
+    rule = _singular_samples(surface, options) if singular else _no_rule(surface.n_elements)
+    return Discretisation(surface, options, coll, normals, nodes, sample(surface, options.leaf), rule,
+                          coll.copy(), radii, element_moments(surface))
+
+
+def _singular_samples(surface: Surface, options: QuadratureOptions) -> SurfaceSamples:
+    """The singular rule of every element of ``surface`` about its collocation point (its
+    parametric centroid)."""
     third = 1.0 / 3.0
     s, t, w = singular_rule(metric_factors(surface, third, third), (third, third),
                             options.self_radial, options.self_angular)
-    singular = sample(surface, TriangleRule(s, t, w))
-    return Discretisation(surface, options, coll, normals, nodes, sample(surface, options.leaf), singular,
-                          coll.copy(), radii, element_moments(surface))
+    return sample(surface, TriangleRule(s, t, w))
 
 
 def placed(pieces: Sequence[tuple[Discretisation, np.ndarray, np.ndarray]], surface: Surface,
@@ -115,7 +129,7 @@ def placed(pieces: Sequence[tuple[Discretisation, np.ndarray, np.ndarray]], surf
     its own unused panels.  The result equals :func:`discretise` of
     ``surface`` to rounding.
 
-    singular : False leaves the singular rule out (:func:`without_singular_rule`;
+    singular : False leaves the singular rule out (as :func:`discretise` can;
     the pieces may lack it too): the result still gives the blocks between
     bodies and the fields off the surface, while :func:`assemble` refuses it.
     Moving that rule's points was most of placing two 1200-element parts
@@ -127,7 +141,7 @@ def placed(pieces: Sequence[tuple[Discretisation, np.ndarray, np.ndarray]], surf
     if sum(d.surface.n_elements for d, _, _ in pieces) != surface.n_elements:
         raise ValueError("the pieces' elements are not the surface's")
     if singular and any(d.singular.weights.shape[1] == 0 for d, _, _ in pieces):
-        raise ValueError("a piece has no singular rule (without_singular_rule): place the pieces with "
+        raise ValueError("a piece has no singular rule (discretise(..., singular=False)): place the pieces with "
                          "singular=False, or discretise them whole")
     q_singular = max(d.singular.weights.shape[1] for d, _, _ in pieces)
 
@@ -163,14 +177,6 @@ def placed(pieces: Sequence[tuple[Discretisation, np.ndarray, np.ndarray]], surf
 def _no_rule(m: int) -> SurfaceSamples:
     """A rule with no points on each of m elements."""
     return SurfaceSamples(np.empty((m, 0, 3)), np.empty((m, 0)), np.empty((m, 0, 3)))
-
-
-def without_singular_rule(disc: Discretisation) -> Discretisation:
-    """``disc`` without its singular rule (no points).  That rule serves only an element's integral
-    over itself: the result gives the blocks between bodies (:func:`assemble_block`) and the fields
-    off the surface as ``disc`` does, while :func:`assemble` refuses it.  It is most of a
-    discretisation's memory (22 of 23 MB at 1280 elements)."""
-    return replace(disc, singular=_no_rule(disc.surface.n_elements))
 
 
 def assemble(disc: Discretisation, deflation: tuple[np.ndarray, np.ndarray] | None = None) -> np.ndarray:
@@ -210,17 +216,45 @@ def assemble_block(disc: Discretisation, targets: slice, sources: slice) -> np.n
     if np.any(np.bincount(body[targets], minlength=k) * np.bincount(body[sources], minlength=k)):  # 5 us, no sort
         raise ValueError("the targets and sources of a block share a body: its self and deflation terms are "
                          "only in the whole matrix (assemble)")
-    n_t = targets.stop - targets.start
     n_s = sources.stop - sources.start
-    out_t = np.empty((3 * n_s, 3 * n_t))
+    return _block(disc, disc.collocation[targets], sources, np.full(n_s, -1, dtype=np.int64))
+
+
+def assemble_rows(disc: Discretisation, rows: np.ndarray) -> np.ndarray:
+    """The rows of elements ``rows`` (R,) of :func:`assemble`'s matrix without deflation, all its
+    columns: shape (3R, 3N), Fortran order, equal to those rows of the whole matrix.  Each row's
+    own element is integrated with the singular rule: ``disc``'s, or, for a discretisation
+    without it (:func:`discretise` ``singular=False``), one computed for those elements alone."""
+    n = disc.surface.n_elements
+    rows = np.asarray(rows, dtype=np.int64)
+    self_index = np.full(n, -1, dtype=np.int64)
+    self_index[rows] = np.arange(rows.size)
+    rule = disc.singular
+    if rule.weights.shape[1] == 0 and rows.size > 0:  # the rows' own rules, in place (the others unused)
+        surface = disc.surface
+        mine = _singular_samples(Surface(surface.nodes, surface.elements[rows], surface.body[rows]), disc.options)
+        q = mine.weights.shape[1]
+        rule = SurfaceSamples(np.zeros((n, q, 3)), np.zeros((n, q)), np.zeros((n, q, 3)))
+        rule.points[rows], rule.weights[rows] = mine.points, mine.weights
+    return _block(disc, disc.collocation[rows], slice(0, n), self_index, rule)
+
+
+def _block(disc: Discretisation, targets: np.ndarray, sources: slice, self_index: np.ndarray,
+           rule: SurfaceSamples | None = None) -> np.ndarray:
+    """The single-layer integrals of elements ``sources`` at points ``targets`` (P, 3), with the
+    singular rule ``rule`` (default ``disc``'s) where ``self_index`` (one per source) names a
+    target: (3P, 3M), Fortran order."""
+    rule = disc.singular if rule is None else rule
+    n_s = sources.stop - sources.start
+    out_t = np.empty((3 * n_s, 3 * targets.shape[0]))
     o = disc.options
 
     def src(a: np.ndarray) -> np.ndarray:
         return np.ascontiguousarray(a[sources])
 
-    kernels.assemble_block_transpose(np.ascontiguousarray(disc.collocation[targets]), src(disc.nodes),
-                                     src(disc.far.points), src(disc.far.weights), src(disc.singular.points),
-                                     src(disc.singular.weights), src(disc.centers), src(disc.radii),
+    kernels.assemble_block_transpose(np.ascontiguousarray(targets), self_index, src(disc.nodes),
+                                     src(disc.far.points), src(disc.far.weights), src(rule.points),
+                                     src(rule.weights), src(disc.centers), src(disc.radii),
                                      o.leaf.s, o.leaf.t, o.leaf.w, o.eta, o.max_depth, out_t)
     return out_t.T
 

@@ -40,8 +40,9 @@ from bem.mesh_checks import check_bodies_apart
 from bem.mass import MassProperties, mass_properties
 from bem.quadrature import gauss_triangle
 from bem.rotations import LEVI_CIVITA
-from bem.stroke_solver import (DEFORMING_PRECISION, PreconditionedShape, RecycledShape, RigidStroke, central_shape,
-                               check_deforming_memory, ensure_factor, factor_key)
+from bem.stroke_solver import (DEFORMING_PRECISION, MirroredShape, PreconditionedShape, RecycledShape, RigidStroke,
+                               central_shape, check_deforming_memory, ensure_factor, factor_key)
+from bem.symmetry import mirror_group
 from bem.swimmer import Configuration, RigidPart, Swimmer, shape_velocity
 
 VOLUME_WARNING = 1e-3
@@ -105,7 +106,8 @@ class SampledSwimmer:
     solver : "recycled" or "direct" (:func:`sample_period`).
     factorizations : LU factorizations made in this run (direct: one per solved shape; recycled:
         one per distinct rigid part, or the preconditioning shape, not already in the cache
-        folder, plus the shapes that had to be factored themselves).
+        folder, plus the shapes that were factored themselves, whole or in mirror-symmetry
+        blocks: one each).
     """
 
     samples: PeriodSamples
@@ -141,12 +143,16 @@ def sample_period(swimmer: Swimmer, samples: int = 32, workers: int | None = Non
         cluster's, runs them there).
     solver : "recycled" (:mod:`bem.stroke_solver`): when every part is
         rigid, each distinct part's self block is factored once and every
-        sample solved by GMRES; with a deforming part, the shape in the
-        middle of the stroke (:func:`bem.stroke_solver.central_shape`) is
-        factored and preconditions GMRES at the other shapes (a shape that
-        needs more than :data:`bem.stroke_solver.DEFORMING_ITERATIONS` is
-        factored itself).  "direct": every distinct shape is assembled and
-        LU-solved whole (:func:`bem.towed.solve_towed`).
+        sample solved by GMRES; with a deforming part, a shape that
+        coordinate-plane mirrors map onto itself (:func:`bem.symmetry.mirror_group`)
+        is solved directly in the mirror group's blocks
+        (:class:`bem.stroke_solver.MirroredShape`), and of the others the
+        shape in the middle of the stroke
+        (:func:`bem.stroke_solver.central_shape`) is factored and
+        preconditions GMRES at the rest (a shape that needs more than
+        :data:`bem.stroke_solver.DEFORMING_ITERATIONS` is factored itself).
+        "direct": every distinct shape is assembled and LU-solved whole
+        (:func:`bem.towed.solve_towed`).
     """
     if samples < 4:
         raise ValueError(f"samples must be at least 4, got {samples}")
@@ -170,6 +176,7 @@ def sample_period(swimmer: Swimmer, samples: int = 32, workers: int | None = Non
     rigid = all(isinstance(p, RigidPart) and np.all(np.diff(p.body) >= 0) for p in swimmer.parts)
     recycled = solver == "recycled"
     factorizations = 0
+    engine = workers
     with tempfile.TemporaryDirectory(prefix="bem-factors-") as scratch:
         folder = str(cache_dir) if cache_dir is not None else scratch
         if recycled and rigid:
@@ -180,18 +187,25 @@ def sample_period(swimmer: Swimmer, samples: int = 32, workers: int | None = Non
                                        stroke.blocks(swimmer.parts, float(times[first_of[k]])), folder)
                       for k in distinct}
         elif recycled:
+            surfaces = {k: configurations[first_of[k]].surface for k in distinct}
+            groups = {k: mirror_group(surfaces[k]) for k in distinct}
+            plain = [k for k in distinct if groups[k] is None]
             processes = 1 if executor is not None else process_count(workers, len(distinct))
-            check_deforming_memory(configurations[0].surface.n_elements, processes)
-            surfaces = [configurations[first_of[k]].surface for k in distinct]
-            anchor = surfaces[central_shape(surfaces)]
-            factorizations = int(ensure_factor(anchor, folder, dtype=DEFORMING_PRECISION))
-            key = factor_key(anchor, dtype=DEFORMING_PRECISION)
-            shapes = {k: PreconditionedShape(configurations[first_of[k]].surface, key, folder)
-                      for k in distinct}
+            check_deforming_memory(configurations[0].surface.n_elements, processes,
+                                   None if plain else min(g.order for g in groups.values()))
+            shapes = {k: MirroredShape(surfaces[k], groups[k]) for k in distinct if groups[k] is not None}
+            if plain:
+                anchor = surfaces[plain[central_shape([surfaces[k] for k in plain])]]
+                factorizations = int(ensure_factor(anchor, folder, dtype=DEFORMING_PRECISION))
+                key = factor_key(anchor, dtype=DEFORMING_PRECISION)
+                shapes.update({k: PreconditionedShape(surfaces[k], key, folder) for k in plain})
+            shapes = {k: shapes[k] for k in distinct}
+            if not plain and executor is None and workers is None:
+                engine = 1  # each cheaper than starting a worker: in this process, its threads on the cores
         else:
             shapes = {k: configurations[first_of[k]].surface for k in distinct}
-        solutions = solve_shapes(shapes, swimmer.viscosity, workers, cache_dir, progress, executor)
-    factorizations += sum(s.method in ("lu", "lu64") for s in solutions.values())
+        solutions = solve_shapes(shapes, swimmer.viscosity, engine, cache_dir, progress, executor)
+    factorizations += sum(s.method in ("lu", "lu64", "mirror-lu") for s in solutions.values())
     mass = [mass_properties(c.surface, swimmer.density) for c in configurations]
     motion = [_surface_motion(c) for c in configurations]
     thrust = np.array([_thrust(swimmer, m, float(t), solutions[k].traction)

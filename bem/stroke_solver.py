@@ -61,7 +61,10 @@ Gauss-Seidel path.
 
 A deforming part changes every block, but little from one sample to the
 next: its swimmer's shapes are assembled whole and solved by GMRES
-preconditioned with one sample's factorization (:class:`PreconditionedShape`).
+preconditioned with one sample's factorization (:class:`PreconditionedShape`),
+unless coordinate-plane mirrors map a shape onto itself: it is then solved
+directly in the mirror group's blocks, for less than one GMRES solve costs
+(:class:`MirroredShape`, :mod:`bem.symmetry`).
 
 Far from the origin.  Translations change no block, so each factor is
 assembled about its reference surface's mean node and each sample is solved
@@ -80,7 +83,6 @@ from __future__ import annotations
 import collections
 import functools
 import hashlib
-import itertools
 import os
 import shutil
 import tempfile
@@ -92,93 +94,19 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
-from threadpoolctl import threadpool_limits
 
 from bem import linalg
 from bem.batch import ShapeSolution, shape_key, shape_solution
 from bem.failures import NotConvergedWarning, ProblemTooLarge
-from bem.geometry import Surface, centroids
+from bem.geometry import Surface
 from bem.low_rank import LowRankBlock, cross_block
-from bem.operator import (Discretisation, QuadratureOptions, assemble, assemble_block, discretise, placed,
-                          without_singular_rule)
-from bem.quadrature import TriangleRule
+from bem.operator import Discretisation, QuadratureOptions, assemble, assemble_block, discretise, placed
 from bem.swimmer import RigidPart
+from bem.symmetry import MATCH_TOLERANCE, MirrorGroup, mirrored_solve, orthogonal_match
 from bem.towed import TowedSolution, deflation, local_origin, solved_near_origin, towed_solution
 
 FORMAT = "stroke-factor-3"
 """Version of the factor files; part of their key."""
-
-MATCH_TOLERANCE = 1e-9
-"""Largest node mismatch, relative to the part's size, for two parts to share a factorization."""
-
-_EDGE = {frozenset((0, 1)): 3, frozenset((1, 2)): 4, frozenset((0, 2)): 5}
-
-
-def _node_permutations() -> list[np.ndarray]:
-    """The six relabellings of a 6-node triangle's corners, edge nodes following their edges."""
-    out = []
-    for corners in itertools.permutations(range(3)):
-        edges = [_EDGE[frozenset((corners[i], corners[(i + 1) % 3]))] for i in range(3)]
-        out.append(np.array([*corners, *edges]))
-    return out
-
-
-_PERMUTATIONS = _node_permutations()
-
-
-def orthogonal_match(reference: Surface, other: Surface,
-                     quadrature: QuadratureOptions | None = None) -> np.ndarray | None:
-    """Orthogonal Q with ``other = Q (reference - c_ref) + c_other`` element by element, or None.
-
-    Element e of ``other`` must be the image of element e of ``reference``
-    (a relabelling of its corners that the quadrature's leaf rule does not
-    see, :func:`_rule_invariant`: the rules then sample the same points of
-    each element, and the matrices are equal to rounding); ``c`` are the
-    mean element nodes.  Q comes from the orthogonal Procrustes problem
-    (SVD) for each corner relabelling, and is accepted when every node
-    matches to :data:`MATCH_TOLERANCE` times the part's size and the outward
-    normals at the collocation points map onto each other (``n_other = Q n_ref``).
-    """
-    if reference.elements.shape != other.elements.shape or np.any(reference.body != other.body):
-        return None
-    ref = reference.element_nodes()
-    oth = other.element_nodes()
-    ref = ref - ref.reshape(-1, 3).mean(axis=0)
-    oth = oth - oth.reshape(-1, 3).mean(axis=0)
-    size = np.linalg.norm(ref, axis=-1).max()
-    if abs(np.linalg.norm(oth, axis=-1).max() - size) > MATCH_TOLERANCE * size:
-        return None
-    target = oth.reshape(-1, 3)
-    leaf = (quadrature or QuadratureOptions()).leaf
-    for perm in _PERMUTATIONS:
-        if not _rule_invariant(leaf, perm[:3]):
-            continue
-        source = ref[:, perm].reshape(-1, 3)
-        u, _, vt = np.linalg.svd(target.T @ source)
-        q = u @ vt
-        if np.abs(source @ q.T - target).max() > MATCH_TOLERANCE * size:
-            continue
-        _, n_ref = centroids(reference)
-        _, n_oth = centroids(other)
-        if np.abs(n_ref @ q.T - n_oth).max() < 1e-6:
-            return q
-    return None
-
-
-def _rule_invariant(rule: TriangleRule, corners: np.ndarray) -> bool:
-    """Whether ``rule`` has the same points and weights after an element's corners are relabelled
-    (new corner i is old corner ``corners[i]``), to 1e-12.  The default leaf rule (Radon's 7
-    points) is fully symmetric; a collapsed Gauss rule is not, and a part relabelled so would get
-    another part's factor wrong at the rule's error (6.6e-9 in R, measured with
-    ``gauss_triangle(5)``).  The singular rule and the adaptive subdivision do not depend on the
-    corners' order."""
-    lam = np.stack([1.0 - rule.s - rule.t, rule.s, rule.t], axis=1)
-    mu = np.empty_like(lam)
-    mu[:, corners] = lam
-    scale = max(float(np.abs(rule.w).max()), np.finfo(float).tiny)
-    gap = np.abs(mu[:, None, :] - lam[None, :, :]).max(axis=2) + np.abs(rule.w[:, None] - rule.w[None, :]) / scale
-    return bool(np.all(gap.min(axis=1) < 1e-12))
-
 
 def factor_key(surface: Surface, quadrature: QuadratureOptions | None = None, dtype: type = np.float64) -> str:
     """Key of a surface's factors: its geometry (:func:`bem.batch.shape_key`: absolute nodes to 11
@@ -467,7 +395,7 @@ def _gmres(*args, **kwargs) -> tuple[np.ndarray, linalg.SolveInfo]:
     products, memory-bound: one thread is as fast (measured up to 7680 unknowns), and spares the
     threads' contention with the numba kernels' (one 240-unknown solve took 6 ms instead of 0.1 ms
     in one process)."""
-    with threadpool_limits(limits=1, user_api="blas"):
+    with linalg.one_blas_thread():
         return linalg.gmres(*args, **kwargs)
 
 
@@ -532,8 +460,8 @@ _DISCRETISED_LOCK = threading.Lock()  # a threaded executor may solve samples si
 
 DISCRETISED_KEPT = 8
 """Part discretisations kept per process: a swimmer's parts, and those of the last few swimmers of
-a sweep (without their singular rule, :func:`bem.operator.without_singular_rule`: 0.8 MB each
-at 1280 elements)."""
+a sweep (without their singular rule, :func:`bem.operator.discretise` ``singular=False``: 0.8 MB
+each at 1280 elements)."""
 
 
 def _discretised(surface: Surface, quadrature: QuadratureOptions | None) -> tuple[Discretisation, np.ndarray]:
@@ -542,7 +470,7 @@ def _discretised(surface: Surface, quadrature: QuadratureOptions | None) -> tupl
     kept per process for the samples that follow.  A rigid part's discretisation at every sample is
     this one, moved (:func:`bem.operator.placed`): computing the singular rule alone was 16 % of a
     two-sphere sample.  Kept without that rule, which no block between parts and no field off the
-    surface uses (:func:`bem.operator.without_singular_rule`).  Keyed by the exact nodes, elements,
+    surface uses (:func:`bem.operator.discretise` ``singular=False``).  Keyed by the exact nodes, elements,
     bodies and settings."""
     h = hashlib.sha1((quadrature or QuadratureOptions()).fingerprint().encode())
     for a in (surface.nodes, surface.elements, surface.body):
@@ -553,7 +481,7 @@ def _discretised(surface: Surface, quadrature: QuadratureOptions | None) -> tupl
             _DISCRETISED.move_to_end(key)
             return _DISCRETISED[key]
     center = local_origin(surface)
-    found = (without_singular_rule(discretise(surface.translated(-center), quadrature)), center)
+    found = (discretise(surface.translated(-center), quadrature, singular=False), center)
     with _DISCRETISED_LOCK:
         _DISCRETISED[key] = found
         while len(_DISCRETISED) > DISCRETISED_KEPT:
@@ -665,14 +593,20 @@ with the float64 factors and 18.5 ms with float32 ones in one state, 31 against 
 earlier one."""
 
 
-def check_deforming_memory(n_elements: int, processes: int) -> None:
+def check_deforming_memory(n_elements: int, processes: int, mirror_order: int | None = None) -> None:
     """Refuse a deforming swimmer's recycled solve that cannot fit in the available memory, before
-    any work: the preconditioning factor (:data:`DEFORMING_PRECISION`, memory-mapped, so the
-    processes share one copy) and, in each of ``processes`` solving shapes side by side, a shape's
-    float64 matrix and the single-precision copy of a shape factored itself.  Raises
+    any work.  Without ``mirror_order``: the preconditioning factor (:data:`DEFORMING_PRECISION`,
+    memory-mapped, so the processes share one copy) and, in each of ``processes`` solving shapes
+    side by side, a shape's float64 matrix and the single-precision copy of a shape factored
+    itself.  With it (every shape solved in mirror-symmetry blocks, :class:`MirroredShape`, the
+    smallest group of order ``mirror_order``): in each process, the representatives' float64 rows
+    and the m float64 blocks, ``16 / m`` bytes per matrix entry.  Raises
     :class:`bem.failures.ProblemTooLarge` with a one-line reason and the fix."""
     n = 3 * n_elements
-    need = np.dtype(DEFORMING_PRECISION).itemsize * n * n + processes * 12 * n * n
+    if mirror_order is None:
+        need = np.dtype(DEFORMING_PRECISION).itemsize * n * n + processes * 12 * n * n
+    else:
+        need = processes * 16 * n * n // mirror_order
     have = linalg.available_memory()
     if need > 0.9 * have:
         raise ProblemTooLarge(
@@ -723,5 +657,39 @@ class PreconditionedShape:
                 return x, info, assembled - begin
 
             return towed_solution(disc, viscosity, local_center, preconditioned, start)
+
+        return shape_solution(solved_near_origin(self.surface, None, local_solve))
+
+
+@dataclass(frozen=True)
+class MirroredShape:
+    """One shape of a swimmer with deforming parts that coordinate-plane mirrors map onto itself
+    (``group``, :func:`bem.symmetry.mirror_group`), as a picklable task for
+    :func:`bem.batch.solve_shapes`: solved directly in the group's blocks
+    (:func:`bem.symmetry.mirrored_solve`: the rows of one element per orbit assembled, m LUs of
+    about 3N/m unknowns), without a preconditioner.  Should the assembled rows not commute with
+    the group, the whole matrix is assembled and LU-solved (method "lu").  The deforming sphere
+    (1280 elements, four blocks): about 0.2 s a shape, against 0.25 to 0.3 s for its assembly and
+    GMRES with the central shape's factor, which itself took 0.65 s."""
+
+    surface: Surface
+    group: MirrorGroup
+
+    def __call__(self, viscosity: float) -> ShapeSolution:
+        def local_solve(local: Surface, local_center: np.ndarray | None) -> TowedSolution:
+            start = time.perf_counter()
+            disc = discretise(local, singular=False)  # the representatives' rows compute their own
+
+            def solve(rhs: np.ndarray) -> tuple[np.ndarray, linalg.SolveInfo, float]:
+                terms = deflation(disc)
+                out = mirrored_solve(disc, self.group, terms, rhs)
+                if out is not None:
+                    return out
+                begin = time.perf_counter()
+                matrix = assemble(discretise(local), deflation=terms)
+                assembled = time.perf_counter() - begin
+                return (*linalg.solve(matrix, rhs, method="lu"), assembled)
+
+            return towed_solution(disc, viscosity, local_center, solve, start)
 
         return shape_solution(solved_near_origin(self.surface, None, local_solve))

@@ -7,17 +7,20 @@ residual) whatever the resolution.
 """
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
 import meshes
 from bem.geometry import Surface, concatenate, outward_volumes
-from bem.operator import assemble, assemble_block, discretise, placed, without_singular_rule
+from bem.operator import assemble, assemble_block, discretise, placed
 from bem.rotations import about_axis
 from bem.sampling import sample_period
 from bem.stroke_solver import (RigidStroke, _BlockSystem, central_shape, check_deforming_memory, ensure_factor,
-                               load_factor, orthogonal_match, solve_sample)
-from bem.swimmer import RigidPart
+                               load_factor, solve_sample)
+from bem.swimmer import RigidPart, Swimmer
+from bem.symmetry import mirror_group, orthogonal_match
 from bem.towed import deflation
 from validation import paper_swimmers
 
@@ -133,7 +136,7 @@ def test_placed_discretisation_is_that_of_the_moved_surface() -> None:
     with pytest.raises(ValueError, match="no singular rule"):
         assemble(bare)
     # pieces kept without their rule (the recycled solver's cache) place only without it
-    stripped = [(without_singular_rule(d), q, s) for d, q, s in pieces]
+    stripped = [(discretise(d.surface, d.options, singular=False), q, s) for d, q, s in pieces]
     again = placed(stripped, moved, singular=False)
     assert np.array_equal(assemble_block(again, slice(0, n), slice(n, 2 * n)),
                           assemble_block(bare, slice(0, n), slice(n, 2 * n)))
@@ -168,10 +171,32 @@ def test_recycled_and_direct_give_the_same_resistance_and_thrust(name: str) -> N
     summary = recycled.solver_summary
     assert summary["worst_residual"] <= 1e-10
     assert recycled.solver == "recycled"
-    assert all(r.method == "gmres" for r in recycled.records if r.solved)
     rigid = name != "deforming-sphere"
-    # rigid: one factor per distinct part; deforming: the central shape preconditions the others
-    assert recycled.factorizations == (len(RigidStroke.of(swimmer.parts).references) if rigid else 1)
+    # rigid: one factor per distinct part, GMRES at every sample; the deforming sphere's shapes
+    # are mirror images of themselves in x and y: each solved in its mirror blocks
+    assert all(r.method == ("gmres" if rigid else "mirror-lu") for r in recycled.records if r.solved)
+    assert recycled.factorizations == (len(RigidStroke.of(swimmer.parts).references) if rigid
+                                       else recycled.distinct_shapes)
+
+
+def _turned_deforming_sphere() -> Swimmer:
+    """The coarse deforming sphere with its mesh turned off every coordinate plane (no mirror left)."""
+    swimmer = paper_swimmers.deforming_sphere(**COARSE["deforming-sphere"]).swimmer
+    part = swimmer.parts[0]
+    q = about_axis(0, 0.3) @ about_axis(1, 0.5)
+    return replace(swimmer, parts=(replace(part, nodes=lambda t: part.nodes(t) @ q.T),))
+
+
+def test_a_deforming_swimmer_without_mirrors_is_preconditioned_by_its_central_shape() -> None:
+    swimmer = _turned_deforming_sphere()
+    assert mirror_group(swimmer.configuration(0.0).surface) is None
+    recycled = sample_period(swimmer, 8, workers=1, solver="recycled")
+    direct = sample_period(swimmer, 8, workers=1, solver="direct")
+    a, d = recycled.samples, direct.samples
+    assert np.abs(a.resistance - d.resistance).max() < 1e-8 * np.abs(d.resistance).max()
+    assert np.abs(a.thrust - d.thrust).max() < 1e-8 * max(np.abs(d.thrust).max(), np.abs(d.resistance).max())
+    assert all(r.method == "gmres" for r in recycled.records if r.solved)
+    assert recycled.factorizations == 1 and recycled.solver_summary["worst_residual"] <= 1e-10
 
 
 def test_reported_residual_is_that_of_the_whole_matrix(tmp_path) -> None:
@@ -295,7 +320,7 @@ def test_a_stroke_too_large_for_memory_is_refused_before_any_work(monkeypatch) -
 
 def test_a_deforming_stroke_too_large_for_memory_is_refused_before_any_work(monkeypatch, tmp_path) -> None:
     from bem import failures, linalg
-    swimmer = paper_swimmers.deforming_sphere(**COARSE["deforming-sphere"]).swimmer
+    swimmer = _turned_deforming_sphere()
     n = 3 * swimmer.configuration(0.0).surface.n_elements
     need = 8 * n * n + 2 * 12 * n * n  # the shared float64 factor; two processes' matrix and float32 copy
     monkeypatch.setattr(linalg, "available_memory", lambda: int(need / 0.9) - 1)
@@ -304,3 +329,9 @@ def test_a_deforming_stroke_too_large_for_memory_is_refused_before_any_work(monk
     assert not list(tmp_path.iterdir())  # nothing factored, nothing stored
     monkeypatch.setattr(linalg, "available_memory", lambda: int(need / 0.9) + 1)
     check_deforming_memory(n // 3, 2)
+    # solved in mirror blocks of order 4: each process holds the rows and blocks, 16 / 4 bytes an entry
+    mirrored = paper_swimmers.deforming_sphere(**COARSE["deforming-sphere"]).swimmer
+    monkeypatch.setattr(linalg, "available_memory", lambda: int(2 * 4 * n * n / 0.9) - 1)
+    with pytest.raises(failures.ProblemTooLarge, match="elements of a deforming swimmer need .* on 2 process"):
+        sample_period(mirrored, 8, workers=2, cache_dir=tmp_path)
+    check_deforming_memory(n // 3, 2, 8)

@@ -1,0 +1,317 @@
+"""Orthogonal maps between surfaces and within one, and the towed solve reduced by mirror symmetry.
+
+Between surfaces (:func:`orthogonal_match`): two parts whose surfaces differ
+by a translation and an orthogonal map element by element have matrices that
+differ by that map (``G(Q r) = Q G(r) Q^T``), so they share one factorization
+(:mod:`bem.stroke_solver`).
+
+Within a surface (:func:`mirror_group`): a reflection ``x_a -> 2 p_a - x_a``
+in a coordinate plane that maps every element onto an element (nodes onto
+nodes, in an order the quadrature does not see) commutes with the deflated
+single-layer matrix ``A`` of :mod:`bem.towed`.  With ``rho(g)`` the map of
+unknowns (element i's traction ``q_i`` to element ``g i``, turned by the
+diagonal ``S_g``), ``rho(g) A rho(g)^T = A`` because ``G(S r) = S G(r) S``,
+the rules of an element and of its image sample mirrored points with the
+same weights, and the deflation's normals turn with ``S``.  The k
+reflections found (k <= 3) generate an abelian group of order ``m = 2^k``
+whose characters ``chi_c(g) = (-1)^popcount(c & g)`` are +-1; its projectors
+``P_c = (1/m) sum_g chi_c(g) rho(g)`` split the unknowns into m orthogonal
+subspaces that ``A`` maps into themselves (the group-theoretic block
+diagonalisation of symmetric boundary element methods, e.g. M. Bonnet,
+Int. J. Numer. Meth. Eng. 57, 1053, 2003).  With ``U_c`` an orthonormal basis of
+``P_c``'s range (the projections of one element per orbit, each traction
+component separately: ``S_g`` is diagonal),
+
+    A = sum_c U_c B_c U_c^T,    B_c = U_c^T A U_c,    A^-1 b = sum_c U_c B_c^-1 U_c^T b,
+
+and ``B_c``'s row for representative element r and component a is
+``A[3r + a, :] U_c / |P_c e_(r,a)|`` (``P_c`` is symmetric and commutes with
+``A``), so only the rows of one element per orbit are assembled: about 1/m of
+the matrix, m LUs of about 3N/m unknowns (1/m^2 of the whole LU's work) and
+the same answer to rounding.  Written here because no library block-diagonalises
+a dense operator by a permutation symmetry.  The commutation rests on the
+rules being the same on an element and its image; it is checked on a few
+assembled rows of non-representative elements before it is used.
+"""
+from __future__ import annotations
+
+import itertools
+import time
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.linalg import blas
+from scipy.spatial import cKDTree
+
+from bem import linalg
+from bem.geometry import Surface, centroids
+from bem.operator import Discretisation, QuadratureOptions, assemble_rows
+from bem.quadrature import TriangleRule
+
+MATCH_TOLERANCE = 1e-9
+"""Largest node mismatch, relative to the surface's size, for an orthogonal map to be accepted."""
+
+_EDGE = {frozenset((0, 1)): 3, frozenset((1, 2)): 4, frozenset((0, 2)): 5}
+
+
+def _node_permutations() -> list[np.ndarray]:
+    """The six relabellings of a 6-node triangle's corners, edge nodes following their edges."""
+    out = []
+    for corners in itertools.permutations(range(3)):
+        edges = [_EDGE[frozenset((corners[i], corners[(i + 1) % 3]))] for i in range(3)]
+        out.append(np.array([*corners, *edges]))
+    return out
+
+
+RELABELLINGS = _node_permutations()
+"""The six relabellings of a 6-node triangle (corners, then edge nodes), identity first."""
+
+
+def rule_invariant(rule: TriangleRule, corners: np.ndarray) -> bool:
+    """Whether ``rule`` has the same points and weights after an element's corners are relabelled
+    (new corner i is old corner ``corners[i]``), to 1e-12.  The default leaf rule (Radon's 7
+    points) is fully symmetric; a collapsed Gauss rule is not, and a part relabelled so would get
+    another part's factor wrong at the rule's error (6.6e-9 in R, measured with
+    ``gauss_triangle(5)``).  The singular rule and the adaptive subdivision do not depend on the
+    corners' order."""
+    lam = np.stack([1.0 - rule.s - rule.t, rule.s, rule.t], axis=1)
+    mu = np.empty_like(lam)
+    mu[:, corners] = lam
+    scale = max(float(np.abs(rule.w).max()), np.finfo(float).tiny)
+    gap = np.abs(mu[:, None, :] - lam[None, :, :]).max(axis=2) + np.abs(rule.w[:, None] - rule.w[None, :]) / scale
+    return bool(np.all(gap.min(axis=1) < 1e-12))
+
+
+def orthogonal_match(reference: Surface, other: Surface,
+                     quadrature: QuadratureOptions | None = None) -> np.ndarray | None:
+    """Orthogonal Q with ``other = Q (reference - c_ref) + c_other`` element by element, or None.
+
+    Element e of ``other`` must be the image of element e of ``reference``
+    (a relabelling of its corners that the quadrature's leaf rule does not
+    see, :func:`rule_invariant`: the rules then sample the same points of
+    each element, and the matrices are equal to rounding); ``c`` are the
+    mean element nodes.  Q comes from the orthogonal Procrustes problem
+    (SVD) for each corner relabelling, and is accepted when every node
+    matches to :data:`MATCH_TOLERANCE` times the part's size and the outward
+    normals at the collocation points map onto each other (``n_other = Q n_ref``).
+    """
+    if reference.elements.shape != other.elements.shape or np.any(reference.body != other.body):
+        return None
+    ref = reference.element_nodes()
+    oth = other.element_nodes()
+    ref = ref - ref.reshape(-1, 3).mean(axis=0)
+    oth = oth - oth.reshape(-1, 3).mean(axis=0)
+    size = np.linalg.norm(ref, axis=-1).max()
+    if abs(np.linalg.norm(oth, axis=-1).max() - size) > MATCH_TOLERANCE * size:
+        return None
+    target = oth.reshape(-1, 3)
+    leaf = (quadrature or QuadratureOptions()).leaf
+    for perm in RELABELLINGS:
+        if not rule_invariant(leaf, perm[:3]):
+            continue
+        source = ref[:, perm].reshape(-1, 3)
+        u, _, vt = np.linalg.svd(target.T @ source)
+        q = u @ vt
+        if np.abs(source @ q.T - target).max() > MATCH_TOLERANCE * size:
+            continue
+        _, n_ref = centroids(reference)
+        _, n_oth = centroids(other)
+        if np.abs(n_ref @ q.T - n_oth).max() < 1e-6:
+            return q
+    return None
+
+
+@dataclass(frozen=True)
+class MirrorGroup:
+    """The reflections in coordinate planes through one point that map a surface's elements onto
+    its elements, and the group they generate (order ``m = 2^k``).
+
+    axes : the k reflected coordinates (the generators), increasing; the planes pass through the
+        surface's mean collocation point.
+    images : (m, N) int; group element g takes element i to element ``images[g, i]``.  g is a
+        bitmask over ``axes`` (bit b: the reflection in ``axes[b]``; g = 0 the identity).
+    signs : (m, 3) the diagonal of g's matrix ``S_g``.
+    """
+
+    axes: tuple[int, ...]
+    images: np.ndarray
+    signs: np.ndarray
+
+    @property
+    def order(self) -> int:
+        return self.images.shape[0]
+
+    def characters(self) -> np.ndarray:
+        """(m, m) ``chi[c, g] = (-1)^popcount(c & g)``: the group's characters, all +-1."""
+        g = np.arange(self.order)
+        bits = np.array([bin(int(v)).count("1") for v in (g[:, None] & g[None, :]).ravel()])
+        return (1 - 2 * (bits % 2)).reshape(self.order, self.order).astype(float)
+
+
+def mirror_group(surface: Surface, quadrature: QuadratureOptions | None = None) -> MirrorGroup | None:
+    """The coordinate-plane reflections that map ``surface`` onto itself element by element, or None.
+
+    A reflection in axis a about the mean collocation point is accepted when
+    every element's nodes go onto another element's (or its own) nodes to
+    :data:`MATCH_TOLERANCE` times the surface's size, in a relabelling of
+    corners the leaf rule does not see (:func:`rule_invariant`), with the
+    outward normals mapped onto each other and the bodies kept.  Only
+    coordinate planes are tried: a surface symmetric about other planes is
+    solved without the reduction, not wrongly.
+    """
+    n = surface.n_elements
+    if n == 0:
+        return None
+    leaf = (quadrature or QuadratureOptions()).leaf
+    relabellings = [p for p in RELABELLINGS if rule_invariant(leaf, p[:3])]
+    coll, normals = centroids(surface)
+    nodes = surface.element_nodes()
+    origin = coll.mean(axis=0)
+    size = max(float(np.abs(nodes - origin).max()), np.finfo(float).tiny)
+    tree = cKDTree(coll)
+    axes, perms = [], []
+    for a in range(3):
+        sign = np.ones(3)
+        sign[a] = -1.0
+        distance, image = tree.query((coll - origin) * sign + origin)
+        if distance.max() > MATCH_TOLERANCE * size or np.unique(image).size != n:
+            continue
+        if np.any(surface.body[image] != surface.body) or np.abs(normals * sign - normals[image]).max() > 1e-6:
+            continue
+        mirrored = (nodes - origin) * sign + origin
+        gap = np.min([np.abs(mirrored - nodes[image][:, p]).max(axis=(1, 2)) for p in relabellings], axis=0)
+        if gap.max() > MATCH_TOLERANCE * size:
+            continue
+        axes.append(a)
+        perms.append(image)
+    if not axes:
+        return None
+    m = 2 ** len(axes)
+    images = np.empty((m, n), dtype=np.int64)
+    signs = np.ones((m, 3))
+    for g in range(m):
+        image = np.arange(n)
+        for b, a in enumerate(axes):
+            if g >> b & 1:
+                image = perms[b][image]
+                signs[g, a] = -1.0
+        images[g] = image
+    return MirrorGroup(tuple(axes), images, signs)
+
+
+MIRROR_CHECKS = 3
+"""Rows of non-representative elements assembled per reflection to check that the matrix commutes
+with it (:func:`mirrored_solve`) before only the representatives' rows are used."""
+
+
+def mirrored_solve(disc: Discretisation, group: MirrorGroup, deflation: tuple[np.ndarray, np.ndarray],
+                   rhs: np.ndarray, tol: float = linalg.TOLERANCE
+                   ) -> tuple[np.ndarray, linalg.SolveInfo, float] | None:
+    """``A^-1 rhs`` by the block diagonalisation of the module doc, or None where the assembled
+    rows or the deflation show that ``A`` does not commute with ``group`` (to 1e-12 of a row's
+    largest entry).
+
+    disc, deflation : the surface's discretisation and its deflation vectors ``(row, col)``
+        (:func:`bem.towed.deflation`: ``row[i] col[j]^T`` within each body), added to each block as
+        its rank-one image ``(U_c^T row) (U_c^T col)^T`` body by body.
+    rhs : (3N, c).
+    Returns ``(x, info, assembly_seconds)``.  Each block is solved as the direct path solves the
+    whole matrix (:func:`bem.linalg.solve` "lu": a single-precision LU, refined in double);
+    ``info.residual`` is ``max_k ||rhs_k - A x_k|| / ||rhs_k||``, exact from the blocks' residuals
+    because the ``U_c`` are orthonormal and complete; ``info.condition`` is nan (the blocks'
+    estimates do not give the whole matrix's); ``info.iterations`` is the most refinement steps
+    a block took.
+    """
+    begin = time.perf_counter()
+    images, signs, m = group.images, group.signs, group.order
+    n = images.shape[1]
+    row, col = deflation
+    for g in range(1, m):  # the deflation's vectors turn with the elements
+        for v in (row, col):
+            if np.abs(v[images[g]] - v * signs[g]).max() > 1e-12 * np.abs(v).max():
+                return None
+    representatives = np.unique(images.min(axis=0))
+    checks = []  # (reflection g, representative k): the row of g k is assembled too
+    for b in range(len(group.axes)):
+        g = 1 << b
+        moved = representatives[images[g, representatives] != representatives]
+        for k in moved[np.linspace(0, moved.size - 1, min(MIRROR_CHECKS, moved.size)).round().astype(int)]:
+            checks.append((g, int(k)))
+    extra = np.array([images[g, k] for g, k in checks], dtype=np.int64)
+    rows = assemble_rows(disc, np.concatenate([representatives, extra]))
+    assembled = time.perf_counter() - begin
+    count = representatives.size
+    a_rep = rows[:3 * count]
+    position = np.full(n, -1, dtype=np.int64)
+    position[representatives] = np.arange(count)
+    for i, (g, k) in enumerate(checks):  # A[g k, g j] = S_g A[k, j] S_g
+        got = rows[3 * (count + i):3 * (count + i + 1)].reshape(3, n, 3)
+        mine = a_rep[3 * position[k]:3 * position[k] + 3].reshape(3, n, 3)
+        want = np.empty_like(mine)
+        want[:, images[g]] = signs[g][:, None, None] * mine * signs[g]
+        if np.abs(got - want).max() > 1e-12 * np.abs(got).max():
+            return None
+    # the blocks of every character at once: V_g = A[reps, g reps] diag(u_g), then
+    # C_c = sum_g chi_c(g) V_g by a Walsh-Hadamard transform over g (m log2 m additions), and
+    # B_c = D^-1 C_c with D = diag |P_c e_(r,a)|: B_c x = b is solved as C_c x = D b.  Held
+    # transposed: the kernel's C-ordered output gives each C_c in Fortran order, as LAPACK takes it.
+    columns = (3 * images[:, representatives][:, :, None] + np.arange(3)).reshape(m, -1)  # (m, 3R)
+    fixed = images[:, representatives] == representatives  # (m, R): g fixes r
+    norms = np.repeat(np.sqrt(fixed.sum(axis=0) / m), 3)  # |P_c e_(r,a)| where it is not 0, any c
+    u = np.repeat(signs, count, axis=0).reshape(m, count, 3).reshape(m, -1) / m / norms  # (m, 3R)
+    transposed = rows.T  # (3N, 3R + checks), C order
+    blocks = np.empty((m, 3 * count, 3 * count))  # blocks[c] = C_c^T
+    for g in range(m):
+        np.multiply(transposed[columns[g], :3 * count], u[g][:, None], out=blocks[g])
+    for b in range(len(group.axes)):
+        bit = 1 << b
+        for g in range(m):
+            if not g & bit:
+                blocks[g] += blocks[g | bit]
+                blocks[g | bit] *= -2.0
+                blocks[g | bit] += blocks[g]
+    chi = group.characters()
+    body = disc.surface.body
+    bodies = [body[columns[0] // 3] == k for k in np.unique(body)]  # a column's elements share a body
+    x = np.zeros_like(rhs)
+    squared = np.zeros(rhs.shape[1])
+
+    def solved(c: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, int]:
+        """Character c's block solved: ``(U_c's weights, x_c, |b_c - B_c x_c|^2 per column,
+        refinement steps)``."""
+        w = chi[c][:, None] * u  # U_c's entry in row columns[g, j] of column j (distinct rows for one g)
+        allowed = np.all(~fixed[:, :, None] | (chi[c][:, None, None] * signs[:, None, :] == 1.0), axis=0)
+        out = np.flatnonzero(~allowed.ravel())  # P_c e_(r,a) = 0: a unit row and column, a zero unknown
+        block = blocks[c].T
+        b_c = sum(rhs[columns[g]] * w[g][:, None] for g in range(m))
+        for mine in bodies:  # the deflation, U_c^T row_k col_k^T U_c, times D for C_c, in place
+            u_row = sum(row.ravel()[columns[g]] * w[g] for g in range(m)) * mine * norms
+            u_col = sum(col.ravel()[columns[g]] * w[g] for g in range(m)) * mine
+            blas.dger(1.0, u_row, u_col, a=block, overwrite_a=True)
+        block[out, :] = 0.0
+        block[:, out] = 0.0
+        block[out, out] = 1.0
+        b_c[out] = 0.0
+        x_c, info = linalg.solve(block, b_c * norms[:, None], method="lu", tol=tol, estimate_condition=False)
+        r2 = np.linalg.norm(b_c - linalg.product(block, x_c) / norms[:, None], axis=0) ** 2
+        return w, x_c, r2, info.iterations
+
+    import numba  # the kernels' threads: one in a worker process, one per core in the main one
+    x = np.zeros_like(rhs)
+    squared = np.zeros(rhs.shape[1])
+    steps = 0
+    # side by side on one BLAS thread each: LAPACK and numpy's array loops leave the interpreter
+    # lock, and small LUs gain little from BLAS's own threads (which contend with the kernels' idle ones)
+    with linalg.one_blas_thread(), ThreadPoolExecutor(min(m, numba.get_num_threads())) as threads:
+        for w, x_c, r2, refined in threads.map(solved, range(m)):
+            squared += r2
+            steps = max(steps, refined)
+            for g in range(m):
+                x[columns[g]] += w[g][:, None] * x_c
+    residual = float((np.sqrt(squared) / np.maximum(np.linalg.norm(rhs, axis=0), np.finfo(float).tiny)).max())
+    success = residual <= tol
+    message = (f"single-precision LU with refinement of {m} mirror-symmetry blocks: relative residual "
+               f"{residual:.1e} after {steps} step(s)"
+               + ("" if success else f", above the tolerance {tol:.0e}"))
+    return x, linalg.SolveInfo("mirror-lu", steps, residual, float("nan"), success, message), assembled

@@ -1,0 +1,83 @@
+"""Mirror symmetry (bem/symmetry.py): the groups found, and the reduced solve against the whole matrix.
+
+The reduction is exact: solved in the group's blocks, the answer is the direct
+solve's to rounding (condition numbers here are ~1e2 to 1e3: agreement to 1e-12
+of the largest unknown), and the residual reported from the blocks is the whole
+matrix's.
+"""
+from __future__ import annotations
+
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+import meshes
+from bem.geometry import Surface, SurfaceSamples, concatenate
+from bem.operator import QuadratureOptions, assemble, discretise
+from bem.quadrature import gauss_triangle
+from bem.rotations import about_axis
+from bem.symmetry import mirror_group, mirrored_solve
+from bem.towed import deflation
+
+
+def _deformed(factor) -> Surface:
+    """The 80-element sphere with its nodes scaled by ``factor(nodes)`` (N,)."""
+    ball = meshes.sphere(1.0, 1)
+    return Surface(ball.nodes * factor(ball.nodes)[:, None], ball.elements, ball.body)
+
+
+SURFACES = {
+    "sphere": (meshes.sphere(1.0, 1), (0, 1, 2)),
+    "egg along x": (_deformed(lambda x: 1 + 0.1 * x[:, 0]), (1, 2)),
+    "lopsided in x and y": (_deformed(lambda x: 1 + 0.1 * x[:, 0] + 0.2 * x[:, 1] ** 3), (2,)),
+    "two spheres on z": (concatenate([meshes.sphere(1.0, 1, center=(0, 0, 1.5)),
+                                      meshes.sphere(1.0, 1, center=(0, 0, -1.5))]), (0, 1)),
+}
+
+
+@pytest.mark.parametrize("name", list(SURFACES))
+def test_the_mirror_blocks_give_the_direct_answer(name: str) -> None:
+    surface, axes = SURFACES[name]
+    group = mirror_group(surface)
+    assert group is not None and group.axes == axes  # z swaps the two spheres' bodies: not kept
+    disc = discretise(surface)
+    terms = deflation(disc)
+    whole = assemble(disc, deflation=terms)
+    rhs = np.random.default_rng(3).normal(size=(whole.shape[0], 7))
+    x, info, _ = mirrored_solve(disc, group, terms, rhs)
+    direct = np.linalg.solve(whole, rhs)
+    assert np.abs(x - direct).max() < 1e-12 * np.abs(direct).max()
+    true = (np.linalg.norm(rhs - whole @ x, axis=0) / np.linalg.norm(rhs, axis=0)).max()
+    assert info.success and info.method == "mirror-lu" and true <= 1e-10
+    assert abs(true - info.residual) < 1e-13
+
+
+def test_a_turned_mesh_has_no_coordinate_mirror_and_a_non_invariant_rule_is_not_trusted() -> None:
+    ball = meshes.sphere(1.0, 1)
+    turned = Surface(ball.nodes @ (about_axis(0, 0.3) @ about_axis(1, 0.5)).T, ball.elements, ball.body)
+    assert mirror_group(turned) is None
+    # a collapsed Gauss rule is not the same under the corner relabelling a mirror makes (it
+    # reverses an element's orientation): no mirror is accepted with it, and the rows assembled
+    # with it do not commute with the mirrors the default rule allows
+    options = QuadratureOptions(leaf=gauss_triangle(5))
+    assert mirror_group(ball, options) is None
+    disc = discretise(ball, options)
+    assert mirrored_solve(disc, mirror_group(ball), deflation(disc), np.ones((disc.size, 1))) is None
+
+
+def test_rows_or_a_deflation_that_break_the_symmetry_are_refused() -> None:
+    surface = _deformed(lambda x: 1 + 0.1 * x[:, 0])
+    group = mirror_group(surface)
+    disc = discretise(surface)
+    terms = deflation(disc)
+    rhs = np.ones((disc.size, 1))
+    weights = disc.far.weights.copy()
+    weights[5] *= 1 + 1e-6  # one element's rule no longer its mirror image's
+    tampered = replace(disc, far=SurfaceSamples(disc.far.points, weights, disc.far.normals))
+    assert mirrored_solve(tampered, group, terms, rhs) is None
+    row, col = terms
+    lopsided = row.copy()
+    lopsided[7] *= 1 + 1e-6
+    assert mirrored_solve(disc, group, (lopsided, col), rhs) is None
+    assert mirrored_solve(disc, group, terms, rhs) is not None
