@@ -19,6 +19,15 @@ Duffy rule, near elements by adaptive subdivision in the parametric plane,
 far elements with a fixed rule.  A sub-triangle is accepted as a leaf once
 the target point is farther than ``eta`` times its radius (largest distance
 from its mapped centroid to its mapped corners).
+
+Each of these distance tests compares squares with a margin of
+:data:`TIE`: a pair at the threshold to rounding takes the nearer (finer)
+regime whatever the rounding of its coordinates.  On a flat regular mesh
+such ties are exact (a point exactly ``eta`` radii from an element), and a
+mirror image's coordinates, summed in another corner order, round the other
+way: without the margin the matrix of a mirror-symmetric box was not
+mirror-symmetric, by 4e-7 of its largest entry (:mod:`bem.symmetry` rests on
+that symmetry).
 """
 from __future__ import annotations
 
@@ -26,6 +35,10 @@ import numpy as np
 from numba import njit, prange
 
 _MAX_STACK = 256
+
+TIE = 1e-10
+"""Relative margin of the regime tests: far (or resolved) only when the squared distance exceeds
+``(1 + TIE)`` times the squared threshold."""
 
 
 @njit(cache=True, inline="always")
@@ -123,7 +136,7 @@ def adaptive_element(x, nodes, leaf_s, leaf_t, leaf_w, eta, max_depth, stack, ou
             ct = stack[top, 2 * k + 1]
             y0, y1, y2, _, _, _ = _map(nodes, cs, ct)
             rad2 = max(rad2, (y0 - xc0) ** 2 + (y1 - xc1) ** 2 + (y2 - xc2) ** 2)
-        resolved = dist2 > eta * eta * rad2
+        resolved = dist2 > (1.0 + TIE) * eta * eta * rad2
         if resolved or depth >= max_depth or top + 4 > _MAX_STACK:
             if not resolved:
                 unresolved += 1
@@ -197,7 +210,7 @@ def _source_column(j, self_target, cx, cy, cz, coll, elem_nodes, far_pts, far_w,
     p = np.zeros(3)
     solid = np.zeros(1)
     stack = new_stack()
-    lim2 = (eta * radii[j]) ** 2
+    lim2 = (1.0 + TIE) * (eta * radii[j]) ** 2
     for i in range(n):
         d2 = (cx[i] - centers[j, 0]) ** 2 + (cy[i] - centers[j, 1]) ** 2 + (cz[i] - centers[j, 2]) ** 2
         if i != self_target and d2 > lim2:
@@ -317,7 +330,7 @@ def single_layer_at(points, density, elem_nodes, far_pts, far_w, far_n, centers,
         unresolved = 0
         for j in range(n):
             d2 = (x0 - centers[j, 0]) ** 2 + (x1 - centers[j, 1]) ** 2 + (x2 - centers[j, 2]) ** 2
-            if d2 > (eta * radii[j]) ** 2:
+            if d2 > (1.0 + TIE) * (eta * radii[j]) ** 2:
                 # far rule, in scalars: this loop is most of the work
                 g0 = g1 = g2 = g3 = g4 = g5 = 0.0
                 p0 = p1 = p2 = s0 = 0.0

@@ -18,6 +18,7 @@ below :data:`LU_MAX_UNKNOWNS` and uses GMRES above it.
 """
 from __future__ import annotations
 
+import threading
 import warnings
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -58,16 +59,42 @@ class SolveInfo:
     message: str
 
 
-_CONTROLLER: list[ThreadpoolController] = []
+class _OneBlasThread:
+    """BLAS on one thread while any thread of this process is inside (:func:`one_blas_thread`):
+    the first to enter limits it, the last to leave puts back what was there.  (Two threads each
+    saving and restoring the limit, as threadpoolctl's own context does, left BLAS on one thread
+    for good when they overlapped.)"""
+
+    def __init__(self) -> None:
+        self._lock = threading.Lock()
+        self._inside = 0
+        self._controller: ThreadpoolController | None = None
+        self._limit = None
+
+    def __enter__(self) -> None:
+        with self._lock:
+            if self._inside == 0:
+                if self._controller is None:  # made once: threadpoolctl's lookup of the libraries takes 1.7 to 3.5 ms
+                    self._controller = ThreadpoolController()
+                self._limit = self._controller.limit(limits=1, user_api="blas")
+            self._inside += 1
+
+    def __exit__(self, *exc) -> None:
+        with self._lock:
+            self._inside -= 1
+            if self._inside == 0:
+                self._limit.restore_original_limits()
+                self._limit = None
 
 
-def one_blas_thread():
-    """A context in which BLAS and LAPACK run on one thread (threadpoolctl).  The controller is
-    made once per process: ``threadpoolctl.threadpool_limits`` looks up the loaded libraries on
-    every call, 1.7 to 3.5 ms against 0.03 ms, and the solvers enter this context once a sample."""
-    if not _CONTROLLER:
-        _CONTROLLER.append(ThreadpoolController())
-    return _CONTROLLER[0].limit(limits=1, user_api="blas")
+_ONE_BLAS_THREAD = _OneBlasThread()
+
+
+def one_blas_thread() -> _OneBlasThread:
+    """A context in which BLAS and LAPACK run on one thread (threadpoolctl), safe to enter from
+    several threads at once; entering costs 0.03 ms, against 1.7 to 3.5 ms for
+    ``threadpoolctl.threadpool_limits``, and the solvers enter it once a sample."""
+    return _ONE_BLAS_THREAD
 
 
 def available_memory() -> int:

@@ -227,6 +227,8 @@ def assemble_rows(disc: Discretisation, rows: np.ndarray) -> np.ndarray:
     without it (:func:`discretise` ``singular=False``), one computed for those elements alone."""
     n = disc.surface.n_elements
     rows = np.asarray(rows, dtype=np.int64)
+    if np.unique(rows).size != rows.size:
+        raise ValueError("assemble_rows needs distinct rows: a repeated element's own integral would be lost")
     self_index = np.full(n, -1, dtype=np.int64)
     self_index[rows] = np.arange(rows.size)
     rule = disc.singular

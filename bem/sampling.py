@@ -138,9 +138,13 @@ def sample_period(swimmer: Swimmer, samples: int = 32, workers: int | None = Non
 
     workers, cache_dir, progress, executor : the towed solves' engine,
         :func:`bem.batch.solve_shapes` (default: one single-threaded process
-        per core; a cache folder makes an interrupted run resume, and keeps
-        the rigid parts' factors for later runs; an executor, such as a Dask
-        cluster's, runs them there).
+        per core, except that a deforming swimmer whose every shape is
+        solved in mirror blocks is solved in this process, its kernels and
+        block solves threaded: such a shape took 0.15 s at 1280 elements,
+        starting the two workers 1.0 to 1.2 s and closing them 0.3 s; a cache
+        folder makes an interrupted run resume, and keeps the rigid parts'
+        factors for later runs; an executor, such as a Dask cluster's, runs
+        them there).
     solver : "recycled" (:mod:`bem.stroke_solver`): when every part is
         rigid, each distinct part's self block is factored once and every
         sample solved by GMRES; with a deforming part, a shape that
@@ -190,9 +194,9 @@ def sample_period(swimmer: Swimmer, samples: int = 32, workers: int | None = Non
             surfaces = {k: configurations[first_of[k]].surface for k in distinct}
             groups = {k: mirror_group(surfaces[k]) for k in distinct}
             plain = [k for k in distinct if groups[k] is None]
-            processes = 1 if executor is not None else process_count(workers, len(distinct))
-            check_deforming_memory(configurations[0].surface.n_elements, processes,
-                                   None if plain else min(g.order for g in groups.values()))
+            processes = 1 if executor is not None or (workers is None and not plain) else process_count(
+                workers, len(distinct))
+            check_deforming_memory(configurations[0].surface.n_elements, processes, bool(plain))
             shapes = {k: MirroredShape(surfaces[k], groups[k]) for k in distinct if groups[k] is not None}
             if plain:
                 anchor = surfaces[plain[central_shape([surfaces[k] for k in plain])]]

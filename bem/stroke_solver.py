@@ -593,20 +593,18 @@ with the float64 factors and 18.5 ms with float32 ones in one state, 31 against 
 earlier one."""
 
 
-def check_deforming_memory(n_elements: int, processes: int, mirror_order: int | None = None) -> None:
+def check_deforming_memory(n_elements: int, processes: int, preconditioner: bool = True) -> None:
     """Refuse a deforming swimmer's recycled solve that cannot fit in the available memory, before
-    any work.  Without ``mirror_order``: the preconditioning factor (:data:`DEFORMING_PRECISION`,
-    memory-mapped, so the processes share one copy) and, in each of ``processes`` solving shapes
-    side by side, a shape's float64 matrix and the single-precision copy of a shape factored
-    itself.  With it (every shape solved in mirror-symmetry blocks, :class:`MirroredShape`, the
-    smallest group of order ``mirror_order``): in each process, the representatives' float64 rows
-    and the m float64 blocks, ``16 / m`` bytes per matrix entry.  Raises
+    any work: the preconditioning factor (:data:`DEFORMING_PRECISION`, memory-mapped, so the
+    processes share one copy), unless every shape is solved in mirror blocks (``preconditioner``
+    False), and, in each of ``processes`` solving shapes side by side, a shape's float64 matrix
+    and its single-precision copy.  A mirrored shape (:class:`MirroredShape`) needs less, its
+    representatives' rows and blocks (``16 / m`` bytes a matrix entry, and the blocks' copies in
+    the threads that factor them: 155 MB at most for 1280 elements, m = 2), but falls back to the
+    whole matrix where they do not commute, and that is what is counted.  Raises
     :class:`bem.failures.ProblemTooLarge` with a one-line reason and the fix."""
     n = 3 * n_elements
-    if mirror_order is None:
-        need = np.dtype(DEFORMING_PRECISION).itemsize * n * n + processes * 12 * n * n
-    else:
-        need = processes * 16 * n * n // mirror_order
+    need = (np.dtype(DEFORMING_PRECISION).itemsize * n * n if preconditioner else 0) + processes * 12 * n * n
     have = linalg.available_memory()
     if need > 0.9 * have:
         raise ProblemTooLarge(
@@ -669,8 +667,9 @@ class MirroredShape:
     (:func:`bem.symmetry.mirrored_solve`: the rows of one element per orbit assembled, m LUs of
     about 3N/m unknowns), without a preconditioner.  Should the assembled rows not commute with
     the group, the whole matrix is assembled and LU-solved (method "lu").  The deforming sphere
-    (1280 elements, four blocks): about 0.2 s a shape, against 0.25 to 0.3 s for its assembly and
-    GMRES with the central shape's factor, which itself took 0.65 s."""
+    (1280 elements, four blocks of about 1000 unknowns), in one process: its nine shapes in 1.08 to
+    1.32 s, against 0.25 to 0.3 s a shape for the whole assembly and GMRES with the central
+    shape's factor, after 0.65 s for that factor."""
 
     surface: Surface
     group: MirrorGroup

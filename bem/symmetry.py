@@ -50,7 +50,16 @@ from bem.operator import Discretisation, QuadratureOptions, assemble_rows
 from bem.quadrature import TriangleRule
 
 MATCH_TOLERANCE = 1e-9
-"""Largest node mismatch, relative to the surface's size, for an orthogonal map to be accepted."""
+"""Largest node mismatch, relative to the surface's size, for an orthogonal map between two parts
+to be accepted (:func:`orthogonal_match`)."""
+
+MIRROR_TOLERANCE = 1e-12
+"""Largest node mismatch, relative to the surface's size, for a reflection of a surface onto itself
+(:func:`mirror_group`).  The reduced solve is that of the mirror-symmetric matrix, so a surface's
+asymmetry enters its answer: an edge node slid by 1e-9 along a flat edge (which changes neither
+normals nor areas, where the deflation check looks) was accepted at 1e-9 and gave a residual of
+3.9e-10 against the whole matrix while its blocks reported 1e-13.  The built-in meshes are
+symmetric to 3e-16."""
 
 _EDGE = {frozenset((0, 1)): 3, frozenset((1, 2)): 4, frozenset((0, 2)): 5}
 
@@ -80,7 +89,8 @@ def rule_invariant(rule: TriangleRule, corners: np.ndarray) -> bool:
     mu[:, corners] = lam
     scale = max(float(np.abs(rule.w).max()), np.finfo(float).tiny)
     gap = np.abs(mu[:, None, :] - lam[None, :, :]).max(axis=2) + np.abs(rule.w[:, None] - rule.w[None, :]) / scale
-    return bool(np.all(gap.min(axis=1) < 1e-12))
+    match = gap.argmin(axis=1)  # the relabelled points must be the rule's points one to one
+    return bool(np.all(gap[np.arange(len(match)), match] < 1e-12) and np.unique(match).size == match.size)
 
 
 def orthogonal_match(reference: Surface, other: Surface,
@@ -154,7 +164,7 @@ def mirror_group(surface: Surface, quadrature: QuadratureOptions | None = None) 
 
     A reflection in axis a about the mean collocation point is accepted when
     every element's nodes go onto another element's (or its own) nodes to
-    :data:`MATCH_TOLERANCE` times the surface's size, in a relabelling of
+    :data:`MIRROR_TOLERANCE` times the surface's size, in a relabelling of
     corners the leaf rule does not see (:func:`rule_invariant`), with the
     outward normals mapped onto each other and the bodies kept.  Only
     coordinate planes are tried: a surface symmetric about other planes is
@@ -175,13 +185,13 @@ def mirror_group(surface: Surface, quadrature: QuadratureOptions | None = None) 
         sign = np.ones(3)
         sign[a] = -1.0
         distance, image = tree.query((coll - origin) * sign + origin)
-        if distance.max() > MATCH_TOLERANCE * size or np.unique(image).size != n:
+        if distance.max() > MIRROR_TOLERANCE * size or np.unique(image).size != n:
             continue
         if np.any(surface.body[image] != surface.body) or np.abs(normals * sign - normals[image]).max() > 1e-6:
             continue
         mirrored = (nodes - origin) * sign + origin
         gap = np.min([np.abs(mirrored - nodes[image][:, p]).max(axis=(1, 2)) for p in relabellings], axis=0)
-        if gap.max() > MATCH_TOLERANCE * size:
+        if gap.max() > MIRROR_TOLERANCE * size:
             continue
         axes.append(a)
         perms.append(image)
@@ -224,6 +234,7 @@ def mirrored_solve(disc: Discretisation, group: MirrorGroup, deflation: tuple[np
     a block took.
     """
     begin = time.perf_counter()
+    rhs = np.asarray(rhs, dtype=np.float64)
     images, signs, m = group.images, group.signs, group.order
     n = images.shape[1]
     row, col = deflation

@@ -329,9 +329,11 @@ def test_a_deforming_stroke_too_large_for_memory_is_refused_before_any_work(monk
     assert not list(tmp_path.iterdir())  # nothing factored, nothing stored
     monkeypatch.setattr(linalg, "available_memory", lambda: int(need / 0.9) + 1)
     check_deforming_memory(n // 3, 2)
-    # solved in mirror blocks of order 4: each process holds the rows and blocks, 16 / 4 bytes an entry
+    # solved in mirror blocks: no factor, and each process may need the whole matrix (the fallback)
     mirrored = paper_swimmers.deforming_sphere(**COARSE["deforming-sphere"]).swimmer
-    monkeypatch.setattr(linalg, "available_memory", lambda: int(2 * 4 * n * n / 0.9) - 1)
+    monkeypatch.setattr(linalg, "available_memory", lambda: int(2 * 12 * n * n / 0.9) - 1)
     with pytest.raises(failures.ProblemTooLarge, match="elements of a deforming swimmer need .* on 2 process"):
         sample_period(mirrored, 8, workers=2, cache_dir=tmp_path)
-    check_deforming_memory(n // 3, 2, 8)
+    assert sample_period(mirrored, 8).solver == "recycled"  # by default in this process alone: it fits
+    monkeypatch.setattr(linalg, "available_memory", lambda: int(2 * 12 * n * n / 0.9) + 1)
+    check_deforming_memory(n // 3, 2, preconditioner=False)

@@ -9,16 +9,19 @@ from __future__ import annotations
 
 from dataclasses import replace
 
+import itertools
+
 import numpy as np
 import pytest
 
 import meshes
-from bem.geometry import Surface, SurfaceSamples, concatenate
+from bem.geometry import Surface, SurfaceSamples, concatenate, from_triangles
 from bem.operator import QuadratureOptions, assemble, discretise
 from bem.quadrature import gauss_triangle
 from bem.rotations import about_axis
 from bem.symmetry import mirror_group, mirrored_solve
 from bem.towed import deflation
+from meshes.elements import orient_outward
 
 
 def _deformed(factor) -> Surface:
@@ -27,12 +30,34 @@ def _deformed(factor) -> Surface:
     return Surface(ball.nodes * factor(ball.nodes)[:, None], ball.elements, ball.body)
 
 
+def _box(half: float, center: tuple[float, float, float]) -> Surface:
+    """A flat cube, each face cut into four triangles through its centre: mirror-symmetric in x, y
+    and z, with collocation points exactly ``eta`` element radii from other elements (ties)."""
+    corners = np.array(list(itertools.product((-1, 1), repeat=3)), float)
+    points, triangles = list(corners), []
+    for axis, side in itertools.product(range(3), (-1, 1)):
+        face = [i for i, c in enumerate(corners) if c[axis] == side]
+        middle = np.zeros(3)
+        middle[axis] = side
+        points.append(middle)
+        u, v = [a for a in range(3) if a != axis]
+        ring = sorted(face, key=lambda i: np.arctan2(corners[i][v], corners[i][u]))
+        triangles += [[ring[k], ring[(k + 1) % 4], len(points) - 1] for k in range(4)]
+    points, triangles = np.array(points), np.array(triangles)
+    triangles = orient_outward(points, triangles, points[triangles].mean(axis=1))
+    return from_triangles(half * points + np.asarray(center), triangles)
+
+
 SURFACES = {
     "sphere": (meshes.sphere(1.0, 1), (0, 1, 2)),
     "egg along x": (_deformed(lambda x: 1 + 0.1 * x[:, 0]), (1, 2)),
     "lopsided in x and y": (_deformed(lambda x: 1 + 0.1 * x[:, 0] + 0.2 * x[:, 1] ** 3), (2,)),
     "two spheres on z": (concatenate([meshes.sphere(1.0, 1, center=(0, 0, 1.5)),
                                       meshes.sphere(1.0, 1, center=(0, 0, -1.5))]), (0, 1)),
+    # the box's ties in the quadrature's regime tests broke its matrix's symmetry (4e-7) in rows
+    # the checks did not sample: 1e-7 off the direct answer while the blocks reported 1e-13
+    "flat box between two spheres": (concatenate([meshes.sphere(1.0, 2, center=(0, 0, 2.0)), _box(0.3, (0, 0, 5.0)),
+                                                  meshes.sphere(1.0, 2, center=(0, 0, -2.0))]), (0, 1)),
 }
 
 
@@ -81,3 +106,30 @@ def test_rows_or_a_deflation_that_break_the_symmetry_are_refused() -> None:
     lopsided[7] *= 1 + 1e-6
     assert mirrored_solve(disc, group, (lopsided, col), rhs) is None
     assert mirrored_solve(disc, group, terms, rhs) is not None
+
+
+def test_a_flat_box_s_matrix_is_as_symmetric_as_its_mesh() -> None:
+    """Its collocation points lie exactly eta radii from other elements: the regime tests' margin
+    (:data:`bem.kernels.TIE`) decides those ties the same way on a point and on its mirror image."""
+    box = _box(0.3, (0.0, 0.0, 0.0))
+    group = mirror_group(box)
+    assert group is not None and group.axes == (0, 1, 2)
+    whole = assemble(discretise(box))
+    n = box.n_elements
+    for g in range(1, group.order):
+        turn = np.zeros((3 * n, 3 * n))  # rho(g): element i's traction to element g i, times S_g
+        for i in range(n):
+            turn[3 * group.images[g, i]:3 * group.images[g, i] + 3, 3 * i:3 * i + 3] = np.diag(group.signs[g])
+        assert np.abs(turn @ whole @ turn.T - whole).max() < 1e-14 * np.abs(whole).max()
+
+
+def test_a_surface_symmetric_only_to_1e_9_has_no_mirror() -> None:
+    """An edge node slid along its straight edge keeps the normals and areas; the reduction would
+    solve the symmetric matrix instead (3.9e-10 off at 1e-9): refused."""
+    flat = meshes.sphere(1.0, 1, curved=False)
+    assert mirror_group(flat) is not None
+    a, b, middle = flat.elements[17, [0, 1, 3]]
+    nodes = flat.nodes.copy()
+    edge = nodes[b] - nodes[a]
+    nodes[middle] += 1e-9 * edge / np.linalg.norm(edge)
+    assert mirror_group(Surface(nodes, flat.elements, flat.body)) is None
