@@ -229,7 +229,11 @@ def mirrored_solve(disc: Discretisation, group: MirrorGroup, deflation: tuple[np
     Returns ``(x, info, assembly_seconds)``.  Each block is solved as the direct path solves the
     whole matrix (:func:`bem.linalg.solve` "lu": a single-precision LU, refined in double);
     ``info.residual`` is ``max_k ||rhs_k - A x_k|| / ||rhs_k||``, exact from the blocks' residuals
-    because the ``U_c`` are orthonormal and complete; ``info.condition`` is nan (the blocks'
+    because the ``U_c`` are orthonormal and complete, for the matrix the blocks are built from:
+    ``A`` itself as far as it commutes with the group.  That rests on the mesh being symmetric to
+    :data:`MIRROR_TOLERANCE`, on rules the relabelling does not change (:func:`rule_invariant`)
+    and on the kernels' regime tests deciding ties alike on both sides (:data:`bem.kernels.TIE`);
+    the check rows sample it, they do not prove it; ``info.condition`` is nan (the blocks'
     estimates do not give the whole matrix's); ``info.iterations`` is the most refinement steps
     a block took.
     """
