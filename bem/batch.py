@@ -46,8 +46,10 @@ ShapeTask = Callable[[float], "ShapeSolution"]
 """A picklable ``viscosity -> ShapeSolution`` that solves one shape its own way; it carries the
 shape it solves as its ``surface`` attribute."""
 
-CACHE_FORMAT = 3
-"""Version of the cache entries' layout and naming; entries of other versions are never read."""
+CACHE_FORMAT = 4
+"""Version of the cache entries' layout and naming, and of the numbers in them; entries of other
+versions are never read (4: the kernels' regime tests decide ties by a margin, :data:`bem.kernels.TIE`,
+which changes the matrix of a flat regular mesh)."""
 
 KEY_DIGITS = 11
 """Significant digits of the node coordinates that identify a shape (:func:`shape_key`)."""

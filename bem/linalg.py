@@ -21,12 +21,14 @@ from __future__ import annotations
 import threading
 import warnings
 from collections.abc import Callable
+from contextlib import AbstractContextManager
 from dataclasses import dataclass
 
 import numpy as np
 import psutil
 import scipy.linalg as sla
 from scipy.linalg import lapack
+import threadpoolctl
 from threadpoolctl import ThreadpoolController
 
 from bem.failures import NotConvergedWarning, ProblemTooLarge
@@ -44,9 +46,10 @@ class SolveInfo:
 
     method : "lu", "lu64" (double-precision fallback), "gmres", or "mirror-lu" (LUs of the
         mirror-symmetry blocks, :func:`bem.symmetry.mirrored_solve`).
-    iterations : refinement steps (LU: the most of any block) or GMRES iterations.
+    iterations : refinement steps (LU; mirror-lu: the most of any block) or GMRES iterations.
     residual : ``max_k ||A x_k - b_k|| / ||b_k||`` over right-hand sides.
-    condition : LAPACK 1-norm condition estimate (LU only, else ``nan``).
+    condition : LAPACK 1-norm condition estimate (LU of the whole matrix with the estimate asked
+        for, else ``nan``).
     success : the residual reached the requested tolerance.
     message : one sentence on how the solve ended.
     """
@@ -59,11 +62,14 @@ class SolveInfo:
     message: str
 
 
-class _OneBlasThread:
+class _OneBlasThread(AbstractContextManager):
     """BLAS on one thread while any thread of this process is inside (:func:`one_blas_thread`):
-    the first to enter limits it, the last to leave puts back what was there.  (Two threads each
-    saving and restoring the limit, as threadpoolctl's own context does, left BLAS on one thread
-    for good when they overlapped.)"""
+    the first to enter limits it, the last to leave puts back what was there.  (Each thread
+    saving and restoring the limit itself left BLAS on one thread for good when two overlapped.)
+    threadpoolctl lets only one thread at a time set OpenBLAS's process-wide limit (from 3.6,
+    ``OpenBLASController``'s controlling thread, which its own contexts release on leaving): it
+    is released here before and after each change, so whichever thread enters first or leaves
+    last can make it."""
 
     def __init__(self) -> None:
         self._lock = threading.Lock()
@@ -76,24 +82,36 @@ class _OneBlasThread:
             if self._inside == 0:
                 if self._controller is None:  # made once: threadpoolctl's lookup of the libraries takes 1.7 to 3.5 ms
                     self._controller = ThreadpoolController()
+                _release_blas_control()
                 self._limit = self._controller.limit(limits=1, user_api="blas")
+                _release_blas_control()
             self._inside += 1
 
     def __exit__(self, *exc) -> None:
         with self._lock:
             self._inside -= 1
             if self._inside == 0:
+                _release_blas_control()
                 self._limit.restore_original_limits()
+                _release_blas_control()
                 self._limit = None
+
+
+def _release_blas_control() -> None:
+    """Let any thread set OpenBLAS's limit next, whichever thread holds it now (called under
+    :class:`_OneBlasThread`'s lock; a no-op where threadpoolctl has no controlling thread)."""
+    openblas = getattr(threadpoolctl, "OpenBLASController", None)
+    if hasattr(openblas, "clear_controlling_thread"):
+        openblas.clear_controlling_thread(force=True)
 
 
 _ONE_BLAS_THREAD = _OneBlasThread()
 
 
-def one_blas_thread() -> _OneBlasThread:
+def one_blas_thread() -> AbstractContextManager[None]:
     """A context in which BLAS and LAPACK run on one thread (threadpoolctl), safe to enter from
     several threads at once; entering costs 0.03 ms, against 1.7 to 3.5 ms for
-    ``threadpoolctl.threadpool_limits``, and the solvers enter it once a sample."""
+    ``threadpoolctl.threadpool_limits``, and the solvers enter it once a sample or a cross block."""
     return _ONE_BLAS_THREAD
 
 

@@ -192,8 +192,9 @@ def assemble(disc: Discretisation, deflation: tuple[np.ndarray, np.ndarray] | No
     """
     n = disc.surface.n_elements
     if disc.singular.weights.shape[1] == 0 and n > 0:
-        raise ValueError("this discretisation has no singular rule (placed(..., singular=False)): it cannot give "
-                         "an element's integral over itself; discretise the surface, or place it with the rule")
+        raise ValueError("this discretisation has no singular rule (discretise or placed with singular=False): it "
+                         "cannot give an element's integral over itself; discretise the surface with the rule, or "
+                         "place it with the rule")
     row, col = deflation if deflation is not None else (np.zeros((n, 3)), np.zeros((n, 3)))
     out_t = np.empty((3 * n, 3 * n))
     o = disc.options

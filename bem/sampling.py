@@ -42,8 +42,8 @@ from bem.quadrature import gauss_triangle
 from bem.rotations import LEVI_CIVITA
 from bem.stroke_solver import (DEFORMING_PRECISION, MirroredShape, PreconditionedShape, RecycledShape, RigidStroke,
                                central_shape, check_deforming_memory, ensure_factor, factor_key)
-from bem.symmetry import mirror_group
 from bem.swimmer import Configuration, RigidPart, Swimmer, shape_velocity
+from bem.symmetry import mirror_group
 
 VOLUME_WARNING = 1e-3
 """Largest relative volume change over a period that passes without a warning."""

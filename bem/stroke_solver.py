@@ -105,8 +105,9 @@ from bem.swimmer import RigidPart
 from bem.symmetry import MATCH_TOLERANCE, MirrorGroup, mirrored_solve, orthogonal_match
 from bem.towed import TowedSolution, deflation, local_origin, solved_near_origin, towed_solution
 
-FORMAT = "stroke-factor-3"
-"""Version of the factor files; part of their key."""
+FORMAT = "stroke-factor-4"
+"""Version of the factor files; part of their key (4: the kernels' tie margin, :data:`bem.kernels.TIE`,
+changes the matrix of a flat regular mesh, and a factor must be the current matrix's to rounding)."""
 
 def factor_key(surface: Surface, quadrature: QuadratureOptions | None = None, dtype: type = np.float64) -> str:
     """Key of a surface's factors: its geometry (:func:`bem.batch.shape_key`: absolute nodes to 11
@@ -250,7 +251,7 @@ class _BlockSystem:
         return self.forward(y), info  # no product was of this y (GMRES made none: a zero right-hand side)
 
 
-MIRROR_CHECKS = 3
+PAIR_CHECK_COLUMNS = 3
 """Block columns of a mirror pair's upper cross block compared with the mirrored lower one
 (:class:`_MirrorPair`) before only the lower one is assembled."""
 
@@ -312,7 +313,7 @@ class _MirrorPair:
             return None
         # C_01 = S~ C_10 S~ rests on the rules being the same on an element whatever its corners'
         # order: checked on a few block columns, C_01 (. , j) = S~ C_10 (. , j) S
-        for j in np.linspace(0, r0.stop - r0.start - 1, MIRROR_CHECKS).round().astype(int):
+        for j in np.linspace(0, r0.stop - r0.start - 1, PAIR_CHECK_COLUMNS).round().astype(int):
             upper = assemble_block(disc, r0, slice(r1.start + j, r1.start + j + 1))
             lower = assemble_block(disc, r1, slice(r0.start + j, r0.start + j + 1))
             if np.abs(upper - pair._mirror(lower @ s)).max() > 1e-12 * np.abs(upper).max():
@@ -667,9 +668,10 @@ class MirroredShape:
     (:func:`bem.symmetry.mirrored_solve`: the rows of one element per orbit assembled, m LUs of
     about 3N/m unknowns), without a preconditioner.  Should the assembled rows not commute with
     the group, the whole matrix is assembled and LU-solved (method "lu").  The deforming sphere
-    (1280 elements, four blocks of about 1000 unknowns), in one process: its nine shapes in 1.08 to
-    1.32 s, against 0.25 to 0.3 s a shape for the whole assembly and GMRES with the central
-    shape's factor, after 0.65 s for that factor."""
+    (1280 elements; four blocks of about 1000 unknowns, eight of about 520 at t = 0), in one
+    process, timed in the session that made this path: its nine shapes in 1.08 to 1.32 s; with the
+    central shape's factor (timed in the session before), 0.32 to 0.57 s a shape after 0.85 s for
+    that factor's assembly and LU."""
 
     surface: Surface
     group: MirrorGroup

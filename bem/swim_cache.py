@@ -58,8 +58,9 @@ from bem.stroke_solver import DEFORMING_ITERATIONS
 from bem.swimming import PERIODS, SOLVER, SwimResult
 from bem.swimmer import RigidPart, Swimmer
 
-SWIM_FORMAT = 3
-"""Version of the swim entries' key and layout; entries of other versions are never read."""
+SWIM_FORMAT = 4
+"""Version of the swim entries' key, layout and numbers; entries of other versions are never read
+(4: the kernels' tie margin, :data:`bem.kernels.TIE`)."""
 
 _TYPES = {cls.__name__: cls for cls in (SwimResult, SampledSwimmer, SampleRecord, PeriodSamples,
                                         MotionResult, FirstOrderResult)}

@@ -37,14 +37,17 @@ from __future__ import annotations
 
 import itertools
 import time
+import warnings
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 
+import numba
 import numpy as np
 from scipy.linalg import blas
 from scipy.spatial import cKDTree
 
 from bem import linalg
+from bem.failures import NotConvergedWarning
 from bem.geometry import Surface, centroids
 from bem.operator import Discretisation, QuadratureOptions, assemble_rows
 from bem.quadrature import TriangleRule
@@ -210,7 +213,7 @@ def mirror_group(surface: Surface, quadrature: QuadratureOptions | None = None) 
     return MirrorGroup(tuple(axes), images, signs)
 
 
-MIRROR_CHECKS = 3
+REFLECTION_CHECK_ROWS = 3
 """Rows of non-representative elements assembled per reflection to check that the matrix commutes
 with it (:func:`mirrored_solve`) before only the representatives' rows are used."""
 
@@ -235,7 +238,9 @@ def mirrored_solve(disc: Discretisation, group: MirrorGroup, deflation: tuple[np
     and on the kernels' regime tests deciding ties alike on both sides (:data:`bem.kernels.TIE`);
     the check rows sample it, they do not prove it; ``info.condition`` is nan (the blocks'
     estimates do not give the whole matrix's); ``info.iterations`` is the most refinement steps
-    a block took.
+    a block took.  A residual above ``tol`` warns (:class:`bem.failures.NotConvergedWarning`) and
+    returns ``info.success`` False.  The blocks are solved side by side on numba's threads (one
+    in a worker process, one per core in the main one).
     """
     begin = time.perf_counter()
     rhs = np.asarray(rhs, dtype=np.float64)
@@ -251,7 +256,7 @@ def mirrored_solve(disc: Discretisation, group: MirrorGroup, deflation: tuple[np
     for b in range(len(group.axes)):
         g = 1 << b
         moved = representatives[images[g, representatives] != representatives]
-        for k in moved[np.linspace(0, moved.size - 1, min(MIRROR_CHECKS, moved.size)).round().astype(int)]:
+        for k in moved[np.linspace(0, moved.size - 1, min(REFLECTION_CHECK_ROWS, moved.size)).round().astype(int)]:
             checks.append((g, int(k)))
     extra = np.array([images[g, k] for g, k in checks], dtype=np.int64)
     rows = assemble_rows(disc, np.concatenate([representatives, extra]))
@@ -289,44 +294,55 @@ def mirrored_solve(disc: Discretisation, group: MirrorGroup, deflation: tuple[np
     chi = group.characters()
     body = disc.surface.body
     bodies = [body[columns[0] // 3] == k for k in np.unique(body)]  # a column's elements share a body
-    x = np.zeros_like(rhs)
-    squared = np.zeros(rhs.shape[1])
+    # C_c x = D b_c to tol relative to |D b_c| leaves |b_c - B_c x| within tol |b_c| once the
+    # tolerance is scaled by D's smallest over its largest entry
+    inner = tol * float(norms.min() / norms.max())
 
-    def solved(c: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, int]:
+    def solved(c: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, linalg.SolveInfo]:
         """Character c's block solved: ``(U_c's weights, x_c, |b_c - B_c x_c|^2 per column,
-        refinement steps)``."""
+        the block's solve)``."""
         w = chi[c][:, None] * u  # U_c's entry in row columns[g, j] of column j (distinct rows for one g)
         allowed = np.all(~fixed[:, :, None] | (chi[c][:, None, None] * signs[:, None, :] == 1.0), axis=0)
         out = np.flatnonzero(~allowed.ravel())  # P_c e_(r,a) = 0: a unit row and column, a zero unknown
-        block = blocks[c].T
+        block = blocks[c].T  # Fortran-ordered float64: BLAS updates it in place
         b_c = sum(rhs[columns[g]] * w[g][:, None] for g in range(m))
-        for mine in bodies:  # the deflation, U_c^T row_k col_k^T U_c, times D for C_c, in place
+        for mine in bodies:  # the deflation, U_c^T row_k col_k^T U_c, times D for C_c
             u_row = sum(row.ravel()[columns[g]] * w[g] for g in range(m)) * mine * norms
             u_col = sum(col.ravel()[columns[g]] * w[g] for g in range(m)) * mine
-            blas.dger(1.0, u_row, u_col, a=block, overwrite_a=True)
+            updated = blas.dger(1.0, u_row, u_col, a=block, overwrite_a=True)
+            if not np.shares_memory(updated, block):  # a copy: a layout BLAS could not update
+                block[...] = updated
         block[out, :] = 0.0
         block[:, out] = 0.0
         block[out, out] = 1.0
         b_c[out] = 0.0
-        x_c, info = linalg.solve(block, b_c * norms[:, None], method="lu", tol=tol, estimate_condition=False)
+        x_c, info = linalg.solve(block, b_c * norms[:, None], method="lu", tol=inner, estimate_condition=False)
         r2 = np.linalg.norm(b_c - linalg.product(block, x_c) / norms[:, None], axis=0) ** 2
-        return w, x_c, r2, info.iterations
+        return w, x_c, r2, info
 
-    import numba  # the kernels' threads: one in a worker process, one per core in the main one
-    x = np.zeros_like(rhs)
+    x = np.zeros(rhs.shape)
     squared = np.zeros(rhs.shape[1])
-    steps = 0
+    steps, methods = 0, set()
     # side by side on one BLAS thread each: LAPACK and numpy's array loops leave the interpreter
-    # lock, and small LUs gain little from BLAS's own threads (which contend with the kernels' idle ones)
-    with linalg.one_blas_thread(), ThreadPoolExecutor(min(m, numba.get_num_threads())) as threads:
-        for w, x_c, r2, refined in threads.map(solved, range(m)):
-            squared += r2
-            steps = max(steps, refined)
-            for g in range(m):
-                x[columns[g]] += w[g][:, None] * x_c
+    # lock, and small LUs gain little from BLAS's own threads (which contend with the kernels' idle
+    # ones); on an interruption the blocks not yet started are dropped
+    threads = ThreadPoolExecutor(min(m, numba.get_num_threads()))
+    try:
+        with linalg.one_blas_thread():
+            for w, x_c, r2, info in threads.map(solved, range(m)):
+                squared += r2
+                steps = max(steps, info.iterations)
+                methods.add(info.method)
+                for g in range(m):
+                    x[columns[g]] += w[g][:, None] * x_c
+    finally:
+        threads.shutdown(wait=True, cancel_futures=True)
     residual = float((np.sqrt(squared) / np.maximum(np.linalg.norm(rhs, axis=0), np.finfo(float).tiny)).max())
     success = residual <= tol
-    message = (f"single-precision LU with refinement of {m} mirror-symmetry blocks: relative residual "
-               f"{residual:.1e} after {steps} step(s)"
-               + ("" if success else f", above the tolerance {tol:.0e}"))
+    how = ("single-precision LU with refinement" if methods == {"lu"} else
+           "single- or double-precision LU (a block's refinement stalled)")
+    message = (f"{how} of {m} mirror-symmetry blocks: relative residual {residual:.1e} after at most {steps} "
+               "refinement step(s)" + ("" if success else f", above the tolerance {tol:.0e}"))
+    if not success:
+        warnings.warn(message, NotConvergedWarning, stacklevel=2)
     return x, linalg.SolveInfo("mirror-lu", steps, residual, float("nan"), success, message), assembled

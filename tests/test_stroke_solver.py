@@ -173,10 +173,27 @@ def test_recycled_and_direct_give_the_same_resistance_and_thrust(name: str) -> N
     assert recycled.solver == "recycled"
     rigid = name != "deforming-sphere"
     # rigid: one factor per distinct part, GMRES at every sample; the deforming sphere's shapes
-    # are mirror images of themselves in x and y: each solved in its mirror blocks
+    # are mirror images of themselves in x and y (and z at t = 0): each solved in its mirror blocks
     assert all(r.method == ("gmres" if rigid else "mirror-lu") for r in recycled.records if r.solved)
     assert recycled.factorizations == (len(RigidStroke.of(swimmer.parts).references) if rigid
                                        else recycled.distinct_shapes)
+
+
+def test_a_mirrored_shape_whose_rows_do_not_commute_is_solved_whole(monkeypatch) -> None:
+    """The fallback of :class:`bem.stroke_solver.MirroredShape`: the direct solve of the whole matrix."""
+    from bem import stroke_solver
+    from bem.batch import shape_solution
+    from bem.towed import solve_towed
+    surface = paper_swimmers.deforming_sphere(**COARSE["deforming-sphere"]).swimmer.configuration(0.4).surface
+    group = mirror_group(surface)
+    mirrored = stroke_solver.MirroredShape(surface, group)(1.0)
+    monkeypatch.setattr(stroke_solver, "mirrored_solve", lambda *args: None)
+    whole = stroke_solver.MirroredShape(surface, group)(1.0)
+    direct = shape_solution(solve_towed(surface, viscosity=1.0))
+    assert (mirrored.method, whole.method) == ("mirror-lu", "lu") and whole.success
+    for solution in (mirrored, whole):
+        assert np.abs(solution.resistance - direct.resistance).max() < 1e-10 * np.abs(direct.resistance).max()
+        assert np.abs(solution.traction - direct.traction).max() < 1e-10 * np.abs(direct.traction).max()
 
 
 def _turned_deforming_sphere() -> Swimmer:

@@ -7,16 +7,17 @@ matrix's.
 """
 from __future__ import annotations
 
-from dataclasses import replace
-
 import itertools
+import threading
+from dataclasses import replace
 
 import numpy as np
 import pytest
 
 import meshes
 from bem.geometry import Surface, SurfaceSamples, concatenate, from_triangles
-from bem.operator import QuadratureOptions, assemble, discretise
+from bem import linalg
+from bem.operator import QuadratureOptions, assemble, assemble_rows, discretise
 from bem.quadrature import gauss_triangle
 from bem.rotations import about_axis
 from bem.symmetry import mirror_group, mirrored_solve
@@ -133,3 +134,41 @@ def test_a_surface_symmetric_only_to_1e_9_has_no_mirror() -> None:
     edge = nodes[b] - nodes[a]
     nodes[middle] += 1e-9 * edge / np.linalg.norm(edge)
     assert mirror_group(Surface(nodes, flat.elements, flat.body)) is None
+
+
+def test_the_rows_are_the_whole_matrix_s_with_or_without_a_singular_rule_given() -> None:
+    surface = _deformed(lambda x: 1 + 0.1 * x[:, 0])
+    whole = assemble(discretise(surface))
+    rows = np.array([0, 5, 41, 79])
+    dofs = (3 * rows[:, None] + np.arange(3)).ravel()
+    assert np.array_equal(assemble_rows(discretise(surface), rows), whole[dofs])
+    assert np.array_equal(assemble_rows(discretise(surface, singular=False), rows), whole[dofs])
+    with pytest.raises(ValueError, match="distinct rows"):
+        assemble_rows(discretise(surface), np.array([3, 3]))
+
+
+def test_one_blas_thread_entered_from_threads_at_once_puts_back_the_limit() -> None:
+    """Each thread saving and restoring the limit itself (threadpoolctl's own context) left BLAS
+    on one thread for good when two overlapped."""
+    from threadpoolctl import threadpool_info
+
+    def counts() -> list[int]:
+        return [lib["num_threads"] for lib in threadpool_info() if lib["user_api"] == "blas"]
+
+    before = counts()
+    barrier = threading.Barrier(4)
+    seen = []
+
+    def inside() -> None:
+        with linalg.one_blas_thread():
+            barrier.wait()  # all four inside at once
+            seen.append(counts())
+            barrier.wait()
+
+    threads = [threading.Thread(target=inside) for _ in range(4)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    assert len(seen) == 4 and all(set(c) == {1} for c in seen)
+    assert counts() == before
