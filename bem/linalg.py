@@ -218,12 +218,11 @@ def factor_lu(matrix: np.ndarray, dtype: type = np.float32, overwrite: bool = Fa
     overwrite : a Fortran-ordered ``matrix`` already in ``dtype`` becomes ``lu`` (no copy).
     """
     rounded = np.asarray(matrix, dtype=dtype, order="F") if overwrite else np.array(matrix, dtype=dtype, order="F")
-    if not estimate_condition:
-        lu, piv = sla.lu_factor(rounded, overwrite_a=True, check_finite=False)
-        return lu, piv, float("nan")
     prefix = "s" if rounded.dtype == np.float32 else "d"
-    anorm = float(getattr(lapack, prefix + "lange")("1", rounded))
+    anorm = float(getattr(lapack, prefix + "lange")("1", rounded)) if estimate_condition else 0.0
     lu, piv = sla.lu_factor(rounded, overwrite_a=True, check_finite=False)
+    if not estimate_condition:
+        return lu, piv, float("nan")
     rcond, _ = getattr(lapack, prefix + "gecon")(lu, anorm, norm="1")
     return lu, piv, 1.0 / rcond if rcond > 0 else np.inf
 

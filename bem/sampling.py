@@ -194,18 +194,17 @@ def sample_period(swimmer: Swimmer, samples: int = 32, workers: int | None = Non
             surfaces = {k: configurations[first_of[k]].surface for k in distinct}
             groups = {k: mirror_group(surfaces[k]) for k in distinct}
             plain = [k for k in distinct if groups[k] is None]
-            processes = 1 if executor is not None or (workers is None and not plain) else process_count(
-                workers, len(distinct))
+            if not plain and executor is None and workers is None:
+                engine = 1  # each cheaper than starting a worker: in this process, its threads on the cores
+            processes = 1 if executor is not None else process_count(engine, len(distinct))
             check_deforming_memory(configurations[0].surface.n_elements, processes, bool(plain))
-            shapes = {k: MirroredShape(surfaces[k], groups[k]) for k in distinct if groups[k] is not None}
+            key = None
             if plain:
                 anchor = surfaces[plain[central_shape([surfaces[k] for k in plain])]]
                 factorizations = int(ensure_factor(anchor, folder, dtype=DEFORMING_PRECISION))
                 key = factor_key(anchor, dtype=DEFORMING_PRECISION)
-                shapes.update({k: PreconditionedShape(surfaces[k], key, folder) for k in plain})
-            shapes = {k: shapes[k] for k in distinct}
-            if not plain and executor is None and workers is None:
-                engine = 1  # each cheaper than starting a worker: in this process, its threads on the cores
+            shapes = {k: PreconditionedShape(surfaces[k], key, folder) if groups[k] is None
+                      else MirroredShape(surfaces[k], groups[k]) for k in distinct}
         else:
             shapes = {k: configurations[first_of[k]].surface for k in distinct}
         solutions = solve_shapes(shapes, swimmer.viscosity, engine, cache_dir, progress, executor)

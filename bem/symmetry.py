@@ -144,16 +144,23 @@ class MirrorGroup:
         surface's mean collocation point.
     images : (m, N) int; group element g takes element i to element ``images[g, i]``.  g is a
         bitmask over ``axes`` (bit b: the reflection in ``axes[b]``; g = 0 the identity).
-    signs : (m, 3) the diagonal of g's matrix ``S_g``.
     """
 
     axes: tuple[int, ...]
     images: np.ndarray
-    signs: np.ndarray
 
     @property
     def order(self) -> int:
         return self.images.shape[0]
+
+    @property
+    def signs(self) -> np.ndarray:
+        """(m, 3) the diagonal of g's matrix ``S_g``: -1 on the axes whose bits g sets."""
+        g = np.arange(self.order)
+        out = np.ones((self.order, 3))
+        for b, a in enumerate(self.axes):
+            out[(g >> b) & 1 == 1, a] = -1.0
+        return out
 
     def characters(self) -> np.ndarray:
         """(m, m) ``chi[c, g] = (-1)^popcount(c & g)``: the group's characters, all +-1."""
@@ -202,15 +209,13 @@ def mirror_group(surface: Surface, quadrature: QuadratureOptions | None = None) 
         return None
     m = 2 ** len(axes)
     images = np.empty((m, n), dtype=np.int64)
-    signs = np.ones((m, 3))
     for g in range(m):
         image = np.arange(n)
-        for b, a in enumerate(axes):
+        for b in range(len(axes)):
             if g >> b & 1:
                 image = perms[b][image]
-                signs[g, a] = -1.0
         images[g] = image
-    return MirrorGroup(tuple(axes), images, signs)
+    return MirrorGroup(tuple(axes), images)
 
 
 REFLECTION_CHECK_ROWS = 3
@@ -279,7 +284,7 @@ def mirrored_solve(disc: Discretisation, group: MirrorGroup, deflation: tuple[np
     columns = (3 * images[:, representatives][:, :, None] + np.arange(3)).reshape(m, -1)  # (m, 3R)
     fixed = images[:, representatives] == representatives  # (m, R): g fixes r
     norms = np.repeat(np.sqrt(fixed.sum(axis=0) / m), 3)  # |P_c e_(r,a)| where it is not 0, any c
-    u = np.repeat(signs, count, axis=0).reshape(m, count, 3).reshape(m, -1) / m / norms  # (m, 3R)
+    u = np.tile(signs, count) / m / norms  # (m, 3R): (S_g)_aa / m / |P_c e_(r,a)| at (r, a)
     transposed = rows.T  # (3N, 3R + checks), C order
     blocks = np.empty((m, 3 * count, 3 * count))  # blocks[c] = C_c^T
     for g in range(m):
@@ -294,6 +299,8 @@ def mirrored_solve(disc: Discretisation, group: MirrorGroup, deflation: tuple[np
     chi = group.characters()
     body = disc.surface.body
     bodies = [body[columns[0] // 3] == k for k in np.unique(body)]  # a column's elements share a body
+    row_g = np.stack([row.ravel()[columns[g]] for g in range(m)])  # the deflation vectors at U's rows
+    col_g = np.stack([col.ravel()[columns[g]] for g in range(m)])
     # C_c x = D b_c to tol relative to |D b_c| leaves |b_c - B_c x| within tol |b_c| once the
     # tolerance is scaled by D's smallest over its largest entry
     inner = tol * float(norms.min() / norms.max())
@@ -306,9 +313,9 @@ def mirrored_solve(disc: Discretisation, group: MirrorGroup, deflation: tuple[np
         out = np.flatnonzero(~allowed.ravel())  # P_c e_(r,a) = 0: a unit row and column, a zero unknown
         block = blocks[c].T  # Fortran-ordered float64: BLAS updates it in place
         b_c = sum(rhs[columns[g]] * w[g][:, None] for g in range(m))
+        turned_row, turned_col = (w * row_g).sum(axis=0) * norms, (w * col_g).sum(axis=0)  # U_c^T row, U_c^T col
         for mine in bodies:  # the deflation, U_c^T row_k col_k^T U_c, times D for C_c
-            u_row = sum(row.ravel()[columns[g]] * w[g] for g in range(m)) * mine * norms
-            u_col = sum(col.ravel()[columns[g]] * w[g] for g in range(m)) * mine
+            u_row, u_col = turned_row * mine, turned_col * mine
             updated = blas.dger(1.0, u_row, u_col, a=block, overwrite_a=True)
             if not np.shares_memory(updated, block):  # a copy: a layout BLAS could not update
                 block[...] = updated
