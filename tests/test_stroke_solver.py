@@ -18,7 +18,7 @@ from bem.operator import assemble, assemble_block, discretise, placed
 from bem.rotations import about_axis
 from bem.sampling import sample_period
 from bem.stroke_solver import (RigidStroke, _BlockSystem, central_shape, check_deforming_memory, ensure_factor,
-                               load_factor, solve_sample)
+                               factor_key, load_factor, solve_sample)
 from bem.swimmer import RigidPart, Swimmer
 from bem.symmetry import mirror_group, orthogonal_match
 from bem.towed import deflation
@@ -214,6 +214,25 @@ def test_a_deforming_swimmer_without_mirrors_is_preconditioned_by_its_central_sh
     assert np.abs(a.thrust - d.thrust).max() < 1e-8 * max(np.abs(d.thrust).max(), np.abs(d.resistance).max())
     assert all(r.method == "gmres" for r in recycled.records if r.solved)
     assert recycled.factorizations == 1 and recycled.solver_summary["worst_residual"] <= 1e-10
+
+
+def test_a_deforming_shape_past_the_iteration_threshold_is_factored_itself(tmp_path) -> None:
+    """Issue 7 point 2: GMRES with another shape's factor stops at ``threshold`` iterations and the
+    shape's own matrix is LU-solved instead (a new factorization), with the direct answer."""
+    from bem.batch import shape_solution
+    from bem.stroke_solver import PreconditionedShape
+    from bem.towed import solve_towed
+    swimmer = _turned_deforming_sphere()
+    anchor, other = (swimmer.configuration(t).surface for t in (0.0, 0.25 * swimmer.period))
+    ensure_factor(anchor, tmp_path, dtype=np.float64)
+    key = factor_key(anchor, dtype=np.float64)
+    direct = shape_solution(solve_towed(other, viscosity=1.0))
+    recycled = PreconditionedShape(other, key, str(tmp_path))(1.0)
+    factored = PreconditionedShape(other, key, str(tmp_path), threshold=1)(1.0)
+    assert recycled.method == "gmres" and recycled.iterations > 1
+    assert factored.method in ("lu", "lu64") and factored.success
+    for solution in (recycled, factored):
+        assert np.abs(solution.resistance - direct.resistance).max() < 1e-8 * np.abs(direct.resistance).max()
 
 
 def test_reported_residual_is_that_of_the_whole_matrix(tmp_path) -> None:
