@@ -310,27 +310,30 @@ def _die_with_parent() -> None:
 
 
 def _single_thread_worker(parent: int) -> None:
-    """Worker set-up: one thread; Ctrl-C is the parent's to handle (it terminates the workers); the
-    worker ends with its parent (the kernel's death signal where there is one, else a watch thread)."""
+    """Worker set-up: one numba thread and one BLAS/OpenMP thread (set here, in the worker: the
+    parent's environment is not touched, for numba refuses a changed ``NUMBA_NUM_THREADS`` in a
+    process that compiles after its threads started); Ctrl-C is the parent's to handle (it terminates
+    the workers); the worker ends with its parent (the kernel's death signal where there is one, else
+    a watch thread)."""
     _die_with_parent()
     if os.getppid() != parent:  # the parent died before the death signal was set
         os._exit(1)
     import numba
-    numba.set_num_threads(1)
+    import threadpoolctl
+    numba.set_num_threads(1)  # the thread of the worker's tasks (ProcessPoolExecutor runs them here)
+    threadpoolctl.threadpool_limits(1)  # every BLAS and OpenMP library loaded: bem.linalg loaded scipy's
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     threading.Thread(target=_watch_parent, args=(parent,), daemon=True).start()
 
 
 @contextmanager
 def worker_pool(workers: int) -> Iterator[ProcessPoolExecutor]:
-    """``workers`` single-threaded processes (spawned: no inherited thread pools) for
+    """``workers`` single-threaded processes (spawned: no inherited thread pools; their threads set
+    by :func:`_single_thread_worker`, not through this process's environment) for
     :func:`solve_shapes`'s ``executor``, kept as long as the block runs: a caller with many small
     swimmers (``bem validate``) starts them once.  On any exception in the block (Ctrl-C
     included) the workers are terminated before it propagates.
     """
-    env = {"OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1", "NUMBA_NUM_THREADS": "1"}
-    saved = {k: os.environ.get(k) for k in env}
-    os.environ.update(env)
     pool = ProcessPoolExecutor(workers, mp_context=get_context("spawn"), initializer=_single_thread_worker,
                                initargs=(os.getpid(),))
     try:
@@ -345,8 +348,6 @@ def worker_pool(workers: int) -> Iterator[ProcessPoolExecutor]:
         raise
     else:
         pool.shutdown(wait=True)
-    finally:
-        put_back_environment(saved)
 
 
 def put_back_environment(saved: Mapping[str, str | None]) -> None:

@@ -185,3 +185,35 @@ def test_kernels_compile_once_in_the_parent_and_say_so(tmp_path) -> None:
     second = subprocess.run([sys.executable, "-c", code], cwd=REPO, env=env, capture_output=True, text=True)
     assert first.returncode == 0 and second.returncode == 0, first.stderr + second.stderr
     assert float(first.stdout) > 0 and second.stdout.strip() == "None"
+
+
+POOL_WHILE_COMPILING = """
+import numba, numpy as np, threadpoolctl
+from bem.batch import worker_pool
+
+@numba.njit(parallel=True)
+def total(x):
+    s = 0.0
+    for i in numba.prange(x.size):
+        s += x[i]
+    return s
+
+total(np.ones(8))  # this process's numba threads run, as after any towed solve here
+with worker_pool(1) as pool:
+    threads = pool.submit(numba.get_num_threads).result()
+    blas = pool.submit(threadpoolctl.threadpool_info).result()
+    numba.njit(lambda x: x + 1)(1)  # compiled here while the pool is open (a kernel not yet in the cache)
+print(threads, sorted({lib["num_threads"] for lib in blas}))
+"""
+
+
+def test_this_process_compiles_while_the_pool_is_open(tmp_path) -> None:
+    """The pool sets its workers' threads in the workers, not through this process's environment: with an
+    empty numba cache (a fresh install) this process compiles while the pool is open (numba refuses a
+    changed NUMBA_NUM_THREADS once its threads run), and each worker has one numba and one BLAS thread."""
+    env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path / "numba")}
+    env.pop("NUMBA_NUM_THREADS", None)
+    run = subprocess.run([sys.executable, "-c", POOL_WHILE_COMPILING], cwd=REPO, env=env, capture_output=True,
+                         text=True, timeout=120)
+    assert run.returncode == 0 and "Traceback" not in run.stderr, run.stderr
+    assert run.stdout.split(None, 1) == ["1", "[1]\n"]
