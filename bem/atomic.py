@@ -42,7 +42,8 @@ def atomic_path(path: str | os.PathLike) -> Iterator[Path]:
     FileNotFoundError
         If the folder of ``path`` does not exist (before anything is written).
     OSError
-        If the folder is not writable, or the writer fails.
+        If the folder is not writable, or the writer fails (e.g. a full device); its
+        ``filename`` is then ``path`` unless the writer named another file.
     """
     path = Path(path)
     if not path.parent.is_dir():
@@ -53,7 +54,9 @@ def atomic_path(path: str | os.PathLike) -> Iterator[Path]:
         yield Path(temporary)
         os.chmod(temporary, 0o666 & ~current_umask())
         os.replace(temporary, path)
-    except BaseException:
+    except BaseException as error:
         with contextlib.suppress(FileNotFoundError):
             os.unlink(temporary)
+        if isinstance(error, OSError) and error.filename in (None, temporary):
+            error.filename = os.fspath(path)  # a full device's ENOSPC names no file: name the target
         raise

@@ -62,6 +62,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass, replace
+from pathlib import Path
 
 import meshio
 import numpy as np
@@ -69,7 +70,6 @@ import numpy as np
 from bem import linalg
 from bem.arguments import FRAMES, one_of
 from bem.atomic import atomic_path
-from bem.failures import ProblemTooLarge
 from bem.geometry import Surface, centroids, outward_volumes
 from bem.linalg import SolveInfo
 from bem.operator import QuadratureOptions, discretise, single_layer_field_and_winding
@@ -85,6 +85,21 @@ CHUNK_POINTS = 2048
 BYTES_PER_POINT = 600
 """Peak memory per grid point of ``bem flow`` with a VTU output, with a margin: measured 0.33 kB
 for a 100^3 box (the arrays here, meshio's copies and its XML encoding)."""
+
+LARGEST_COORDINATE = 1e100
+"""Largest coordinate of a field point (:func:`check_points`): the kernels form ``r^3``, which
+overflows the double range (1.8e308) at r = 5.6e102."""
+
+LARGEST_SPEED = 1e150
+"""Largest rigid speed ``|U| + |Omega| d`` (d the farthest point or node from the centre) of a
+motion (:func:`check_velocity`): the norms square the velocities, which overflows at 1.3e154; the
+margin covers the sums of the quadrature."""
+
+VTU_BYTES_PER_POINT = 160
+"""Bytes of a grid point in the ``.vtu`` file (:func:`write_vtu`), an upper bound: 130 bytes
+uncompressed (the point, velocity, pressure as float64, ``inside``, and one hexahedron's eight
+int64 node numbers, offset and type), against 56 measured for a field of random numbers, which
+meshio's zlib cannot compress."""
 
 
 @dataclass(frozen=True)
@@ -197,14 +212,59 @@ def _axes(lower: Sequence[float], upper: Sequence[float], resolution: int,
     return tuple(np.linspace(lower[d], upper[d], int(resolution)) for d in range(3))
 
 
-def check_memory(n_points: int) -> None:
-    """Refuse a grid whose field and output do not fit in memory (:class:`ProblemTooLarge`, one line)."""
-    need = BYTES_PER_POINT * n_points
-    have = linalg.available_memory()
-    if need > 0.5 * have:
-        raise ProblemTooLarge(f"{n_points} field points need about {need / 2**30:.1f} GiB but "
-                              f"{have / 2**30:.1f} GiB are available: use a lower resolution "
-                              f"(at most about {int(0.5 * have / BYTES_PER_POINT)} points)")
+def check_memory(n_points: int, out: str | None = None) -> None:
+    """Refuse a grid whose field and output do not fit in memory, or whose ``.vtu`` file ``out``
+    does not fit on its disk (:func:`bem.linalg.check_fits`: :class:`ProblemTooLarge`, one line)."""
+    linalg.check_fits(f"{n_points} field points", BYTES_PER_POINT * n_points,
+                      lambda fraction: f"use a lower resolution (at most about {int(fraction * n_points)} points)",
+                      disk=0 if out is None else VTU_BYTES_PER_POINT * n_points,
+                      folder=None if out is None else Path(out).parent)
+
+
+def check_points(points: np.ndarray, name: str = "points") -> np.ndarray:
+    """``points`` as a (P, 3) float array of finite coordinates no larger than :data:`LARGEST_COORDINATE`
+    (a NaN point would keep the adaptive quadrature subdividing to its deepest level).
+
+    Raises
+    ------
+    ValueError
+        naming ``name``, the first bad point and its index.
+    """
+    points = np.asarray(points, dtype=float)
+    if points.ndim == 0 or points.shape[-1] != 3:
+        raise ValueError(f"{name} must have shape (P, 3), got {points.shape}")
+    points = points.reshape(-1, 3)
+    bad = ~np.isfinite(points).all(axis=1) | (np.abs(points) > LARGEST_COORDINATE).any(axis=1)
+    if bad.any():
+        i = int(np.flatnonzero(bad)[0])
+        raise ValueError(f"{name}[{i}] = {points[i].tolist()}: coordinates must be finite and at most "
+                         f"{LARGEST_COORDINATE:g} in magnitude ({int(bad.sum())} such point(s))")
+    return points
+
+
+def check_velocity(velocity: Sequence[float], center: np.ndarray, points: np.ndarray,
+                   name: str = "velocity") -> np.ndarray:
+    """``velocity`` = (U, Omega) as a (6,) float array, finite, whose rigid speed at ``points``
+    (those and the surface's nodes: (M, 3)) about ``center`` stays below :data:`LARGEST_SPEED`.
+
+    Raises
+    ------
+    ValueError
+        naming ``name``, the defect and the bound.
+    """
+    v = np.asarray(velocity, dtype=float)
+    if v.size != 6:
+        raise ValueError(f"{name} must have 6 components (Ux, Uy, Uz, Ox, Oy, Oz), got shape {v.shape}")
+    v = v.reshape(6)
+    if not np.isfinite(v).all():
+        raise ValueError(f"{name} = {v.tolist()}: the six components must be finite")
+    reach = float(np.abs(np.asarray(points, dtype=float) - center).max(initial=0.0))
+    speed = np.linalg.norm(v[:3] / LARGEST_SPEED) + np.linalg.norm(v[3:] / LARGEST_SPEED) * reach
+    if not speed <= 1.0:  # scaled first: the products themselves may overflow
+        raise ValueError(f"{name} = {v.tolist()}: gives rigid speeds of about {speed * LARGEST_SPEED:.3g} at points "
+                         f"up to {reach:.3g} from the centre, beyond {LARGEST_SPEED:g}, where the flow's norms overflow: "
+                         "scale the velocity down (the flow is linear in it)")
+    return v
 
 
 def towed_flow(solution: TowedSolution, velocity: Sequence[float], points: np.ndarray,
@@ -220,12 +280,19 @@ def towed_flow(solution: TowedSolution, velocity: Sequence[float], points: np.nd
     progress : show a progress bar on stderr.
     frame : "lab" (fluid at rest at infinity) or "body" (moving with the
         bodies: at rest on their surface), module doc.
+
+    Raises
+    ------
+    ValueError
+        for a point that is not finite or beyond :data:`LARGEST_COORDINATE` (:func:`check_points`),
+        or a velocity that is not finite or whose rigid speeds pass :data:`LARGEST_SPEED`
+        (:func:`check_velocity`), before any work.
     """
     one_of("frame", frame, FRAMES)
-    v = np.asarray(velocity, dtype=float).reshape(6)
+    points = check_points(points)
     surface = solution.surface
+    v = check_velocity(velocity, solution.center, np.concatenate([points, surface.nodes]))
     density = -np.einsum("nac,c->na", solution.traction, v)
-    points = np.asarray(points, dtype=float).reshape(-1, 3)
     probes = np.concatenate([points, solution.body_centers])
     u, p, winding = _evaluate(surface, density, probes, solution.viscosity, quadrature, progress)
     inside = winding > 0.5
@@ -284,13 +351,17 @@ def swimmer_flow(swimmer: Swimmer, velocity: Sequence[float], time: float, point
     by body and compared, inside rigid parts without slip, with
     ``U + Omega x x + omega_k x (x - d_k) + d_k'`` (the part's pose
     ``(Rot, d)`` and its rates, :class:`bem.swimmer.Configuration`).
+
+    Raises ValueError, before any work, for a time that is not finite, and for points and velocity
+    as :func:`towed_flow` does.
     """
     one_of("frame", frame, FRAMES)
-    v = np.asarray(velocity, dtype=float).reshape(6)
-    if not np.isfinite(v).all():
-        raise ValueError(f"velocity must be finite, got {v}")
+    if not np.isfinite(time):
+        raise ValueError(f"time must be finite, got {time}")
+    points = check_points(points)
     configuration = swimmer.configuration(float(time))
     surface = configuration.surface
+    v = check_velocity(velocity, np.zeros(3), np.concatenate([points, surface.nodes]))
     collocation, normals = centroids(surface)
     third = np.array([1.0 / 3.0])
     own = (shape_velocity(configuration, third, third)
@@ -301,7 +372,6 @@ def swimmer_flow(swimmer: Swimmer, velocity: Sequence[float], time: float, point
     rigid = tuple(b for b in range(surface.n_bodies)
                   if configuration.rigid_velocity[configuration.part_of_body[b]] is not None
                   and swimmer.parts[configuration.part_of_body[b]].slip is None)
-    points = np.asarray(points, dtype=float).reshape(-1, 3)
     probes = np.concatenate([points, outward_volumes(surface).centroid[list(rigid)]])
     u, p, winding = _evaluate_bodies(surface, density, probes, swimmer.viscosity, quadrature, progress)
     errors = []
@@ -323,9 +393,11 @@ def in_frame(field: FlowField, velocity: Sequence[float], center: np.ndarray, fr
     """``field`` in ``frame``: "lab" as it is, "body" minus the rigid velocity ``U + Omega x (x - center)``
     of ``velocity`` = (U, Omega) at every point (module doc); masked points stay NaN."""
     one_of("frame", frame, FRAMES)
+    center = check_points(center, "center")[0]
+    v = check_velocity(velocity, center, field.points)
     if frame == "lab":
         return field
-    rigid = rigid_velocities(field.points, np.asarray(center, dtype=float)) @ np.asarray(velocity, dtype=float)
+    rigid = rigid_velocities(field.points, center) @ v
     return replace(field, velocity=field.velocity - rigid)
 
 
@@ -336,9 +408,19 @@ def single_layer_flow(surface: Surface, density: np.ndarray, points: np.ndarray,
     For a body that is not rigid (a swimmer) the density must be the full
     one, rigid and deformation parts combined: ``-f`` of the actual motion.
     ``interior_error`` is ``None`` (the interior flow is then not rigid).
+
+    Raises
+    ------
+    ValueError
+        for a point that is not finite or beyond :data:`LARGEST_COORDINATE` (:func:`check_points`),
+        or a density that is not finite or beyond :data:`LARGEST_SPEED` in magnitude.
     """
-    points = np.asarray(points, dtype=float).reshape(-1, 3)
-    u, p, winding = _evaluate(surface, np.asarray(density, dtype=float), points, viscosity, quadrature, progress)
+    points = check_points(points)
+    density = np.asarray(density, dtype=float)
+    if not (np.isfinite(density).all() and np.abs(density).max(initial=0.0) <= LARGEST_SPEED):
+        raise ValueError(f"density must be finite and at most {LARGEST_SPEED:g} in magnitude, got largest "
+                         f"{np.abs(density).max():.3g}: scale it down (the flow is linear in it)")
+    u, p, winding = _evaluate(surface, density, points, viscosity, quadrature, progress)
     return _masked(points, u, p, winding, None)
 
 

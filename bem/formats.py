@@ -14,6 +14,11 @@ from pathlib import Path
 CURVED_FORMATS = {".msh": "gmsh", ".vtu": "vtu", ".vtk": "vtk"}
 # extension -> meshio format; flat triangles only, no cell data
 FLAT_FORMATS = {".stl": "stl", ".obj": "obj", ".ply": "ply", ".off": "off"}
+BYTES_PER_ELEMENT = {".msh": 140, ".vtu": 120, ".vtk": 125, ".stl": 330, ".obj": 55, ".ply": 30, ".off": 55}
+"""Upper bounds of a file's bytes per element, by extension (:func:`bem.mesh_io.write`): measured
+132, 43, 116, 305, 47, 25 and 46 on a sphere of 20480 elements; the ``.vtu`` bound is its
+uncompressed size (two nodes, six node numbers, offset, type and body an element), since meshio's
+zlib compresses other coordinates less."""
 SUPPORTED = tuple(CURVED_FORMATS) + tuple(FLAT_FORMATS)
 """Extensions :func:`bem.mesh_io.write` writes (and a folder of frames may hold); any format
 meshio or trimesh reads is accepted by :func:`bem.mesh_io.load_surface`."""

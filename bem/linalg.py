@@ -18,11 +18,14 @@ below :data:`LU_MAX_UNKNOWNS` and uses GMRES above it.
 """
 from __future__ import annotations
 
+import os
+import shutil
 import threading
 import warnings
 from collections.abc import Callable
 from contextlib import AbstractContextManager
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 import psutil
@@ -120,6 +123,62 @@ def available_memory() -> int:
     return int(psutil.virtual_memory().available)
 
 
+def available_disk(folder: str | os.PathLike) -> int:
+    """Bytes free to an ordinary user on the file system of ``folder`` (``shutil.disk_usage``); for a
+    folder not made yet, that of its nearest existing parent."""
+    folder = Path(folder).absolute()
+    while not folder.exists() and folder != folder.parent:
+        folder = folder.parent
+    return int(shutil.disk_usage(folder).free)
+
+
+MEMORY_SHARE = 0.5
+"""Share of the available memory a job's estimate may take (:func:`check_fits`): the estimates
+count the arrays a job holds, not the interpreter's and the libraries' own copies around them."""
+
+DISK_SHARE = 0.9
+"""Share of the free disk space a job's output may take (:func:`check_fits`)."""
+
+
+def check_fits(job: str, memory: float, fix: Callable[[float], str], disk: float = 0.0,
+               folder: str | os.PathLike | None = None, memory_share: float = MEMORY_SHARE) -> None:
+    """Refuse, before any work, a job whose estimate does not fit this machine: the one place the
+    estimates of the solver, the samples, the grids, the meshes, the frames and the sweeps are
+    compared with the memory (:func:`available_memory`) and the disk (:func:`available_disk`).
+
+    Parameters
+    ----------
+    job : what the estimate is of, in the plural, as the user asked for it, e.g. ``"1000000 frames of
+        640 elements"``; the message starts with it (``"<job> need about ..."``).
+    memory : bytes of memory the job holds at its peak.
+    fix : ``fraction -> sentence``: the fix, given the fraction of the job that fits (< 1), e.g.
+        ``lambda f: f"use at most about {int(f * frames)} frames"``.
+    disk : bytes the job writes into ``folder`` (0: it writes nothing there).
+    folder : where the job writes (needed when ``disk`` > 0).
+    memory_share : share of the available memory the job may take (default :data:`MEMORY_SHARE`).
+
+    Raises
+    ------
+    ProblemTooLarge
+        One line: the job, the estimate, what is available, the fix.
+    """
+    have = available_memory()
+    if memory > memory_share * have:
+        raise ProblemTooLarge(f"{job} need about {_gib(memory)} of memory but "
+                              f"{_gib(have)} are available: {fix(memory_share * have / memory)}")
+    if disk > 0:
+        if folder is None:
+            raise ValueError("check_fits: a job that writes (disk > 0) needs its folder")
+        free = available_disk(folder)
+        if disk > DISK_SHARE * free:
+            raise ProblemTooLarge(f"{job} would write about {_gib(disk)} but {_gib(free)} are free on the file "
+                                  f"system of '{folder}': {fix(DISK_SHARE * free / disk)}, or write elsewhere")
+
+
+def _gib(size: float) -> str:
+    return f"{size / 2**30:.3g} GiB"
+
+
 def choose_method(n_unknowns: int, method: str = "auto") -> str:
     if method not in ("auto", "lu", "gmres"):
         raise ValueError(f"method must be 'auto', 'lu' or 'gmres', not {method!r}")
@@ -138,17 +197,14 @@ def check_memory(n_elements: int, method: str = "auto") -> str:
     """Pick the method for ``n_elements`` and refuse a problem that cannot fit.
 
     Returns the method; raises :class:`ProblemTooLarge` with a one-line
-    reason and the fix.
+    reason and the fix (:func:`check_fits`, 90 % of the available memory:
+    the matrices are the whole of the solve's memory).
     """
     n = 3 * n_elements
     method = choose_method(n, method)
-    need = required_memory(n, method)
-    have = available_memory()
-    if need > 0.9 * have:
-        fit = int(np.sqrt(0.9 * have / (12 if method == "lu" else 8)) / 3)
-        raise ProblemTooLarge(
-            f"{n_elements} elements need {need / 2**30:.1f} GiB for the dense {method} solve but "
-            f"{have / 2**30:.1f} GiB are available: use a coarser mesh (at most about {fit} elements)")
+    check_fits(f"{n_elements} elements for the dense {method} solve", required_memory(n, method),
+               lambda fraction: f"use a coarser mesh (at most about {int(n_elements * np.sqrt(fraction))} elements)",
+               memory_share=0.9)
     return method
 
 

@@ -27,6 +27,14 @@ MERGE_TOLERANCE = 1e-10
 DEGENERATE_AREA = 1e-12
 """Elements with corner-triangle area below this times the mean are degenerate."""
 
+SLIVER_RATIO = 1e-6
+"""Smallest ratio of an element's smallest height to its longest edge (its corner triangle's
+``2 A / L_max^2``; 0.87 equilateral): below it an element is a sliver, refused.  Measured on the
+320-element flat sphere with one element split by a node moved off the middle of an edge by q
+edge lengths: the drag is right to 1e-7 down to q = 2e-8, and the solve fails (a singular matrix)
+at 1e-8; 1e-6 leaves a factor 50 of margin, far below the worst built-in element (0.106, the
+10:1 ellipsoid of 2000 elements; the 1280-element sphere 0.69)."""
+
 FLIP_TRIANGLE6 = np.array([0, 2, 1, 5, 4, 3])
 """``triangle6`` node order of the same element with the opposite normal."""
 
@@ -96,7 +104,8 @@ def _merge_duplicate_nodes(points: np.ndarray, cells: np.ndarray) -> tuple[np.nd
 
 
 def _check_degenerate(points: np.ndarray, cells: np.ndarray, name: str) -> None:
-    """Repeated node in an element, or corner-triangle area below the threshold."""
+    """Repeated node in an element, corner-triangle area below the threshold, or a sliver
+(:data:`SLIVER_RATIO`)."""
     sorted_nodes = np.sort(cells, axis=1)
     repeated = (sorted_nodes[:, 1:] == sorted_nodes[:, :-1]).any(axis=1)
     x = points[cells[:, :3]]
@@ -105,6 +114,15 @@ def _check_degenerate(points: np.ndarray, cells: np.ndarray, name: str) -> None:
     if bad.size:
         raise mesh_error(name, "degenerate elements (zero area or a repeated node)",
                          "remove or repair these elements", bad)
+    edges = np.linalg.norm(x - np.roll(x, 1, axis=1), axis=2).max(axis=1)
+    ratio = 2.0 * area / edges ** 2
+    slivers = np.flatnonzero(ratio < SLIVER_RATIO)
+    if slivers.size:
+        worst = int(slivers[np.argmin(ratio[slivers])])
+        raise mesh_error(name, f"sliver elements, smallest height / longest edge below {SLIVER_RATIO:g} (element "
+                         f"{worst}: {ratio[worst]:.2g}, area {area[worst]:.3g} for a longest edge of "
+                         f"{edges[worst]:.3g})", "remesh them, e.g. collapse their shortest edge or flip the "
+                         "edge they share with a neighbour", slivers)
 
 
 def _check_duplicate_faces(points: np.ndarray, cells: np.ndarray, name: str) -> None:
@@ -563,7 +581,8 @@ def check_surface(points: np.ndarray, cells: np.ndarray, name: str) -> tuple[Sur
     -----
     Processing order: node indices in range; finite coordinates; merge nodes
     closer than ``MERGE_TOLERANCE`` x bounding-box diagonal; degenerate
-    elements (repeated node, area <= ``DEGENERATE_AREA`` x mean); duplicate
+    elements (repeated node, area <= ``DEGENERATE_AREA`` x mean, smallest height below
+    ``SLIVER_RATIO`` x longest edge); duplicate
     elements; bodies = components connected through shared corners, numbered
     by first appearance; no edge in more than two elements, then no boundary
     edge, and shared edge nodes; no node shared by surfaces that share no

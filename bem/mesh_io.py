@@ -31,8 +31,9 @@ import numpy as np
 import trimesh
 
 from bem.atomic import atomic_path
-from bem.formats import FLAT_FORMATS, format_for
+from bem.formats import BYTES_PER_ELEMENT, FLAT_FORMATS, format_for
 from bem.geometry import MeshError, Surface, mesh_error, real_array
+from bem.linalg import check_fits
 from bem.mesh_checks import check_surface
 
 @dataclass(frozen=True)
@@ -208,6 +209,13 @@ def to_meshio(surface: Surface, flat: bool) -> meshio.Mesh:
     return meshio.Mesh(surface.nodes[used], [("triangle", cells)])
 
 
+def file_size(surface: Surface, path: str | os.PathLike) -> int:
+    """Bytes that :func:`write` would write for ``surface`` at ``path`` at most (by its extension,
+    :data:`bem.formats.BYTES_PER_ELEMENT`)."""
+    format_for(path)
+    return BYTES_PER_ELEMENT[Path(path).suffix.lower()] * surface.n_elements
+
+
 def write(surface: Surface, path: str | os.PathLike) -> None:
     """Write ``surface`` to ``path``, the format chosen by the extension.
 
@@ -225,10 +233,15 @@ def write(surface: Surface, path: str | os.PathLike) -> None:
     ------
     ValueError
         For an extension not in :data:`bem.formats.SUPPORTED`.
+    ProblemTooLarge
+        If the file would not fit on its disk (:func:`file_size`), before anything is written.
     OSError
         If the folder does not exist or is not writable.
     """
     fmt = format_for(path)
+    check_fits(f"{surface.n_elements} elements for '{os.fspath(path)}'", 0.0,
+               lambda fraction: f"use a coarser mesh (at most about {int(fraction * surface.n_elements)} elements)",
+               disk=file_size(surface, path), folder=Path(path).parent)
     mesh = to_meshio(surface, flat=Path(path).suffix.lower() in FLAT_FORMATS)
     with atomic_path(path) as temporary:
         meshio.write(temporary, mesh, file_format=fmt)

@@ -33,9 +33,8 @@ import numpy as np
 from bem.arguments import SOLVERS, one_of
 from bem.batch import process_count, shape_key, solve_shapes
 from bem.dynamics import PeriodSamples, TrigSeries
-from bem.failures import ProblemTooLarge
 from bem.geometry import SurfaceSamples, sample as sample_surface
-from bem.linalg import available_memory
+from bem.linalg import check_fits
 from bem.mesh_checks import check_bodies_apart
 from bem.mass import MassProperties, mass_properties
 from bem.quadrature import gauss_triangle
@@ -59,12 +58,8 @@ def check_memory(n_elements: int, samples: int) -> None:
     Raises :class:`bem.failures.ProblemTooLarge` naming the fix; the dense
     solve's own limit is :func:`bem.linalg.check_memory`.
     """
-    need = BYTES_PER_ELEMENT_SAMPLE * n_elements * samples
-    have = available_memory()
-    if need > 0.5 * have:
-        fit = int(0.5 * have / (BYTES_PER_ELEMENT_SAMPLE * n_elements))
-        raise ProblemTooLarge(f"{samples} samples of {n_elements} elements need {need / 2**30:.1f} GiB but "
-                              f"{have / 2**30:.1f} GiB are available: use at most about {fit} samples")
+    check_fits(f"{samples} samples of {n_elements} elements", BYTES_PER_ELEMENT_SAMPLE * n_elements * samples,
+               lambda fraction: f"use at most about {int(fraction * samples)} samples")
 
 
 @dataclass(frozen=True)

@@ -29,7 +29,8 @@ from scipy.spatial.transform import Rotation
 from bem.dynamics import TrigSeries
 from bem.geometry import Surface
 from bem.formats import SUPPORTED
-from bem.mesh_io import MeshError, load_surface, write
+from bem.linalg import check_fits
+from bem.mesh_io import MeshError, file_size, load_surface, write
 from bem.rotations import nearest_rotation
 from bem.swimmer import DeformingPart, RigidPart, Swimmer
 
@@ -340,6 +341,31 @@ def swimmer_from_frames(frames: Sequence[tuple[str, Surface]], period: float, de
 # ---------------------------------------------------------------------------
 # Writing
 
+def frame_paths(swimmer: Swimmer, samples: int, pattern: str) -> list[str]:
+    """The K file names of :func:`write_frames` (``pattern`` with k = 0 .. K-1), once the frames are
+    known to fit on the disk of the folder of ``pattern`` (:func:`bem.linalg.check_fits`).
+
+    Raises
+    ------
+    ValueError
+        If ``pattern`` is not a format string with one field ``{k}``.
+    ProblemTooLarge
+        If the frames would not fit on the disk (:func:`bem.mesh_io.file_size`).
+    """
+    def name(k: int) -> str:
+        try:
+            return pattern.format(k=k)
+        except (KeyError, IndexError, ValueError) as failure:
+            raise ValueError(f"pattern {pattern!r} is not a format string with one field {{k}} ({failure}): "
+                             "write e.g. 'out/frame_{k:03d}.vtu'") from None
+
+    surface = swimmer.configuration(0.0).surface
+    check_fits(f"{samples} frames of {surface.n_elements} elements", 0.0,
+               lambda fraction: f"write at most about {int(fraction * samples)} frames",
+               disk=samples * file_size(surface, name(0)), folder=Path(name(0)).parent)
+    return [name(k) for k in range(samples)]
+
+
 def write_frames(swimmer: Swimmer, samples: int, pattern: str) -> list[str]:
     """Write the shapes ``swimmer.configuration(t_k).surface`` at ``t_k = k T / K``, k = 0 .. K-1.
 
@@ -358,14 +384,15 @@ def write_frames(swimmer: Swimmer, samples: int, pattern: str) -> list[str]:
     -------
     list of str
         The paths written, in time order.
+
+    Raises
+    ------
+    ProblemTooLarge
+        If the frames would not fit on the disk (:func:`frame_paths`), before any is written.
     """
     if samples < MIN_FRAMES:
         raise ValueError(f"samples must be at least {MIN_FRAMES}, got {samples}")
-    try:
-        paths = [pattern.format(k=k) for k in range(samples)]
-    except (KeyError, IndexError, ValueError) as failure:
-        raise ValueError(f"pattern {pattern!r} is not a format string with one field {{k}} ({failure}): "
-                         "write e.g. 'out/frame_{k:03d}.vtu'") from None
+    paths = frame_paths(swimmer, samples, pattern)
     if len(set(paths)) != samples:
         raise ValueError(f"pattern {pattern!r} gives the same name to different frames: put a {{k}} field in "
                          "it, e.g. 'out/frame_{k:03d}.vtu'")

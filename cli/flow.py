@@ -33,7 +33,6 @@ any format matplotlib writes (.png, .pdf, .svg, ...).
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import re
 import sys
@@ -41,6 +40,7 @@ from pathlib import Path
 
 from bem.arguments import FRAMES
 from cli.spec import DEFAULT_SAMPLES
+from cli.records import json_text
 
 DEFAULT_RESOLUTION = 41
 _PLANE = re.compile(r"\s*([xyzXYZ])\s*=\s*(\S+)\s*$")
@@ -96,7 +96,7 @@ def run(args: argparse.Namespace) -> int:
     import numpy as np
 
     import meshes
-    from bem.flow import body_bounds, box_grid, plane_grid
+    from bem.flow import body_bounds, box_grid, check_points, check_velocity, plane_grid
     from bem.failures import ProblemTooLarge
     from bem.linalg import check_memory
     from bem.mesh_io import MeshError, load_surface
@@ -125,8 +125,12 @@ def run(args: argparse.Namespace) -> int:
         else:
             box = np.array(args.box).reshape(3, 2)
             grid = box_grid(box[:, 0], box[:, 1], args.resolution)
+        check_points(grid.points, "--box" if args.box is not None else f"--plane {args.plane}: the grid's points")
+        if swimmer is None:  # the rigid speeds at the grid and the nodes stay far from overflow, before the solve
+            center = surface.nodes.mean(axis=0) if args.center is None else np.array(args.center)
+            check_velocity(args.velocity, center, np.concatenate([grid.points, surface.nodes]), "--velocity")
         method = check_memory(surface.n_elements)
-    except (OptionError, SpecError, MeshError, ProblemTooLarge) as error:
+    except (ValueError, SpecError, MeshError, ProblemTooLarge) as error:
         print(f"bem flow: error: {error}", file=sys.stderr)
         return 2
     for note in notes:
@@ -144,13 +148,11 @@ def run(args: argparse.Namespace) -> int:
     solution = solve_towed(surface, viscosity=viscosity, center=center, method=method)
     field = towed_flow(solution, args.velocity, grid.points, progress=not args.quiet, frame=args.frame)
     v = " ".join(f"{c:g}" for c in args.velocity)
-    if not _write_outputs(args, grid, field, surface, f"{name}\ntowed with V = ({v}), {args.frame} frame, "
-                                                      f"plane {args.plane}"):
-        return 2
+    _write_outputs(args, grid, field, surface, f"{name}\ntowed with V = ({v}), {args.frame} frame, plane {args.plane}")
     record = {"mesh": name, "elements": surface.n_elements, "bodies": surface.n_bodies,
               "viscosity": solution.viscosity, "velocity": list(args.velocity), "center": solution.center.tolist(),
               "frame": args.frame, **_field_record(grid, field, args)}
-    print(json.dumps(record) if args.json else _table(record))
+    print(json_text(record) if args.json else _table(record))
     return 0
 
 
@@ -188,8 +190,7 @@ def _run_swimmer(args: argparse.Namespace, spec, swimmer, time: float, grid, met
     noise = 1e-9 * float(np.abs(velocity).max())  # the solve's rounding: components below it print as 0
     v = ", ".join("0" if abs(c) <= noise else f"{c:.3g}" for c in velocity)
     title = f"{spec.name}\nt = {args.phase or 0.0:g} T, {args.frame} frame, plane {args.plane}\nV = ({v})"
-    if not _write_outputs(args, grid, flow.field, flow.surface, title):
-        return 2
+    _write_outputs(args, grid, flow.field, flow.surface, title)
     problems = [] if result.success else [result.message]
     problems += [] if flow.solve.success else [f"the flow's solve: {flow.solve.message}"]
     record = {"swimmer": spec.name, "phase": args.phase or 0.0, "time": time, "period": swimmer.period,
@@ -198,27 +199,22 @@ def _run_swimmer(args: argparse.Namespace, spec, swimmer, time: float, grid, met
               "bodies": flow.surface.n_bodies, "viscosity": swimmer.viscosity,
               "interior_bodies": list(flow.rigid_bodies), **_field_record(grid, flow.field, args),
               "success": not problems, "message": "; ".join(problems) if problems else "all solves converged"}
-    print(json.dumps(record) if args.json else _table(record))
+    print(json_text(record) if args.json else _table(record))
     if problems:
         print(f"bem flow: failed: {record['message']}", file=sys.stderr)
         return 1
     return 0
 
 
-def _write_outputs(args: argparse.Namespace, grid, field, surface, title: str) -> bool:
-    """``--out`` and ``--plot``; False (after one error line) if a file cannot be written."""
+def _write_outputs(args: argparse.Namespace, grid, field, surface, title: str) -> None:
+    """``--out`` and ``--plot`` (a file that cannot be written: :func:`cli.main.main`, exit 1)."""
     from bem.flow import write_vtu
 
-    try:
-        if args.out is not None:
-            write_vtu(args.out, grid, field)
-        if args.plot is not None:
-            from bem.plots import plot_flow_plane
-            plot_flow_plane(grid, field, surface, args.plot, title)
-    except OSError as error:
-        print(f"bem flow: error: {error}", file=sys.stderr)
-        return False
-    return True
+    if args.out is not None:
+        write_vtu(args.out, grid, field)
+    if args.plot is not None:
+        from bem.plots import plot_flow_plane
+        plot_flow_plane(grid, field, surface, args.plot, title)
 
 
 def _check_options(args: argparse.Namespace) -> tuple[int, float] | None:
@@ -286,7 +282,7 @@ def _check_options(args: argparse.Namespace) -> tuple[int, float] | None:
             raise OptionError(f"{option} {path}: folder {Path(path).parent} does not exist")
         if not os.access(Path(path).parent, os.W_OK):
             raise OptionError(f"{option} {path}: folder {Path(path).parent} is not writable")
-    check_memory(args.resolution ** (2 if args.plane is not None else 3))
+    check_memory(args.resolution ** (2 if args.plane is not None else 3), args.out)
     return plane
 
 

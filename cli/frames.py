@@ -12,7 +12,6 @@ node, so it has no frames.
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import shutil
 import sys
@@ -23,6 +22,7 @@ from bem.atomic import current_umask
 from cli import checks
 from cli.spec import DEFAULT_SAMPLES, DOF_NAMES, SpecError
 from cli.swim import add_swimmer_options, swim_spec
+from cli.records import json_text
 
 SPEC_NAME = "swimmer.toml"
 FRAME_PATTERN = "frame_{k:03d}.vtu"
@@ -46,7 +46,7 @@ def _toml(spec_lines: dict) -> str:
 
 
 def run(args: argparse.Namespace) -> int:
-    from bem.timeseries import write_frames
+    from bem.timeseries import frame_paths, write_frames
     from cli.spec import build_swimmer
     try:
         checks.output_folder("-o", args.output)
@@ -60,6 +60,7 @@ def run(args: argparse.Namespace) -> int:
             raise SpecError("--example squirmer: its slip velocity moves no surface node, so the stroke has "
                             "no frames; choose a swimmer that changes shape")
         swimmer, builtin = build_swimmer(spec)
+        frame_paths(swimmer, args.frames, str(out / FRAME_PATTERN))  # fits on the disk, before any is made
         if not args.quiet:
             print(f"bem frames: {spec.name}: {args.frames} frames -> {args.output}", file=sys.stderr, flush=True)
         free = [name for name, f in zip(DOF_NAMES, swimmer.free) if f]
@@ -89,13 +90,13 @@ def run(args: argparse.Namespace) -> int:
         except BaseException:
             shutil.rmtree(staging, ignore_errors=True)
             raise
-    except (ValueError, OSError) as error:
+    except ValueError as error:
         print(f"bem frames: error: {error}", file=sys.stderr)
         return 2
     record = {"swimmer": spec.name, "frames": len(paths), "folder": str(out), "spec": str(out / SPEC_NAME),
               "Re_p": swimmer.re_p, "length": swimmer.reference_length}
     if args.json:
-        print(json.dumps(record))
+        print(json_text(record))
     else:
         print(f"{len(paths)} frames and {SPEC_NAME} -> {out}/  (run: bem swim {out / SPEC_NAME})")
     return 0

@@ -2,14 +2,21 @@
 
 Every subcommand prints a human table by default and one JSON object with
 ``--json``; bad input ends with a one-line ``bem <command>: error: ...`` on
-stderr and exit code 2, and leaves no partial output file.
+stderr and exit code 2, and leaves no partial output file.  Here, for every
+command: a job too large for this machine's memory or disk
+(:class:`bem.failures.ProblemTooLarge`, raised before any work) is bad input
+too; a file or the standard output that cannot be written (a full device,
+an I/O error) ends with one line naming it and exit code 1.
 """
 from __future__ import annotations
 
 import argparse
+import contextlib
+import os
 import signal
 import sys
 
+from bem.failures import ProblemTooLarge
 from cli import flow, frames, mesh, resistance, sweep, swim, validate
 
 
@@ -36,12 +43,57 @@ def _interrupt(signum: int, frame: object) -> None:
     raise KeyboardInterrupt
 
 
+class _NamedStdout:
+    """``sys.stdout`` whose write errors (a full device, a closed pipe) name it as their file, so that
+    :func:`main` can tell them from those of the output files."""
+
+    NAME = "<stdout>"
+
+    def __init__(self, stream) -> None:
+        self._stream = stream
+
+    def write(self, text: str) -> int:
+        with self._named():
+            return self._stream.write(text)
+
+    def flush(self) -> None:
+        with self._named():
+            self._stream.flush()
+
+    def __getattr__(self, name: str):
+        return getattr(self._stream, name)
+
+    @contextlib.contextmanager
+    def _named(self):
+        try:
+            yield
+        except OSError as error:
+            if error.filename is None:
+                error.filename = self.NAME
+            raise
+
+
 def main(argv: list[str] | None = None) -> int:
     """Run one subcommand; Ctrl-C and SIGTERM stop it with exit code 130 and a line on how to resume."""
     args = build_parser().parse_args(argv)
     previous = signal.signal(signal.SIGTERM, _interrupt)
+    stdout, sys.stdout = sys.stdout, _NamedStdout(sys.stdout)
     try:
-        return args.handler(args)
+        code = args.handler(args)
+        sys.stdout.flush()  # a full device is found here, not by the interpreter's own flush at exit
+        return code
+    except OSError as error:  # the commands refuse bad input with exit 2 before any work: this is the output
+        what = ("the standard output" if error.filename == _NamedStdout.NAME
+                else f"'{os.fsdecode(error.filename)}'" if error.filename is not None else "the output")
+        print(f"bem {args.command}: failed: could not write {what}: {error.strerror or error}", file=sys.stderr)
+        return 1
+    except MemoryError as error:
+        if isinstance(error, ProblemTooLarge):
+            print(f"bem {args.command}: error: {error}", file=sys.stderr)
+            return 2
+        print(f"bem {args.command}: failed: out of memory ({error or 'MemoryError'}): use a smaller problem",
+              file=sys.stderr)
+        return 1
     except KeyboardInterrupt:
         if args.command == "validate":
             cache, option = (f"{args.out}/cache" if args.out else None), "--out DIR"
@@ -52,6 +104,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"bem {args.command}: interrupted; {resume}", file=sys.stderr)
         return 130
     finally:
+        sys.stdout = stdout
         signal.signal(signal.SIGTERM, previous)
 
 

@@ -22,7 +22,6 @@ from __future__ import annotations
 
 import argparse
 import inspect
-import json
 import sys
 from pathlib import Path
 
@@ -32,6 +31,7 @@ import meshes
 from bem.geometry import Surface
 from bem.formats import CURVED_FORMATS, SUPPORTED, format_for
 from cli import checks
+from cli.records import json_text
 
 _OPTIONS = {
     "sphere": ("radius", "subdivisions"),
@@ -158,14 +158,14 @@ def run(args: argparse.Namespace) -> int:
         options["flat"] = args.flat
         surface = _build(args.shape, options)
         write(surface, args.output)
-    except (ValueError, OSError) as error:
+    except ValueError as error:
         print(f"bem mesh: error: {error}", file=sys.stderr)
         return 2
     curved = not args.flat and Path(args.output).suffix in CURVED_FORMATS  # flat formats store corners only
     record = {"shape": args.shape, "elements": surface.n_elements, "bodies": surface.n_bodies,
               "curved": curved, "file": str(args.output)}
     if args.json:
-        print(json.dumps(record))
+        print(json_text(record))
     elif not args.quiet:
         kind = "curved 6-node" if record["curved"] else "flat"
         body_word = "body" if record["bodies"] == 1 else "bodies"

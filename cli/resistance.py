@@ -11,7 +11,6 @@ body moving with V = (Ux, Uy, Uz, Ox, Oy, Oz) are -R V.
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 import warnings
 from typing import TYPE_CHECKING
@@ -22,6 +21,7 @@ import meshes
 from bem.failures import NotConvergedWarning, ProblemTooLarge
 from bem.geometry import MeshError
 from cli import checks
+from cli.records import json_text
 
 if TYPE_CHECKING:
     from bem.towed import TowedSolution
@@ -76,12 +76,12 @@ def run(args: argparse.Namespace) -> int:
         if args.out is not None:
             fields = {f"traction_{lab}": sol.traction[:, :, c] for c, lab in enumerate(_LABELS)}
             write_vtu(args.out, surface, fields)
-    except (MeshError, ProblemTooLarge, ValueError, OSError) as error:
+    except (MeshError, ProblemTooLarge, ValueError) as error:
         print(f"bem resistance: error: {error}", file=sys.stderr)
         return 2
     exact = _exact_sphere(args.viscosity) if args.mesh is None else None
     if args.json:
-        print(json.dumps(_record(sol, name, notes, exact)))
+        print(json_text(_record(sol, name, notes, exact)))
     else:
         print(_table(sol, name, exact))
         if args.out is not None:

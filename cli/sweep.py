@@ -34,21 +34,22 @@ from __future__ import annotations
 
 import argparse
 import csv
-import json
 import math
 import os
 import sys
-import tempfile
 import time
 import warnings
+from collections.abc import Callable
 from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 
+from bem.atomic import atomic_path
 from cli.spec import PARAMETERS, SpecError, SwimSpec, check_parameter, example_parameters
 from cli import checks
 from cli.swim import add_swimmer_options, check_run_options, connect, swim_spec
+from cli.records import json_text
 
 RE_P = "Re_p"
 
@@ -86,7 +87,7 @@ def run(args: argparse.Namespace) -> int:
         base = swim_spec(args)
         fixed = (*(name for name in PARAMETERS if getattr(args, name) is not None),
                  *((RE_P,) if args.re_p is not None else ()))
-        grid = parse_grid(args.vary, base, fixed)
+        grid = parse_grid(args.vary, base, fixed, args.out)
         built = {}
         for point in grid_points(grid):
             spec = spec_at(base, point)
@@ -115,14 +116,10 @@ def run(args: argparse.Namespace) -> int:
         print(f"bem sweep: failed: {failure}", file=sys.stderr)
         return 1
     records = [_point_record(point, *built[_key(point.parameters)], args) for point in points]
-    try:
-        _write_outputs(records, list(grid), args)
-    except (ValueError, OSError) as error:
-        print(f"bem sweep: error: {error}", file=sys.stderr)
-        return 2
+    _write_outputs(records, list(grid), args)
     seconds = time.perf_counter() - start
     if args.json:
-        print(json.dumps({"points": records, "scheduler": scheduler, "workers": workers, "seconds": seconds}))
+        print(json_text({"points": records, "scheduler": scheduler, "workers": workers, "seconds": seconds}))
     else:
         print(_table(records, list(grid), scheduler, workers, seconds))
     failed = [r for r in records if not r["success"]]
@@ -142,18 +139,38 @@ def _check_options(args: argparse.Namespace) -> None:
     checks.output_file("--plot", args.plot, checks.plot_suffixes() if args.plot is not None else ())
 
 
-def parse_grid(options: list[str], base: SwimSpec, fixed: tuple[str, ...] = ()) -> dict[str, list]:
+SWEEP_BYTES_PER_ELEMENT = 500
+"""Memory the sweep's own process holds per point and element: the point's swimmer, built before
+any point runs (measured 0.39, 0.36 and 0.61 kB an element for the scallop, the two spheres and
+the deforming sphere at their default meshes)."""
+
+SWEEP_BYTES_PER_POINT = 200_000
+"""Memory per point besides its swimmer: its result and record, an upper bound (a result of 8 samples
+pickles to 12 kB, and grows with the samples)."""
+
+CSV_BYTES_PER_POINT = 4000
+"""Bytes of a point's ``--out`` row, an upper bound (about 60 columns of 17 significant digits)."""
+
+
+def parse_grid(options: list[str], base: SwimSpec, fixed: tuple[str, ...] = (), out: str | None = None
+               ) -> dict[str, list]:
     """The grid of the ``--vary`` options (name -> checked values), for the swimmer of ``base``;
-    ``fixed`` names the parameters other options fix (they may not vary).
+    ``fixed`` names the parameters other options fix (they may not vary).  Before any value is made,
+    the grid's points are checked to fit in memory, and their ``out`` CSV rows on its disk
+    (:func:`bem.linalg.check_fits`).
 
     Raises
     ------
     SpecError
         malformed option, unknown or repeated name, empty or bad range, a value outside the
         parameter's domain (:data:`cli.spec.PARAMETERS`), a name also fixed by another option.
+    ProblemTooLarge
+        the grid does not fit in memory or its CSV on the disk.
     """
+    from bem.linalg import check_fits
+
     names = (*example_parameters(base.example), RE_P) if base.example is not None else (RE_P,)
-    grid: dict[str, list] = {}
+    parsed: dict[str, tuple[int, float, Callable[[], list], str]] = {}
     for option in options:
         name, sep, text = option.partition("=")
         where = f"--vary {option}"
@@ -162,7 +179,7 @@ def parse_grid(options: list[str], base: SwimSpec, fixed: tuple[str, ...] = ()) 
         if name not in names:
             raise SpecError(f"{where}: unknown parameter {name!r}; {base.example or 'this spec'} varies "
                             f"{', '.join(names)}")
-        if name in grid:
+        if name in parsed:
             raise SpecError(f"{where}: {name} is varied twice; give all its values in one --vary")
         if name == RE_P and base.density is not None:
             raise SpecError(f"{where}: the density is fixed by --density or the spec; vary one of the two")
@@ -170,7 +187,17 @@ def parse_grid(options: list[str], base: SwimSpec, fixed: tuple[str, ...] = ()) 
             option = "--Re-p" if name == RE_P else PARAMETERS[name].option
             raise SpecError(f"{where}: {option} fixes {name} too; give one of the two")
         integer = name != RE_P and PARAMETERS[name].integer
-        values = _values(text, integer, where)
+        parsed[name] = (*_values(text, integer, where), where)
+    points = math.prod(count for count, _, _, _ in parsed.values())
+    elements = _largest_elements(base, parsed)
+    check_fits(f"{' '.join(where for *_, where in parsed.values())}: {points} points of {elements} elements",
+               points * (SWEEP_BYTES_PER_ELEMENT * elements + SWEEP_BYTES_PER_POINT),
+               lambda fraction: f"vary fewer values (at most about {int(fraction * points)} points)",
+               disk=0 if out is None else points * CSV_BYTES_PER_POINT,
+               folder=None if out is None else Path(out).parent)
+    grid: dict[str, list] = {}
+    for name, (_, _, make, where) in parsed.items():
+        values = make()
         for value in values:
             if name == RE_P:
                 if not (math.isfinite(value) and value > 0):
@@ -186,8 +213,24 @@ def parse_grid(options: list[str], base: SwimSpec, fixed: tuple[str, ...] = ()) 
     return grid
 
 
-def _values(text: str, integer: bool, where: str) -> list:
-    """``V1,V2,...`` or ``START:STOP:N`` (N equispaced, both ends included) as numbers."""
+def _largest_elements(base: SwimSpec, parsed: dict) -> int:
+    """Elements of the base's built-in at the finest resolution the grid asks for (0 for a mesh or
+    time-series spec, whose files are read only when its points are built)."""
+    if base.example is None:
+        return 0
+    from validation.paper_swimmers import element_count
+    shape = {}
+    for name in ("subdivisions", "elements_per_arm"):
+        largest = parsed[name][1] if name in parsed else base.parameters.get(name)
+        if largest is not None:
+            shape[PARAMETERS[name].keyword] = int(largest)
+    return element_count(base.example, **shape)
+
+
+def _values(text: str, integer: bool, where: str) -> tuple[int, float, Callable[[], list]]:
+    """``V1,V2,...`` or ``START:STOP:N`` (N equispaced, both ends included): the number of values,
+    the largest, and a function that makes them (numbers), so that a range's size is known before
+    it is made."""
     kind = "whole number" if integer else "number"
 
     def number(word: str):
@@ -207,16 +250,20 @@ def _values(text: str, integer: bool, where: str) -> list:
             raise SpecError(f"{where}: N = {parts[2]!r} must be a whole number >= 1") from None
         if count < 1 or (count == 1 and first != last):
             raise SpecError(f"{where}: N = {count} must be >= 2 (or 1 with START = STOP)")
-        values = np.linspace(first, last, count).tolist()
-        if integer:
-            if any(v != round(v) for v in values):
-                raise SpecError(f"{where}: the range does not fall on whole numbers")
-            values = [int(round(v)) for v in values]
-        return values
+
+        def make() -> list:
+            values = np.linspace(first, last, count).tolist()
+            if integer:
+                if any(v != round(v) for v in values):
+                    raise SpecError(f"{where}: the range does not fall on whole numbers")
+                values = [int(round(v)) for v in values]
+            return values
+        return count, max(first, last), make
     words = [w for w in text.split(",")]
     if not text or any(not w.strip() for w in words):
         raise SpecError(f"{where}: an empty value; give NAME=V1,V2,...")
-    return [number(w) for w in words]
+    values = [number(w) for w in words]
+    return len(values), max(values), lambda: values
 
 
 def spec_at(base: SwimSpec, point: dict) -> SwimSpec:
@@ -273,7 +320,7 @@ def _write_outputs(records: list[dict], varied: list[str], args: argparse.Namesp
     if args.out is not None:
         rows = [_flat(r) for r in records]
         columns = list(dict.fromkeys(k for row in rows for k in row))
-        with _atomic(args.out, "w", newline="") as f:
+        with atomic_path(args.out) as temporary, open(temporary, "w", newline="") as f:
             writer = csv.DictWriter(f, columns, restval="")
             writer.writeheader()
             writer.writerows(rows)
@@ -284,25 +331,6 @@ def _write_outputs(records: list[dict], varied: list[str], args: argparse.Namesp
             if args.out is not None:
                 os.remove(args.out)
             raise
-
-
-class _atomic:
-    """Open a temporary file beside ``path`` and move it onto ``path`` when the block succeeds."""
-
-    def __init__(self, path: str, mode: str, **kwargs) -> None:
-        self.path = Path(path)
-        fd, self.tmp = tempfile.mkstemp(dir=self.path.parent, suffix=self.path.suffix)
-        self.file = os.fdopen(fd, mode, **kwargs)
-
-    def __enter__(self):
-        return self.file
-
-    def __exit__(self, kind, value, traceback) -> None:
-        self.file.close()
-        if kind is None:
-            os.replace(self.tmp, self.path)
-        elif os.path.exists(self.tmp):
-            os.remove(self.tmp)
 
 
 def _shown(record: dict) -> tuple[str, float]:
@@ -338,8 +366,8 @@ def _plot(records: list[dict], varied: list[str], path: str) -> None:
         ax.legend()
     fig.tight_layout()
     try:
-        with _atomic(path, "wb") as f:
-            fig.savefig(f, format=Path(path).suffix[1:].lower())
+        with atomic_path(path) as temporary:
+            fig.savefig(temporary, format=Path(path).suffix[1:].lower())
     finally:
         plt.close(fig)
 

@@ -29,7 +29,6 @@ and the trajectory of P.
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import sys
 import warnings
@@ -48,6 +47,7 @@ from cli.spec import (DEFAULT_SAMPLES, DOF_NAMES, PARAMETERS, SpecError, SwimSpe
                       example_parameters, load_spec)
 from validation.paper_swimmers import BUILTINS, Builtin
 from validation.report import relative_difference
+from cli.records import json_text
 
 if TYPE_CHECKING:
     from bem.swimming import SwimResult
@@ -130,11 +130,11 @@ def run(args: argparse.Namespace) -> int:
     except NumericalFailure as failure:
         print(f"bem swim: failed: {failure}", file=sys.stderr)
         return 1
-    except (ProblemTooLarge, ValueError, OSError) as error:
+    except (ProblemTooLarge, ValueError) as error:
         print(f"bem swim: error: {error}", file=sys.stderr)
         return 2
     if args.json:
-        print(json.dumps(swim_record(result, spec, swimmer, builtin, args)))
+        print(json_text(swim_record(result, spec, swimmer, builtin, args)))
     else:
         print(_table(result, spec, swimmer, builtin))
         for path, what in ((args.out, "time series"), (args.plot, "plot")):

@@ -16,7 +16,6 @@ directory without --out): rerunning after an interruption reuses them.
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 import tempfile
 import time
@@ -28,6 +27,7 @@ from typing import TYPE_CHECKING
 from cli import checks
 from validation.presets import CASE_NAMES, EXPECTED_POWER, PRESETS
 from validation.report import Table, markdown, verdicts, write_report
+from cli.records import json_text
 
 if TYPE_CHECKING:
     from validation import bem_cases
@@ -91,7 +91,7 @@ def run(args: argparse.Namespace) -> int:
     path = write_report(out, tables, pictures, header) if out is not None else None
     bad = sum(not ok for t in tables for ok, _ in verdicts(t))
     if args.json:
-        print(json.dumps({"level": level, "seconds": seconds, "disagreements": bad,
+        print(json_text({"level": level, "seconds": seconds, "disagreements": bad,
                           "report": None if path is None else str(path),
                           "cases": [{"name": t.name, "title": t.title, "quantity": t.quantity,
                                      "verdicts": [{"agrees": ok, "verdict": text} for ok, text in verdicts(t)]}

@@ -14,12 +14,22 @@ import numpy as np
 
 from bem.arguments import point3, positive
 from bem.geometry import Surface
+from bem.linalg import check_fits
 from bem.rotations import rotation_from_z
 from meshes.elements import orient_outward, rigidly_moved, six_node_surface
 from meshes.relax import relax
 
 _SEED = 20240601            # fixed seed: every generator is deterministic
 _RELAX_ITERATIONS = 100     # distmesh steps; measured min angle > 38 deg at 2000 elements
+
+ICOSPHERE_BYTES_PER_ELEMENT = 1000
+"""Peak memory of a sphere or Legendre sphere of the icosphere per element, with a margin
+(:func:`icosphere`): measured 0.72 and 0.65 kB at 81920 and 327680 elements, curved or flat,
+writing included (:func:`bem.mesh_io.write`)."""
+
+GENERATED_BYTES_PER_ELEMENT = 3000
+"""Peak memory of the relaxed meshes (ellipsoid, capsule, scallop arms) per element
+(:func:`even_element_count`): measured at most 3.0 kB at 20000 elements and 1.4 kB at 80000."""
 
 
 def even_element_count(elements: int, minimum: int) -> int:
@@ -30,6 +40,8 @@ def even_element_count(elements: int, minimum: int) -> int:
     """
     if int(elements) != elements or elements < minimum:
         raise ValueError(f"elements must be an integer >= {minimum}, got {elements}")
+    check_fits(f"elements = {elements}: {elements} elements", GENERATED_BYTES_PER_ELEMENT * elements,
+               lambda fraction: f"use at most about {int(fraction * elements)} elements")
     return int(elements) + int(elements) % 2
 
 
@@ -44,6 +56,10 @@ def icosphere(subdivisions: int) -> tuple[np.ndarray, np.ndarray]:
     """
     if int(subdivisions) != subdivisions or subdivisions < 0:
         raise ValueError(f"subdivisions must be an integer >= 0, got {subdivisions}")
+    n = 20 * 4 ** int(subdivisions)
+    check_fits(f"subdivisions = {subdivisions}: {n} elements", ICOSPHERE_BYTES_PER_ELEMENT * n,
+               lambda fraction: f"use at most subdivisions = {int(subdivisions) + int(np.floor(np.log(fraction) / np.log(4)))} "
+                                "(each level is 4 times the elements)")
     import trimesh  # heavy: imported on first use, not with the package (bem --help)
 
     mesh = trimesh.creation.icosphere(subdivisions=int(subdivisions), radius=1.0)
