@@ -33,6 +33,31 @@ def point3(name: str, value: Sequence[float]) -> np.ndarray:
     return p
 
 
+FARTHEST_CENTER = 1e6
+"""Farthest a reference point of a rigid motion may be from the bodies, in body sizes (half the
+diagonal of the nodes' bounding box; :func:`reference_point`).  Moved by d body sizes, a
+resistance ``T^T R T`` adds lever-arm terms d^2 times the body's own, so rounding leaves the
+body's own terms about d^2 x 1e-16 of their size: measured on the 80- and 320-element spheres
+(tests/test_cli_resistance.py), moving R by d and back is off by 1e-6 to 3e-6 of its largest entry
+at d = 1e5, 1e-4 to 3.4e-4 at 1e6, up to 4.5e-2 at 1e7 and more than 1 (no digit left) at 1e8:
+1e6 keeps three digits."""
+
+
+def reference_point(name: str, value: Sequence[float], nodes: np.ndarray) -> np.ndarray:
+    """``value`` as a (3,) float array (:func:`point3`) no farther than :data:`FARTHEST_CENTER`
+    body sizes from the bodies of ``nodes`` (M, 3), or ValueError naming ``name`` and the fix."""
+    p = point3(name, value)
+    lower, upper = nodes.min(axis=0), nodes.max(axis=0)
+    size = 0.5 * float(np.linalg.norm(upper - lower))
+    distance = float(np.linalg.norm(p - 0.5 * (lower + upper)))
+    if not distance <= FARTHEST_CENTER * size:
+        raise ValueError(f"{name} {' '.join(f'{c:g}' for c in p)}: {distance / size:.3g} body sizes from the bodies, "
+                         f"beyond {FARTHEST_CENTER:g}, where the lever arms leave fewer than three digits of the "
+                         "body's own resistance: give a point near the bodies and move the result "
+                         "(bem.towed.transfer) if you need it elsewhere")
+    return p
+
+
 SOLVERS = ("recycled", "direct")
 """The towed solvers of a swimmer's period (:func:`bem.sampling.sample_period`), the default first."""
 

@@ -33,6 +33,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from bem import linalg, results
+from bem.arguments import reference_point
 from bem.failures import NotConvergedWarning
 from bem.geometry import Surface, outward_volumes
 from bem.operator import Discretisation, QuadratureOptions, assemble, discretise, single_layer_field
@@ -184,7 +185,8 @@ def solve_towed(surface: Surface, viscosity: float = 1.0, center: np.ndarray | N
                 method: str = "auto", quadrature: QuadratureOptions | None = None) -> TowedSolution:
     """Tractions and resistance of the rigid bodies of ``surface``.
 
-    ``center`` defaults to the volume centroid of all bodies together.
+    ``center`` defaults to the volume centroid of all bodies together; a centre farther than
+    :data:`bem.arguments.FARTHEST_CENTER` body sizes is refused (ValueError).
     ``method`` is "auto", "lu" or "gmres" (:mod:`bem.linalg`).  Tractions
     come back in the element order of ``surface``.
 
@@ -196,6 +198,8 @@ def solve_towed(surface: Surface, viscosity: float = 1.0, center: np.ndarray | N
     """
     if viscosity <= 0 or not np.isfinite(viscosity):
         raise ValueError(f"viscosity must be positive and finite, got {viscosity}")
+    if center is not None:
+        center = reference_point("center", center, surface.nodes)
     order = np.argsort(surface.body, kind="stable")
     if np.any(order != np.arange(order.size)):  # the solve wants each body's elements contiguous
         by_body = Surface(surface.nodes, surface.elements[order], surface.body[order])

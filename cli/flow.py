@@ -96,6 +96,7 @@ def run(args: argparse.Namespace) -> int:
     import numpy as np
 
     import meshes
+    from bem.arguments import reference_point
     from bem.flow import body_bounds, box_grid, check_points, check_velocity, plane_grid
     from bem.failures import ProblemTooLarge
     from bem.linalg import check_memory
@@ -127,7 +128,8 @@ def run(args: argparse.Namespace) -> int:
             grid = box_grid(box[:, 0], box[:, 1], args.resolution)
         check_points(grid.points, "--box" if args.box is not None else f"--plane {args.plane}: the grid's points")
         if swimmer is None:  # the rigid speeds at the grid and the nodes stay far from overflow, before the solve
-            center = surface.nodes.mean(axis=0) if args.center is None else np.array(args.center)
+            center = (surface.nodes.mean(axis=0) if args.center is None
+                      else reference_point("--center", args.center, surface.nodes))
             check_velocity(args.velocity, center, np.concatenate([grid.points, surface.nodes]), "--velocity")
         method = check_memory(surface.n_elements)
     except (ValueError, SpecError, MeshError, ProblemTooLarge) as error:

@@ -48,6 +48,7 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
 
 def run(args: argparse.Namespace) -> int:
     # the solver loads here, not with the options: `bem resistance --help` answers at once
+    from bem.arguments import reference_point
     from bem.linalg import check_memory
     from bem.mesh_io import load_surface, write_vtu
     from bem.towed import solve_towed
@@ -62,6 +63,8 @@ def run(args: argparse.Namespace) -> int:
         else:
             loaded = load_surface(args.mesh)
             surface, name, notes = loaded.surface, loaded.name, loaded.notes
+        if args.center is not None:
+            reference_point("--center", args.center, surface.nodes)
         method = check_memory(surface.n_elements, args.method)
         for note in notes:
             print(f"bem resistance: {name}: {note}", file=sys.stderr)
