@@ -87,8 +87,11 @@ def run(args: argparse.Namespace) -> int:
             if out.is_dir():
                 out.rmdir()
             os.replace(staging, out)
-        except BaseException:
+        except BaseException as error:
             shutil.rmtree(staging, ignore_errors=True)
+            written = Path(os.fsdecode(error.filename)) if isinstance(error, OSError) and error.filename else None
+            if written is not None and written.is_relative_to(staging):  # the file as the user will see it
+                error.filename = os.fspath(out / written.relative_to(staging))
             raise
     except ValueError as error:
         print(f"bem frames: error: {error}", file=sys.stderr)

@@ -6,6 +6,7 @@ the exit code and that the folder holds only what the test put there.
 """
 from __future__ import annotations
 
+import json
 import os
 import stat
 
@@ -160,3 +161,164 @@ def test_stroke_that_brings_bodies_together_is_refused() -> None:
              RigidPart(sphere, lambda t: (np.eye(3), np.array([0.0, 0.0, -1.5 - 1.0 * np.cos(t)]))))
     with pytest.raises(MeshError, match=r"the swimmer at t = 2\.35619 \(sample 3\): bodies 0 and 1 intersect"):
         sample_period(Swimmer(parts, 2 * np.pi, 1.0), 8, workers=1)
+
+
+# --------------------------------------------------------------------------- resource guards (issue 23, point 6)
+# Each job is estimated against the memory and the disk before any work: the refusals below come at
+# once whatever the machine (the available memory and disk are set), and leave the folder as it was.
+
+GIB = 2 ** 30
+
+
+@pytest.fixture
+def eight_gib(monkeypatch):
+    """A machine with 8 GiB of memory available and 1 TiB of disk free."""
+    from bem import linalg
+    monkeypatch.setattr(linalg, "available_memory", lambda: 8 * GIB)
+    monkeypatch.setattr(linalg, "available_disk", lambda folder: 1024 * GIB)
+    return monkeypatch
+
+
+def test_mesh_too_large_for_memory_is_refused_before_meshing(capsys, tmp_path, eight_gib) -> None:
+    """20 x 4^10 = 2.1e7 elements at 1 kB each: 19.5 GiB against 8; it used to end in a MemoryError traceback."""
+    line = refused(capsys, tmp_path, ["mesh", "sphere", "--subdivisions", "10", "--flat", "-o", "s.stl"],
+                   "subdivisions = 10: 20971520 elements need about 19.5 GiB of memory but 8 GiB are available")
+    assert "use at most subdivisions = 8" in line  # 4 GiB (half of 8) / 1 kB = 4.3e6 elements: 1.3e6 at level 8
+    refused(capsys, tmp_path, ["mesh", "ellipsoid", "--elements", "100000000", "-o", "e.vtu"],
+            "elements = 100000000: 100000000 elements need about 279 GiB")
+
+
+def test_mesh_file_too_large_for_the_disk(capsys, tmp_path, eight_gib) -> None:
+    from bem import linalg
+    eight_gib.setattr(linalg, "available_disk", lambda folder: 100_000)  # 1280 elements x 120 B > 0.9 x 100 kB
+    refused(capsys, tmp_path, ["mesh", "sphere", "-o", "s.vtu"],
+            "1280 elements for 's.vtu' would write about 0.000143 GiB but 9.31e-05 GiB are free")
+
+
+def test_frames_too_large_for_the_disk_are_refused_before_any_frame(capsys, tmp_path, eight_gib) -> None:
+    """A million frames of the 160-element two spheres: 19 GB; it used to write them until the disk filled."""
+    from bem import linalg, timeseries
+    from bem.formats import BYTES_PER_ELEMENT
+    eight_gib.setattr(linalg, "available_disk", lambda folder: 10 * GIB)
+    eight_gib.setattr(timeseries, "write", lambda *a: pytest.fail("wrote a frame"))
+    line = refused(capsys, tmp_path, ["frames", "--example", "two-spheres", "--subdivisions", "1", "--frames",
+                                      "1000000", "-o", "out", "--quiet"],
+                   "1000000 frames of 160 elements would write about 17.9 GiB but 10 GiB are free")
+    fit = int(0.9 * 10 * GIB / (1e6 * 160 * BYTES_PER_ELEMENT[".vtu"]) * 1e6)
+    assert "'out'" in line and f"write at most about {fit} frames" in line
+
+
+def test_sweep_too_large_for_memory_is_refused_before_its_values_are_made(capsys, tmp_path, eight_gib) -> None:
+    """1e8 points: it used to build them all (21 GB resident) until the OOM killer came."""
+    import cli.spec
+    from cli.sweep import SWEEP_BYTES_PER_ELEMENT, SWEEP_BYTES_PER_POINT
+    eight_gib.setattr(cli.spec, "build_swimmer", lambda spec: pytest.fail("built a point"))
+    line = refused(capsys, tmp_path, ["sweep", "--example", "scallop", "--vary", "eps=0.1:0.2:100000000"],
+                   "--vary eps=0.1:0.2:100000000: 100000000 points of 2400 elements need about")
+    fit = int(4 * GIB / (1e8 * (SWEEP_BYTES_PER_ELEMENT * 2400 + SWEEP_BYTES_PER_POINT)) * 1e8)
+    assert f"but 8 GiB are available: vary fewer values (at most about {fit} points)" in line
+    refused(capsys, tmp_path, ["sweep", "--example", "two-spheres", "--vary", "subdivisions=1,2,7",
+                               "--vary", "eps=0.1:0.2:10"], "30 points of 655360 elements")  # the finest mesh
+
+
+def test_sweep_csv_too_large_for_the_disk(capsys, tmp_path, eight_gib) -> None:
+    from bem import linalg
+    eight_gib.setattr(linalg, "available_disk", lambda folder: 1_000_000)
+    refused(capsys, tmp_path, ["sweep", "--example", "two-spheres", "--subdivisions", "1", "--vary",
+                               "eps=0.1:0.2:1000", "--out", "s.csv"], "1000 points of 160 elements would write about")
+
+
+def test_flow_grid_too_large_for_the_disk(capsys, tmp_path, eight_gib) -> None:
+    from bem import linalg
+    eight_gib.setattr(linalg, "available_disk", lambda folder: 1_000_000)  # 100^3 points x 160 B = 160 MB
+    refused(capsys, tmp_path, ["flow", "--velocity", "1", "0", "0", "0", "0", "0", "--box", "-2", "2", "-2", "2",
+                               "-2", "2", "--resolution", "100", "--out", "f.vtu"],
+            "1000000 field points would write about 0.149 GiB")
+
+
+def test_check_fits_uses_what_is_available(monkeypatch) -> None:
+    """The one estimate: memory against half the available, disk against 90 % of the free space."""
+    from bem import failures, linalg
+    monkeypatch.setattr(linalg, "available_memory", lambda: 1000)
+    monkeypatch.setattr(linalg, "available_disk", lambda folder: 1000)
+    linalg.check_fits("jobs", 500, lambda f: "x", disk=900, folder=".")
+    with pytest.raises(failures.ProblemTooLarge, match="jobs need about .* of memory .*: at most 0.5"):
+        linalg.check_fits("jobs", 1000, lambda f: f"at most {f:g}")
+    with pytest.raises(failures.ProblemTooLarge, match="jobs would write about .* free on the file system of '.': "
+                                                       "at most 0.9, or write elsewhere"):
+        linalg.check_fits("jobs", 0, lambda f: f"at most {f:g}", disk=1000, folder=".")
+
+
+def test_disk_of_a_folder_not_made_yet_is_that_of_its_parent(tmp_path) -> None:
+    import shutil
+    from bem import linalg
+    assert abs(linalg.available_disk(tmp_path / "new" / "deeper") - shutil.disk_usage(tmp_path).free) < GIB
+
+
+# --------------------------------------------------------------------------- full device (issue 23, point 6)
+
+def bem_command(argv: list[str], cwd, stdout) -> "subprocess.CompletedProcess":
+    import subprocess
+    import sys
+    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    env = {**os.environ, "PYTHONPATH": root + os.pathsep + os.environ.get("PYTHONPATH", "")}
+    return subprocess.run([sys.executable, "-c", "import sys; from cli.main import main; sys.exit(main())", *argv],
+                          cwd=cwd, stdout=stdout, stderr=subprocess.PIPE, text=True, env=env, timeout=300)
+
+
+@pytest.mark.skipif(not os.path.exists("/dev/full"), reason="no /dev/full")
+@pytest.mark.parametrize("json_flag", [(), ("--json",)])
+def test_standard_output_on_a_full_device(tmp_path, json_flag) -> None:
+    """``> /dev/full`` used to end in an OSError traceback (and exit 120 from the interpreter's flush)."""
+    with open("/dev/full", "w") as full:
+        done = bem_command(["mesh", "sphere", "--subdivisions", "0", "-o", "s.vtu", *json_flag], tmp_path, full)
+    lines = done.stderr.strip().splitlines()
+    assert done.returncode == 1, done.stderr
+    assert lines == ["bem mesh: failed: could not write the standard output: No space left on device"]
+
+
+def test_output_file_on_a_full_device(capsys, tmp_path, monkeypatch) -> None:
+    """A device that fills during the write (ENOSPC, which names no file): one line naming the file, exit 1,
+    no partial file and no temporary left."""
+    import errno
+
+    import meshio
+
+    def fills(path, *args, **kwargs):
+        with open(path, "wb") as f:
+            f.write(b"partial")
+        raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+
+    monkeypatch.setattr(meshio, "write", fills)
+    monkeypatch.chdir(tmp_path)
+    for argv in (["mesh", "sphere", "--subdivisions", "0", "-o", "s.vtu"],
+                 ["frames", "--example", "two-spheres", "--subdivisions", "0", "--frames", "4", "--quiet", "-o",
+                  "out"]):
+        code = cli_main.main(argv)
+        out, err = capsys.readouterr()
+        assert code == 1 and "Traceback" not in err, err
+        assert err.strip().splitlines()[-1].startswith(f"bem {argv[0]}: failed: could not write '")
+        assert err.strip().endswith("': No space left on device")
+        assert os.listdir(tmp_path) == []
+        assert f"'{argv[-1] if argv[0] == 'mesh' else 'out/frame_000.vtu'}'" in err
+
+
+# --------------------------------------------------------------------------- JSON (issue 23, point 6)
+
+def test_json_has_no_bare_nan_or_infinity() -> None:
+    """Standard JSON has no NaN or Infinity: a value that is not finite is written as null."""
+    from cli.records import json_text
+
+    def strict(constant):
+        raise AssertionError(f"bare {constant} in the JSON")
+    text = json_text({"a": float("nan"), "b": [1.0, float("inf"), {"c": -float("inf")}], "d": (2.5, None)})
+    assert json.loads(text, parse_constant=strict) == {"a": None, "b": [1.0, None, {"c": None}], "d": [2.5, None]}
+
+
+def test_every_command_writes_json_through_one_function() -> None:
+    """``cli.records.json_text`` is the one place JSON is made: no command calls json.dumps itself."""
+    import glob
+    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    users = [path for path in glob.glob(os.path.join(root, "cli", "*.py"))
+             if "json.dumps" in open(path).read() and not path.endswith("records.py")]
+    assert users == []

@@ -99,3 +99,38 @@ def test_problem_too_large_for_memory(capsys, monkeypatch) -> None:
 def test_wrong_output_suffix(capsys) -> None:
     code, _, err = run(capsys, "resistance", "--out", "t.txt")
     assert code == 2 and ".vtu" in err
+
+
+# --------------------------------------------------------------------------- far reference points (issue 23)
+
+def test_far_center_bound_from_the_digits_the_transfer_keeps() -> None:
+    """Moving R by d body sizes and back loses the body's own terms to rounding, about d^2 x 1e-16 of them:
+    at the bound (bem.arguments.FARTHEST_CENTER) three digits are left, 100 times farther none."""
+    from bem.arguments import FARTHEST_CENTER
+    from bem.towed import solve_towed, transfer
+    surface = meshes.sphere(1.0, 1)
+    r = solve_towed(surface).resistance
+    size = 0.5 * np.linalg.norm(surface.nodes.max(axis=0) - surface.nodes.min(axis=0))
+
+    def round_trip(distance: float) -> float:
+        d = distance * size * np.array([0.6, -0.7, 0.4]) / np.linalg.norm([0.6, -0.7, 0.4])
+        back = transfer(-d).T @ (transfer(d).T @ r @ transfer(d)) @ transfer(-d)
+        return float(np.abs(back - r).max() / np.abs(r).max())
+    assert round_trip(FARTHEST_CENTER) < 1e-3  # measured 3.4e-4
+    assert round_trip(100 * FARTHEST_CENTER) > 0.1  # measured 2.6
+
+
+def test_far_center_refused_before_the_solve(capsys, monkeypatch) -> None:
+    """``--center 1e10 0 0`` used to end in a LinAlgError traceback (only centres beyond 1e12 were refused)."""
+    from bem.towed import solve_towed
+    monkeypatch.setattr("bem.towed.solve_towed", lambda *a, **k: pytest.fail("solved despite a far centre"))
+    code, out, err = run(capsys, "resistance", "--center", "1e10", "0", "0")
+    assert code == 2 and out == ""
+    assert err.strip().splitlines() == [
+        "bem resistance: error: --center 1e+10 0 0: 5.77e+09 body sizes from the bodies, beyond 1e+06, where the "
+        "lever arms leave fewer than three digits of the body's own resistance: give a point near the bodies and "
+        "move the result (bem.towed.transfer) if you need it elsewhere"]
+    monkeypatch.undo()
+    with pytest.raises(ValueError, match="center 1e\\+07 0 0: 5.77e\\+06 body sizes"):
+        solve_towed(meshes.sphere(1.0, 0), center=[1e7, 0, 0])
+    assert solve_towed(meshes.sphere(1.0, 0), center=[1e5, 0, 0]).diagnostics.success

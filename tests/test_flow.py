@@ -197,6 +197,65 @@ def test_two_bodies_both_masked_and_rigid() -> None:
     assert field.interior_error < 1.2e-4
 
 
+# --------------------------------------------------------------------------- input checks (issue 23, point 6)
+
+@pytest.mark.parametrize("velocity, phrase", [
+    ([np.nan, 0, 0, 0, 0, 0], r"velocity = \[nan, 0.0, 0.0, 0.0, 0.0, 0.0\]: the six components must be finite"),
+    ([0, np.inf, 0, 0, 0, 0], "must be finite"),
+    ([1e300, 0, 0, 0, 0, 0], "gives rigid speeds of about 1e\\+300"),
+    ([0, 0, 0, 0, 0, 1e149], "beyond 1e\\+150"),  # 1e149 rad/time at 200 radii
+    ([1, 0, 0], "6 components"),
+])
+def test_library_flow_refuses_velocities_that_are_not_finite_or_overflow(coarse_sphere, velocity, phrase) -> None:
+    """``towed_flow(sol, [nan, ...])`` returned NaN velocities with no error, 1e300 an Infinity speed."""
+    with pytest.raises(ValueError, match=phrase):
+        towed_flow(coarse_sphere, velocity, np.array([[200.0, 0, 0]]))
+    field = towed_flow(coarse_sphere, TRANSLATE, np.array([[200.0, 0, 0]]))
+    with pytest.raises(ValueError, match="velocity"):
+        from bem.flow import in_frame
+        in_frame(field, velocity, coarse_sphere.center, "body")
+
+
+@pytest.mark.parametrize("point, phrase", [
+    ([np.nan, 0, 0], r"points\[1\] = \[nan, 0.0, 0.0\]: coordinates must be finite"),
+    ([0, -np.inf, 0], r"points\[1\]"),
+    ([0, 0, 1e101], "at most 1e\\+100 in magnitude"),
+])
+def test_library_flow_refuses_points_that_are_not_finite_or_too_far(coarse_sphere, point, phrase) -> None:
+    """One NaN point kept the adaptive quadrature subdividing for over 16 minutes on every core: refused at
+    once, by every flow function that takes points."""
+    import time
+    from validation.paper_swimmers import two_spheres
+    from bem.flow import swimmer_flow
+    points = np.array([[2.0, 0, 0], point])
+    start = time.perf_counter()
+    with pytest.raises(ValueError, match=phrase):
+        towed_flow(coarse_sphere, TRANSLATE, points)
+    with pytest.raises(ValueError, match=phrase):
+        single_layer_flow(coarse_sphere.surface, -coarse_sphere.traction @ TRANSLATE, points, 1.0)
+    with pytest.raises(ValueError, match=phrase):
+        swimmer_flow(two_spheres(subdivisions=1).swimmer, TRANSLATE, 0.0, points)
+    assert time.perf_counter() - start < 5.0
+
+
+def test_library_flow_refuses_a_density_or_time_that_is_not_finite(coarse_sphere) -> None:
+    from validation.paper_swimmers import two_spheres
+    from bem.flow import swimmer_flow
+    density = -coarse_sphere.traction @ TRANSLATE
+    density[3, 1] = np.nan
+    with pytest.raises(ValueError, match="density must be finite"):
+        single_layer_flow(coarse_sphere.surface, density, np.array([[2.0, 0, 0]]), 1.0)
+    with pytest.raises(ValueError, match="time must be finite"):
+        swimmer_flow(two_spheres(subdivisions=1).swimmer, TRANSLATE, np.nan, np.array([[2.0, 0, 0]]))
+
+
+def test_the_largest_accepted_speed_gives_finite_numbers(coarse_sphere) -> None:
+    """The bounds leave the flow finite: 1e149 rad/time seen from 1 radius out, just inside the bound."""
+    field = towed_flow(coarse_sphere, [0, 0, 0, 0, 0, 1e149], np.array([[2.0, 0, 0], [0, 3.0, 0]]))
+    assert np.isfinite(field.velocity).all() and np.isfinite(field.speed).all()
+    assert np.allclose(field.velocity / 1e149, towed_flow(coarse_sphere, ROTATE, field.points).velocity, rtol=1e-12)
+
+
 def test_grids() -> None:
     plane = plane_grid(1, 0.25, [-1, 7, -2], [1, 9, 2], 5)
     assert plane.shape == (5, 1, 5) and plane.size == 25 and plane.normal == 1
@@ -321,6 +380,12 @@ V = ("--velocity", "1", "0", "0", "0", "0", "0")
     ((*V, "--plane", "z=0", "--viscosity", "-1"), "--viscosity -1: must be positive"),
     ((*V, "--plane", "z=0", "--center", "0", "inf", "0"), "--center"),
     (("missing.stl", *V, "--plane", "z=0"), "missing.stl"),
+    (("--velocity", "1e300", "0", "0", "0", "0", "0", "--plane", "z=0"),
+     "--velocity = [1e+300, 0.0, 0.0, 0.0, 0.0, 0.0]: gives rigid speeds of about 1e+300"),  # was: exit 0, Infinity
+    (("--velocity", "0", "0", "0", "0", "0", "1e149", "--box", "-2", "2", "-2", "2", "-2", "1e3"),
+     "at points up to 1e+03 from the centre, beyond 1e+150"),
+    ((*V, "--box", "-2", "2", "-2", "2", "-2", "1e101", "--resolution", "2"), "--box[1] = "),
+    ((*V, "--plane", "z=0", "--center", "1e7", "0", "0"), "--center 1e+07 0 0: 5.77e+06 body sizes"),
 ])
 def test_bad_input_one_line_exit_2_nothing_written(capsys, tmp_path, monkeypatch, argv, phrase) -> None:
     monkeypatch.chdir(tmp_path)

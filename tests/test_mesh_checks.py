@@ -317,3 +317,58 @@ def test_hand_built_inward_surface_is_refused_by_the_solvers():
         with pytest.raises(MeshError, match=r"^Surface: body 0 has volume -1.33333 <= 0 \(normals point "
                            r"inward\) in 8 element\(s\) \(e.g. 0, 1, 2, 3, 4, \.\.\.\): reverse the node order"):
             solve(inward)
+
+
+# --------------------------------------------------------------------------- slivers (issue 23)
+
+def split_with_a_sliver(ratio: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The 320-element flat icosphere with its element 0 (a, b, c) split by a node ``ratio`` edge lengths
+    off the middle of its edge ab, towards c: (a, p, c), (p, b, c) and the sliver (a, b, p), element 2,
+    whose smallest height / longest edge is ``ratio``.  Returns points, cells and the unsplit cells."""
+    mesh = trimesh.creation.icosphere(subdivisions=2)
+    points, cells = np.array(mesh.vertices), np.array(mesh.faces)
+    a, b, c = cells[0]
+    edge = points[b] - points[a]
+    length = np.linalg.norm(edge)
+    towards = points[c] - 0.5 * (points[a] + points[b])
+    towards -= towards.dot(edge) / length ** 2 * edge
+    p = 0.5 * (points[a] + points[b]) + ratio * length * towards / np.linalg.norm(towards)
+    k = len(points)
+    return np.vstack([points, p]), np.vstack([[[a, k, c], [k, b, c], [a, b, k]], cells[1:]]), (points, cells)
+
+
+def test_sliver_is_refused_naming_the_file_element_and_its_shape(tmp_path, capsys) -> None:
+    """Apex 1e-10 edge lengths off the opposite edge: it used to end in "Singular matrix" (or "cannot convert
+    float NaN to integer"), naming no file, element or fix."""
+    import meshio
+    from bem.mesh_checks import SLIVER_RATIO
+    points, cells, _ = split_with_a_sliver(1e-10)
+    path = tmp_path / "sliver.vtu"
+    meshio.write(path, meshio.Mesh(points, [("triangle", cells)]))
+    message = expect_error(str(path), f"sliver elements, smallest height / longest edge below {SLIVER_RATIO:g} "
+                           "(element 2: 1e-10, area", "remesh them", [2])
+    assert "for a longest edge of 0.276" in message
+    assert main(["resistance", str(path)]) == 2
+    out, err = capsys.readouterr()
+    assert out == "" and err.strip().splitlines() == [f"bem resistance: error: {message}"]
+
+
+def test_sliver_above_the_bound_is_solved_right() -> None:
+    """At twice the bound the solve is as good as the unsplit sphere's: measured 8.7e-6 of the largest entry of R
+    at ratios 1e-5 and 2e-6 alike (the cost of splitting one element, not of its shape); the solve fails
+    only at 1e-8 (:data:`bem.mesh_checks.SLIVER_RATIO`)."""
+    from bem.mesh_checks import SLIVER_RATIO
+    points, cells, unsplit = split_with_a_sliver(2 * SLIVER_RATIO)
+    split = solve_towed(load_surface((points, cells)).surface).resistance
+    plain = solve_towed(load_surface(unsplit).surface).resistance
+    assert np.abs(split - plain).max() < 2e-5 * np.abs(plain).max()
+
+
+def test_no_built_in_mesh_is_near_the_sliver_bound() -> None:
+    """The worst built-in element, the 10:1 ellipsoid's, has a height / edge ratio of 0.106 (SLIVER_RATIO's doc)."""
+    from bem.mesh_checks import SLIVER_RATIO
+    surface = meshes.ellipsoid((10, 1, 1), elements=2000)
+    x = surface.nodes[surface.elements[:, :3]]
+    area = 0.5 * np.linalg.norm(np.cross(x[:, 1] - x[:, 0], x[:, 2] - x[:, 0]), axis=1)
+    longest = np.linalg.norm(x - np.roll(x, 1, axis=1), axis=2).max(axis=1)
+    assert 0.1 < (2 * area / longest ** 2).min() and SLIVER_RATIO < 1e-5
