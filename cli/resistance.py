@@ -11,7 +11,6 @@ body moving with V = (Ux, Uy, Uz, Ox, Oy, Oz) are -R V.
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 import warnings
 from typing import TYPE_CHECKING
@@ -22,6 +21,7 @@ import meshes
 from bem.failures import NotConvergedWarning, ProblemTooLarge
 from bem.geometry import MeshError
 from cli import checks
+from cli.records import json_text
 
 if TYPE_CHECKING:
     from bem.towed import TowedSolution
@@ -48,6 +48,7 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
 
 def run(args: argparse.Namespace) -> int:
     # the solver loads here, not with the options: `bem resistance --help` answers at once
+    from bem.arguments import reference_point
     from bem.linalg import check_memory
     from bem.mesh_io import load_surface, write_vtu
     from bem.towed import solve_towed
@@ -62,6 +63,8 @@ def run(args: argparse.Namespace) -> int:
         else:
             loaded = load_surface(args.mesh)
             surface, name, notes = loaded.surface, loaded.name, loaded.notes
+        if args.center is not None:
+            reference_point("--center", args.center, surface.nodes)
         method = check_memory(surface.n_elements, args.method)
         for note in notes:
             print(f"bem resistance: {name}: {note}", file=sys.stderr)
@@ -76,12 +79,12 @@ def run(args: argparse.Namespace) -> int:
         if args.out is not None:
             fields = {f"traction_{lab}": sol.traction[:, :, c] for c, lab in enumerate(_LABELS)}
             write_vtu(args.out, surface, fields)
-    except (MeshError, ProblemTooLarge, ValueError, OSError) as error:
+    except (MeshError, ProblemTooLarge, ValueError) as error:
         print(f"bem resistance: error: {error}", file=sys.stderr)
         return 2
     exact = _exact_sphere(args.viscosity) if args.mesh is None else None
     if args.json:
-        print(json.dumps(_record(sol, name, notes, exact)))
+        print(json_text(_record(sol, name, notes, exact)))
     else:
         print(_table(sol, name, exact))
         if args.out is not None:
