@@ -392,3 +392,223 @@ def map_points(elem_nodes, s, t, w, points, weights, normals):
             normals[e, q, 0] = j0 / jac
             normals[e, q, 1] = j1 / jac
             normals[e, q, 2] = j2 / jac
+
+
+@njit(cache=True)
+def _target_row(x, s0, s1, elem_nodes, far_pts, far_w, centers, radii, leaf_s, leaf_t, leaf_w, eta, max_depth,
+                stack, g, row):
+    """``int_{E_j} G(x - y) dS_y`` for one target point ``x`` and the source elements ``s0 <= j < s1``
+    (none of them the element of ``x``) into ``row`` (3, 3 (s1 - s0)): the far rule where ``x`` is
+    farther than ``eta`` radii from ``E_j``, else adaptive subdivision, as :func:`_source_column`
+    decides."""
+    p = np.zeros(3)
+    solid = np.zeros(1)
+    for j in range(s0, s1):
+        for k in range(6):
+            g[k] = 0.0
+        d2 = (x[0] - centers[j, 0]) ** 2 + (x[1] - centers[j, 1]) ** 2 + (x[2] - centers[j, 2]) ** 2
+        if d2 > (1.0 + TIE) * (eta * radii[j]) ** 2:
+            for q in range(far_w.shape[1]):
+                _add_stokeslet(g, x, far_pts[j, q, 0], far_pts[j, q, 1], far_pts[j, q, 2], far_w[j, q])
+        else:
+            adaptive_element(x, elem_nodes[j], leaf_s, leaf_t, leaf_w, eta, max_depth, stack, g, p, solid, False)
+        c = 3 * (j - s0)
+        row[0, c] = g[0]
+        row[1, c + 1] = g[1]
+        row[2, c + 2] = g[2]
+        row[0, c + 1] = g[3]
+        row[1, c] = g[3]
+        row[1, c + 2] = g[4]
+        row[2, c + 1] = g[4]
+        row[0, c + 2] = g[5]
+        row[2, c] = g[5]
+
+
+@njit(cache=True)
+def _block_column(j, targets, cx, cy, cz, elem_nodes, far_pts, far_w, centers, radii, leaf_s, leaf_t, leaf_w, eta,
+                  max_depth, acc, col):
+    """``int_{E_j} G(x_i - y) dS_y`` at every target point (none in ``E_j``) into ``col`` (3m, 3)."""
+    acc[:] = 0.0
+    _source_column(j, -1, cx, cy, cz, targets, elem_nodes, far_pts, far_w, far_pts, far_w, centers, radii,
+                   leaf_s, leaf_t, leaf_w, eta, max_depth, acc)
+    for i in range(targets.shape[0]):
+        r = 3 * i
+        col[r, 0] = acc[0, i]
+        col[r + 1, 1] = acc[1, i]
+        col[r + 2, 2] = acc[2, i]
+        col[r, 1] = acc[3, i]
+        col[r + 1, 0] = acc[3, i]
+        col[r + 1, 2] = acc[4, i]
+        col[r + 2, 1] = acc[4, i]
+        col[r, 2] = acc[5, i]
+        col[r + 2, 0] = acc[5, i]
+
+
+@njit(cache=True)
+def _pseudo_inverse3(p):
+    """(3, 3) pseudo-inverse of a pivot block, singular values below 1e-13 of the largest dropped."""
+    u, s, vt = np.linalg.svd(p)
+    out = np.zeros((3, 3))
+    for k in range(3):
+        if s[k] > 1e-13 * s[0]:
+            for a in range(3):
+                for b in range(3):
+                    out[a, b] += vt[k, a] * u[b, k] / s[k]
+    return out
+
+
+@njit(cache=True)
+def aca_block(targets, s0, s1, elem_nodes, far_pts, far_w, centers, radii, leaf_s, leaf_t, leaf_w, eta, max_depth,
+              tol, max_rank, checks, check_factor, u, v):
+    """Adaptive cross approximation with partial pivoting of the single-layer block between the
+    points ``targets`` (m, 3) and the source elements ``s0 <= j < s1`` (n = s1 - s0; none of them
+    holds a target), in the block form of :mod:`bem.low_rank`: each step adds the rank-3 cross
+    ``C[:, J] C[I, J]^+ C[I, :]`` of the target element ``I`` with the largest residual column entry
+    and the source element ``J`` with the largest residual in its rows.
+
+    u (3m, >= max_rank + 3), v (>= max_rank + 3, 3n) : work space; on success ``u[:, :rank]``,
+    ``v[:rank]`` hold the factors (C ~ u v).  Stops when a step's Frobenius norm is at most ``tol``
+    times the approximation's (the root of the sum of the steps' squares).  Then ``checks`` exact
+    block rows of targets never pivoted on and as many block columns of sources never pivoted on,
+    spread evenly, are compared with the factors: the relative Frobenius error over them must be
+    at most ``check_factor * tol``.  Returns the rank, or -1 where the rank reached ``max_rank``
+    first, -2 where the check failed.
+    """
+    m = targets.shape[0]
+    n = s1 - s0
+    cx = np.ascontiguousarray(targets[:, 0])
+    cy = np.ascontiguousarray(targets[:, 1])
+    cz = np.ascontiguousarray(targets[:, 2])
+    stack = new_stack()
+    g = np.zeros(6)
+    acc = np.zeros((6, m))
+    row = np.zeros((3, 3 * n))
+    col = np.zeros((3 * m, 3))
+    visited = np.zeros(m, dtype=np.bool_)
+    pivoted = np.zeros(n, dtype=np.bool_)
+    norm2 = 0.0
+    rank = 0
+    i = 0
+    n_visited = 0
+    while True:
+        visited[i] = True
+        n_visited += 1
+        row[:] = 0.0
+        _target_row(targets[i], s0, s1, elem_nodes, far_pts, far_w, centers, radii, leaf_s, leaf_t, leaf_w, eta,
+                    max_depth, stack, g, row)
+        for a in range(3):
+            for k in range(rank):
+                f = u[3 * i + a, k]
+                for b in range(3 * n):
+                    row[a, b] -= f * v[k, b]
+        j = 0
+        best = -1.0
+        for jj in range(n):
+            size = 0.0
+            for a in range(3):
+                for b in range(3):
+                    size += row[a, 3 * jj + b] ** 2
+            if size > best:
+                best = size
+                j = jj
+        pivoted[j] = True
+        _block_column(s0 + j, targets, cx, cy, cz, elem_nodes, far_pts, far_w, centers, radii, leaf_s, leaf_t,
+                      leaf_w, eta, max_depth, acc, col)
+        for a in range(3 * m):
+            for k in range(rank):
+                f = u[a, k]
+                for b in range(3):
+                    col[a, b] -= f * v[k, 3 * j + b]
+        pinv = _pseudo_inverse3(col[3 * i:3 * i + 3, :].copy())
+        for a in range(3 * m):
+            for b in range(3):
+                u[a, rank + b] = col[a, 0] * pinv[0, b] + col[a, 1] * pinv[1, b] + col[a, 2] * pinv[2, b]
+        for a in range(3):
+            for b in range(3 * n):
+                v[rank + a, b] = row[a, b]
+        # ||u_new row||_F^2 = sum (u_new^T u_new) * (row row^T)
+        step2 = 0.0
+        for a in range(3):
+            for b in range(3):
+                uu = 0.0
+                for r in range(3 * m):
+                    uu += u[r, rank + a] * u[r, rank + b]
+                rr = 0.0
+                for c in range(3 * n):
+                    rr += row[a, c] * row[b, c]
+                step2 += uu * rr
+        norm2 += step2
+        rank += 3
+        if step2 <= tol * tol * norm2:
+            break
+        if rank >= max_rank or n_visited == m:
+            return -1
+        best = -1.0
+        for ii in range(m):
+            if visited[ii]:
+                continue
+            size = 0.0
+            for a in range(3):
+                for b in range(3):
+                    size += col[3 * ii + a, b] ** 2
+            if size > best:
+                best = size
+                i = ii
+    error2, exact2 = sampled_error(targets, s0, s1, elem_nodes, far_pts, far_w, centers, radii, leaf_s, leaf_t,
+                                   leaf_w, eta, max_depth, u, v, rank, visited, pivoted, checks)
+    if error2 > (check_factor * tol) ** 2 * exact2:
+        return -2
+    return rank
+
+
+@njit(cache=True)
+def _spread(free, count):
+    """``count`` indices of the True entries of ``free``, evenly spread (all of them if fewer)."""
+    idx = np.flatnonzero(free)
+    k = min(count, idx.size)
+    out = np.empty(k, dtype=np.int64)
+    for c in range(k):
+        out[c] = idx[int(np.round(c * (idx.size - 1) / max(k - 1, 1)))]
+    return out
+
+
+@njit(cache=True)
+def sampled_error(targets, s0, s1, elem_nodes, far_pts, far_w, centers, radii, leaf_s, leaf_t, leaf_w, eta,
+                  max_depth, u, v, rank, visited, pivoted, checks):
+    """Squared Frobenius error of ``u[:, :rank] v[:rank]`` against the exact block on ``checks``
+    block rows of targets not ``visited`` and ``checks`` block columns of sources not ``pivoted``
+    (spread evenly), and the squared norm of those exact entries: ``(error2, exact2)``."""
+    m = targets.shape[0]
+    n = s1 - s0
+    cx = np.ascontiguousarray(targets[:, 0])
+    cy = np.ascontiguousarray(targets[:, 1])
+    cz = np.ascontiguousarray(targets[:, 2])
+    stack = new_stack()
+    g = np.zeros(6)
+    acc = np.zeros((6, m))
+    row = np.zeros((3, 3 * n))
+    col = np.zeros((3 * m, 3))
+    error2 = 0.0
+    exact2 = 0.0
+    for i in _spread(~visited, checks):
+        row[:] = 0.0
+        _target_row(targets[i], s0, s1, elem_nodes, far_pts, far_w, centers, radii, leaf_s, leaf_t, leaf_w, eta,
+                    max_depth, stack, g, row)
+        for a in range(3):
+            for b in range(3 * n):
+                approx = 0.0
+                for k in range(rank):
+                    approx += u[3 * i + a, k] * v[k, b]
+                error2 += (row[a, b] - approx) ** 2
+                exact2 += row[a, b] ** 2
+    for j in _spread(~pivoted, checks):
+        _block_column(s0 + j, targets, cx, cy, cz, elem_nodes, far_pts, far_w, centers, radii, leaf_s, leaf_t,
+                      leaf_w, eta, max_depth, acc, col)
+        for a in range(3 * m):
+            for b in range(3):
+                approx = 0.0
+                for k in range(rank):
+                    approx += u[a, k] * v[k, 3 * j + b]
+                error2 += (col[a, b] - approx) ** 2
+                exact2 += col[a, b] ** 2
+    return error2, exact2

@@ -41,7 +41,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from bem import linalg
+from bem import kernels, linalg
 from bem.operator import Discretisation, assemble_block
 
 MIN_PAIRS = 1_000_000
@@ -97,13 +97,6 @@ def well_separated(disc: Discretisation, targets: slice, sources: slice) -> bool
     return float(np.linalg.norm(ct - cs)) - rt - rs >= max(rt, rs)
 
 
-def _pseudo_inverse(p: np.ndarray) -> np.ndarray:
-    """(3, 3) pseudo-inverse of a pivot block, singular values below 1e-13 of the largest dropped."""
-    u, s, vt = np.linalg.svd(p)
-    keep = s > 1e-13 * s[0]
-    return (vt[keep].T / s[keep]) @ u[:, keep].T
-
-
 def aca(disc: Discretisation, targets: slice, sources: slice, tol: float = TOLERANCE) -> LowRankBlock | None:
     """Block ACA of ``assemble_block(disc, targets, sources)`` (module doc), or None where it does
     not pay (the rank reaches half the one at which ``U`` and ``V`` would outweigh the dense block) or
@@ -111,50 +104,16 @@ def aca(disc: Discretisation, targets: slice, sources: slice, tol: float = TOLER
     m = targets.stop - targets.start
     n = sources.stop - sources.start
     max_rank = int(0.5 * 9 * m * n / (3 * m + 3 * n))
-    us = np.empty((3 * m, max_rank + 3), order="F")  # U V: the crosses so far, in the first `rank` columns
-    vs = np.empty((max_rank + 3, 3 * n))
-    visited = np.zeros(m, dtype=bool)
-    norm2 = 0.0
-    i = 0
-    rank = 0
-    while True:
-        visited[i] = True
-        u, v = us[:, :rank], vs[:rank]
-        row = assemble_block(disc, slice(targets.start + i, targets.start + i + 1), sources)  # (3, 3n)
-        row -= u[3 * i:3 * i + 3] @ v
-        j = int(np.argmax(np.einsum("ajb,ajb->j", *(row.reshape(3, n, 3),) * 2)))
-        col = assemble_block(disc, targets, slice(sources.start + j, sources.start + j + 1))  # (3m, 3)
-        col -= u @ v[:, 3 * j:3 * j + 3]
-        u_new = col @ _pseudo_inverse(col[3 * i:3 * i + 3])
-        step2 = float(np.sum((u_new.T @ u_new) * (row @ row.T)))  # ||u_new row||_F^2
-        norm2 += step2  # ||U V||_F^2 without the crosses' inner products (the check rows verify the result)
-        us[:, rank:rank + 3] = u_new
-        vs[rank:rank + 3] = row
-        rank += 3
-        if step2 <= tol * tol * norm2:
-            break
-        if rank >= max_rank or visited.all():
-            return None
-        size = np.einsum("iab,iab->i", *(col.reshape(m, 3, 3),) * 2)
-        size[visited] = -1.0
-        i = int(np.argmax(size))
-    block = LowRankBlock(np.ascontiguousarray(us[:, :rank]), np.ascontiguousarray(vs[:rank]))
-    return block if _holds(disc, targets, sources, block, visited, tol) else None
-
-
-def _holds(disc: Discretisation, targets: slice, sources: slice, block: LowRankBlock, visited: np.ndarray,
-           tol: float) -> bool:
-    """Compare ``CHECK_ROWS`` exact block rows of unvisited targets, spread evenly, with ``block``."""
-    free = np.flatnonzero(~visited)
-    if free.size == 0:
-        return True
-    picks = free[np.linspace(0, free.size - 1, min(CHECK_ROWS, free.size)).round().astype(int)]
-    error2 = exact2 = 0.0
-    for i in picks:
-        exact = assemble_block(disc, slice(targets.start + i, targets.start + i + 1), sources)
-        error2 += float(np.sum((exact - block.u[3 * i:3 * i + 3] @ block.v) ** 2))
-        exact2 += float(np.sum(exact ** 2))
-    return error2 <= (CHECK_FACTOR * tol) ** 2 * exact2
+    u = np.empty((3 * m, max_rank + 3))
+    v = np.empty((max_rank + 3, 3 * n))
+    o = disc.options
+    rank = kernels.aca_block(np.ascontiguousarray(disc.collocation[targets]), sources.start, sources.stop,
+                             disc.nodes, disc.far.points, disc.far.weights, disc.centers, disc.radii,
+                             o.leaf.s, o.leaf.t, o.leaf.w, o.eta, o.max_depth, tol, max_rank, CHECK_ROWS,
+                             CHECK_FACTOR, u, v)
+    if rank < 0:
+        return None
+    return LowRankBlock(np.ascontiguousarray(u[:, :rank]), np.ascontiguousarray(v[:rank]))
 
 
 def cross_block(disc: Discretisation, targets: slice, sources: slice) -> np.ndarray | LowRankBlock:

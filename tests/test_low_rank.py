@@ -7,7 +7,8 @@ import numpy as np
 import meshes
 from bem import low_rank
 from bem.geometry import concatenate
-from bem.low_rank import TOLERANCE, LowRankBlock, _holds, aca, cross_block, well_separated
+from bem.kernels import sampled_error
+from bem.low_rank import CHECK_ROWS, TOLERANCE, LowRankBlock, aca, cross_block, well_separated
 from bem.operator import assemble_block, discretise
 from bem.sampling import sample_period
 from validation import paper_swimmers
@@ -54,10 +55,19 @@ def test_an_approximation_that_does_not_pay_or_does_not_hold_is_refused() -> Non
     assert aca(disc, first, second, tol=1e-15) is None  # would need more than half the break-even rank
     disc, first, second = _two_spheres(10.0)
     block = aca(disc, first, second)
-    visited = np.zeros(second.stop - second.start, dtype=bool)
-    assert _holds(disc, first, second, block, visited, TOLERANCE)
+    o = disc.options
+
+    def check_error(b: LowRankBlock) -> float:  # the ACA's own check of unvisited rows and columns
+        m, n = first.stop - first.start, second.stop - second.start
+        error2, exact2 = sampled_error(disc.collocation[first], second.start, second.stop, disc.nodes,
+                                       disc.far.points, disc.far.weights, disc.centers, disc.radii, o.leaf.s,
+                                       o.leaf.t, o.leaf.w, o.eta, o.max_depth, b.u, b.v, b.rank,
+                                       np.zeros(m, dtype=bool), np.zeros(n, dtype=bool), CHECK_ROWS)
+        return float(np.sqrt(error2 / exact2))
+
+    assert check_error(block) <= low_rank.CHECK_FACTOR * TOLERANCE
     spoiled = LowRankBlock(block.u * (1 + 1e-8), block.v)
-    assert not _holds(disc, first, second, spoiled, visited, TOLERANCE)
+    assert check_error(spoiled) > low_rank.CHECK_FACTOR * TOLERANCE
 
 
 def test_recycled_solve_with_low_rank_blocks_gives_the_direct_resistance_and_thrust(monkeypatch) -> None:

@@ -1,0 +1,548 @@
+"""Hierarchical matrix of the single layer: a cluster tree, dense near blocks, low-rank far blocks.
+
+The dense path (:func:`bem.operator.assemble`) stores all ``(3N)^2`` entries; here the matrix
+is stored as a block partition of a cluster tree over the elements (W. Hackbusch,
+*Hierarchical matrices*, Springer 2015, ch. 5; M. Bebendorf, *Hierarchical matrices*,
+Springer 2008):
+
+* **Cluster tree** (:func:`cluster_tree`): the elements' collocation points are bisected at the
+  middle of their bounding box's longest side until a cluster holds at most
+  :attr:`HMatrixOptions.leaf_size` elements.  Each cluster is a contiguous range of the tree's
+  element order.
+* **Admissibility** (:func:`block_partition`): a pair of clusters ``(t, s)`` is stored in low rank
+  when ``min(diam t, diam s) <= eta dist(t, s)`` on bounding boxes grown by the elements' bounding
+  radii (:attr:`HMatrixOptions.admissibility` ``= eta``), and, so that every entry of the block is
+  the dense matrix's fixed 7-point rule entry, the point boxes are farther apart than the
+  quadrature's far threshold, ``QuadratureOptions.eta`` times the largest element radius of
+  either cluster.  Pairs that are not admissible are split (both clusters, or the one that is not
+  a leaf); pairs of leaves that are not admissible are near blocks.
+* **Near blocks**: dense, from the same quadrature as the dense matrix (singular, near-singular
+  adaptive and far rules, :func:`bem.kernels._source_column`): equal to the dense matrix's entries.
+* **Far blocks**: adaptive cross approximation with partial pivoting
+  (:func:`bem.kernels.aca_block`, the one ACA of the code base, also behind
+  :func:`bem.low_rank.cross_block`) to the relative tolerance
+  :attr:`HMatrixOptions.tolerance`, checked against exact sampled rows and columns it never
+  pivoted on; a block whose check fails, or whose rank would not save memory, is stored dense.
+  The factors are stored in float64 or (:attr:`HMatrixOptions.factor_dtype`) float32.
+
+The null-space deflation of :mod:`bem.towed` (rank one per body) is added in the product, not
+stored.  :func:`solve` runs :func:`bem.linalg.gmres` on all right-hand sides at once,
+preconditioned by exact LUs of the diagonal blocks of the clusters of at most
+:attr:`HMatrixOptions.preconditioner_size` elements (block Jacobi).  :func:`required_memory` is
+the memory model, computed from the tree before any entry is; bem/DESIGN.md gives the measured
+ranks, iterations and errors behind the defaults.
+
+Assembly and product are numba loops, parallel over blocks: the ACAs and the near blocks in
+``prange`` over blocks (each writes its own storage), the product in two passes, ``V x`` per far
+block, then the rows of each leaf cluster (``prange`` over leaves: no two threads write a row).
+
+Written by hand: there is no maintained hierarchical-matrix library on PyPI (H2Lib, HLIBpro and
+htool are C/C++ and need source builds; htool's Python bindings are not published), and none
+would take this project's quadrature as its entry oracle.
+"""
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.linalg as sla
+from numba import njit, prange
+
+from bem import kernels, linalg
+from bem.failures import ProblemTooLarge
+from bem.operator import Discretisation
+
+
+@dataclass(frozen=True)
+class HMatrixOptions:
+    """Knobs of the hierarchical matrix (bem/DESIGN.md gives the measurements behind each default).
+
+    tolerance : relative Frobenius tolerance of each far block's ACA.
+    leaf_size : most elements in a leaf cluster.
+    admissibility : ``eta`` of ``min(diam) <= eta dist`` (larger: more, larger far blocks of higher rank).
+    factor_dtype : "float64" or "float32", the storage of the far blocks' factors.
+    preconditioner_size : most elements in a diagonal block of the block-Jacobi preconditioner.
+    check_factor : the sampled rows and columns may differ from a far block by this times ``tolerance``.
+    max_rank : largest rank (columns of U) an ACA may reach before its block is stored dense.
+    """
+
+    tolerance: float = 1e-8
+    leaf_size: int = 64
+    admissibility: float = 1.0
+    factor_dtype: str = "float64"
+    preconditioner_size: int = 512
+    check_factor: float = 10.0
+    max_rank: int = 300
+
+    def __post_init__(self) -> None:
+        if not 0 < self.tolerance < 1:
+            raise ValueError(f"the ACA tolerance must lie in (0, 1), got {self.tolerance}")
+        if self.leaf_size < 1 or self.preconditioner_size < self.leaf_size:
+            raise ValueError(f"need 1 <= leaf_size <= preconditioner_size, got {self.leaf_size} and "
+                             f"{self.preconditioner_size}")
+        if self.factor_dtype not in ("float64", "float32"):
+            raise ValueError(f"factor_dtype must be 'float64' or 'float32', not {self.factor_dtype!r}")
+        if self.admissibility <= 0 or self.check_factor < 1 or self.max_rank < 3:
+            raise ValueError("admissibility must be positive, check_factor >= 1 and max_rank >= 3")
+
+
+@dataclass(frozen=True)
+class ClusterTree:
+    """Binary cluster tree over N elements; node 0 is the root.
+
+    order : (N,) element indices in tree order: node k holds ``order[start[k]:stop[k]]``.
+    start, stop : (K,) element ranges of the nodes in tree order.
+    left, right : (K,) children, -1 at leaves.
+    lower, upper : (K, 3) bounding box of the collocation points of the node's elements.
+    radius : (K,) largest bounding radius of its elements.
+    """
+
+    order: np.ndarray
+    start: np.ndarray
+    stop: np.ndarray
+    left: np.ndarray
+    right: np.ndarray
+    lower: np.ndarray
+    upper: np.ndarray
+    radius: np.ndarray
+
+    def is_leaf(self, k: int) -> bool:
+        return self.left[k] < 0
+
+    @property
+    def leaves(self) -> np.ndarray:
+        """Leaf nodes in element order."""
+        leaves = np.flatnonzero(self.left < 0)
+        return leaves[np.argsort(self.start[leaves])]
+
+
+def cluster_tree(points: np.ndarray, radii: np.ndarray, leaf_size: int) -> ClusterTree:
+    """Bisect ``points`` (N, 3) at the middle of the bounding box's longest side until a cluster
+    holds at most ``leaf_size`` of them (at the median where all points fall on one side: repeated
+    points).  ``radii`` (N,) are the elements' bounding radii."""
+    order = np.arange(points.shape[0])
+    nodes: list[list] = []  # start, stop, left, right
+
+    def build(lo: int, hi: int) -> int:
+        k = len(nodes)
+        nodes.append([lo, hi, -1, -1])
+        if hi - lo <= leaf_size:
+            return k
+        idx = order[lo:hi]
+        p = points[idx]
+        low, high = p.min(axis=0), p.max(axis=0)
+        axis = int(np.argmax(high - low))
+        below = p[:, axis] <= 0.5 * (low[axis] + high[axis])
+        if below.all() or not below.any():
+            below = np.zeros(idx.size, dtype=bool)
+            below[np.argsort(p[:, axis], kind="stable")[: idx.size // 2]] = True
+        order[lo:hi] = np.concatenate([idx[below], idx[~below]])
+        mid = lo + int(below.sum())
+        nodes[k][2] = build(lo, mid)
+        nodes[k][3] = build(mid, hi)
+        return k
+
+    build(0, points.shape[0])
+    table = np.array(nodes, dtype=np.int64).reshape(-1, 4)
+    sorted_points, sorted_radii = points[order], radii[order]
+    lower = np.array([sorted_points[a:b].min(axis=0) for a, b in table[:, :2]])
+    upper = np.array([sorted_points[a:b].max(axis=0) for a, b in table[:, :2]])
+    radius = np.array([sorted_radii[a:b].max() for a, b in table[:, :2]])
+    return ClusterTree(order, table[:, 0].copy(), table[:, 1].copy(), table[:, 2].copy(), table[:, 3].copy(),
+                       lower, upper, radius)
+
+
+def _box_distance(lo1: np.ndarray, hi1: np.ndarray, lo2: np.ndarray, hi2: np.ndarray) -> float:
+    gap = np.maximum(0.0, np.maximum(lo1 - hi2, lo2 - hi1))
+    return float(np.sqrt(gap @ gap))
+
+
+def admissible(tree: ClusterTree, t: int, s: int, eta: float, quadrature_eta: float) -> bool:
+    """Whether the block of clusters ``t`` and ``s`` is stored in low rank (module doc): the standard
+    ``min(diam) <= eta dist`` on the boxes grown by the element radii, and every element pair in the
+    quadrature's far regime (point boxes farther apart than ``quadrature_eta`` largest radii)."""
+    far = _box_distance(tree.lower[t], tree.upper[t], tree.lower[s], tree.upper[s])
+    if not far > (1.0 + 1e-6) * quadrature_eta * max(tree.radius[t], tree.radius[s]):
+        return False
+    rt, rs = tree.radius[t], tree.radius[s]
+    dist = _box_distance(tree.lower[t] - rt, tree.upper[t] + rt, tree.lower[s] - rs, tree.upper[s] + rs)
+    diam = min(np.linalg.norm(tree.upper[t] - tree.lower[t]) + 2 * rt,
+               np.linalg.norm(tree.upper[s] - tree.lower[s]) + 2 * rs)
+    return bool(diam <= eta * dist)
+
+
+def block_partition(tree: ClusterTree, eta: float, quadrature_eta: float) -> tuple[np.ndarray, np.ndarray]:
+    """The blocks of the matrix: ``(near, far)``, each (B, 2) of (target node, source node); the
+    near blocks are pairs of leaves, the far blocks :func:`admissible`.  Together they cover every
+    (target element, source element) pair once."""
+    near: list[tuple[int, int]] = []
+    far: list[tuple[int, int]] = []
+    stack = [(0, 0)]
+    while stack:
+        t, s = stack.pop()
+        if admissible(tree, t, s, eta, quadrature_eta):
+            far.append((t, s))
+            continue
+        leaf_t, leaf_s = tree.is_leaf(t), tree.is_leaf(s)
+        if leaf_t and leaf_s:
+            near.append((t, s))
+        elif leaf_t:
+            stack += [(t, int(tree.left[s])), (t, int(tree.right[s]))]
+        elif leaf_s:
+            stack += [(int(tree.left[t]), s), (int(tree.right[t]), s)]
+        else:
+            stack += [(int(a), int(b)) for a in (tree.left[t], tree.right[t]) for b in (tree.left[s], tree.right[s])]
+    return np.array(near, dtype=np.int64).reshape(-1, 2), np.array(far, dtype=np.int64).reshape(-1, 2)
+
+
+def _max_rank(m: np.ndarray, n: np.ndarray, cap: int) -> np.ndarray:
+    """Largest rank an ACA of an (m x n element) block may reach: the break-even rank (U and V as
+    large as the block), and at most ``cap``."""
+    return np.minimum((9 * m * n / (3 * m + 3 * n)).astype(np.int64), cap)
+
+
+ACA_WORKSPACE = 16_000_000
+"""Float64 entries of ACA work space per parallel batch of far blocks (128 MB)."""
+
+
+@dataclass
+class HMatrix:
+    """The single-layer matrix (plus the deflation, where given) as a hierarchical matrix.
+
+    ``hmatrix @ x`` for x (3N,) or (3N, C) in the element order of the discretisation.
+    Attributes are in the tree's order; ``ranks`` (F,) the far blocks' ranks, -1 where stored dense.
+    """
+
+    tree: ClusterTree
+    near: np.ndarray          # (D, 4) element ranges t0, t1, s0, s1 of the dense blocks
+    near_offset: np.ndarray   # (D,) start of each in near_data (Fortran order, 3m x 3n)
+    near_data: np.ndarray
+    far: np.ndarray           # (F, 4) element ranges of the low-rank blocks
+    far_rank: np.ndarray      # (F,)
+    u_offset: np.ndarray      # (F,) start of U (3m x r, C order) in u_data
+    v_offset: np.ndarray      # (F,) start of V (r x 3n, C order) in v_data
+    u_data: np.ndarray
+    v_data: np.ndarray
+    leaf_ranges: np.ndarray   # (L, 2) element ranges of the leaves
+    pair_start: np.ndarray    # (L + 1,) CSR over leaves of the blocks whose targets hold the leaf
+    pair_block: np.ndarray    # block index: < D dense, else D + far index
+    deflation: tuple[np.ndarray, np.ndarray, np.ndarray] | None  # row, col (N, 3) and body (N,), tree order
+    rejected: int             # admissible blocks stored dense (ACA did not converge, pay or hold)
+    assembly_seconds: float
+
+    @property
+    def size(self) -> int:
+        return 3 * self.tree.order.size
+
+    @property
+    def stored_entries(self) -> int:
+        """Numbers stored: the dense blocks' entries and the far factors' (the deflation's 6N not counted)."""
+        return int(self.near_data.size + self.u_data.size + self.v_data.size)
+
+    @property
+    def compression(self) -> float:
+        """Stored entries / (3N)^2."""
+        return self.stored_entries / self.size ** 2
+
+    @property
+    def nbytes(self) -> int:
+        return int(self.near_data.nbytes + self.u_data.nbytes + self.v_data.nbytes)
+
+    def product_in_tree_order(self, x: np.ndarray) -> np.ndarray:
+        """``A x`` for x (3N, C) in the tree's order (the GMRES of :func:`solve` works there)."""
+        x = np.ascontiguousarray(x, dtype=np.float64)
+        y = np.zeros_like(x)
+        t = np.empty(int(self.far_rank.clip(0).sum()) * x.shape[1])
+        _far_right(self.far, self.far_rank, self.v_offset, self.v_data, x, t)
+        _leaf_rows(self.leaf_ranges, self.pair_start, self.pair_block, self.near, self.near_offset, self.near_data,
+                   self.far, self.far_rank, self.u_offset, self.u_data, x, t, y)
+        if self.deflation is not None:
+            row, col, body = self.deflation
+            c = x.shape[1]
+            flux = np.zeros((int(body.max()) + 1, c))  # per body sum_j col_j . x_j
+            np.add.at(flux, body, np.einsum("na,nac->nc", col, x.reshape(-1, 3, c)))
+            y += (row[:, :, None] * flux[body][:, None, :]).reshape(-1, c)
+        return y
+
+    def __matmul__(self, x: np.ndarray) -> np.ndarray:
+        vector = x.ndim == 1
+        xs = x.reshape(self.size, -1)
+        index = _unknowns(self.tree.order)
+        y = np.empty_like(xs, dtype=np.float64)
+        y[index] = self.product_in_tree_order(xs[index])
+        return y[:, 0] if vector else y
+
+    def dense(self) -> np.ndarray:
+        """The whole (3N, 3N) matrix this represents, in the discretisation's order (for checks)."""
+        return self @ np.eye(self.size)
+
+
+def _unknowns(order: np.ndarray) -> np.ndarray:
+    """(3N,) unknown indices of the elements ``order``."""
+    return (3 * order[:, None] + np.arange(3)).ravel()
+
+
+def assemble(disc: Discretisation, options: HMatrixOptions | None = None,
+             deflation: tuple[np.ndarray, np.ndarray] | None = None) -> HMatrix:
+    """The hierarchical matrix of :func:`bem.operator.assemble`'s matrix (module doc).
+
+    deflation : optional ``(row, col)``, each (N, 3): the rank-one term per body of
+        :func:`bem.operator.assemble`, added in the product.
+    """
+    begin = time.perf_counter()
+    options = options or HMatrixOptions()
+    if disc.singular.weights.shape[1] == 0 and disc.surface.n_elements > 0:
+        raise ValueError("this discretisation has no singular rule (discretise with singular=True)")
+    tree = cluster_tree(disc.collocation, disc.radii, options.leaf_size)
+    near_nodes, far_nodes = block_partition(tree, options.admissibility, disc.options.eta)
+    o = disc.options
+    order = tree.order
+
+    def perm(a: np.ndarray) -> np.ndarray:
+        return np.ascontiguousarray(a[order])
+
+    coll, nodes, centers, radii = perm(disc.collocation), perm(disc.nodes), perm(disc.centers), perm(disc.radii)
+    far_pts, far_w = perm(disc.far.points), perm(disc.far.weights)
+    rule = (o.leaf.s, o.leaf.t, o.leaf.w, o.eta, o.max_depth)
+
+    ranges = np.column_stack([tree.start, tree.stop])
+    far = np.column_stack([ranges[far_nodes[:, 0]], ranges[far_nodes[:, 1]]]).reshape(-1, 4)
+    m, n = far[:, 1] - far[:, 0], far[:, 3] - far[:, 2]
+    cap = _max_rank(m, n, options.max_rank) + 3
+    rank = np.full(far.shape[0], -1, dtype=np.int64)
+    factor = np.float32 if options.factor_dtype == "float32" else np.float64
+    us: list[np.ndarray] = []
+    vs: list[np.ndarray] = []
+    work = 3 * (m + n) * cap
+    first = 0
+    while first < far.shape[0]:  # batches of blocks whose work space fits ACA_WORKSPACE
+        last = first + max(1, int(np.searchsorted(np.cumsum(work[first:]), ACA_WORKSPACE)))
+        batch = np.arange(first, last)
+        u_off = np.concatenate([[0], np.cumsum(3 * m[batch] * cap[batch])])
+        v_off = np.concatenate([[0], np.cumsum(3 * n[batch] * cap[batch])])
+        u_work, v_work = np.empty(u_off[-1]), np.empty(v_off[-1])
+        _aca_batch(far[first:last], cap[first:last] - 3, u_off, v_off, coll, nodes, far_pts, far_w, centers, radii,
+                   *rule, options.tolerance, options.check_factor, u_work, v_work, rank[first:last])
+        for k, b in enumerate(batch):
+            r = rank[b]
+            if r >= 0:
+                us.append(u_work[u_off[k]:u_off[k + 1]].reshape(3 * m[b], cap[b])[:, :r].astype(factor).ravel())
+                vs.append(v_work[v_off[k]:v_off[k + 1]][:3 * n[b] * r].astype(factor))
+        first = last
+    low = rank >= 0
+    dense_far = far[~low]
+    near = np.concatenate([np.column_stack([ranges[near_nodes[:, 0]], ranges[near_nodes[:, 1]]]).reshape(-1, 4),
+                           dense_far])
+    near_size = 9 * (near[:, 1] - near[:, 0]) * (near[:, 3] - near[:, 2])
+    near_offset = np.concatenate([[0], np.cumsum(near_size)[:-1]]).astype(np.int64)
+    near_data = np.empty(int(near_size.sum()))
+    _near_blocks(near, near_offset, coll, nodes, far_pts, far_w, perm(disc.singular.points),
+                 perm(disc.singular.weights), centers, radii, *rule, near_data)
+    far, rank = far[low], rank[low]
+    u_data = np.concatenate(us) if us else np.empty(0, dtype=factor)
+    del us
+    v_data = np.concatenate(vs) if vs else np.empty(0, dtype=factor)
+    del vs
+    u_offset = np.concatenate([[0], np.cumsum(3 * (far[:, 1] - far[:, 0]) * rank)[:-1]]).astype(np.int64)
+    v_offset = np.concatenate([[0], np.cumsum(3 * (far[:, 3] - far[:, 2]) * rank)[:-1]]).astype(np.int64)
+    leaf_ranges = ranges[tree.leaves]
+    pair_start, pair_block = _leaf_pairs(leaf_ranges, np.concatenate([near[:, :2], far[:, :2]]))
+    defl = None
+    if deflation is not None:
+        defl = (perm(deflation[0]), perm(deflation[1]), perm(disc.surface.body))
+    return HMatrix(tree, near, near_offset, near_data, far, rank, u_offset, v_offset, u_data, v_data, leaf_ranges,
+                   pair_start, pair_block, defl, int((~low).sum()), time.perf_counter() - begin)
+
+
+def _leaf_pairs(leaf_ranges: np.ndarray, targets: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """CSR over the leaves of the blocks whose target range (B, 2) holds each leaf."""
+    first = np.searchsorted(leaf_ranges[:, 0], targets[:, 0])
+    last = np.searchsorted(leaf_ranges[:, 1], targets[:, 1], side="right")
+    count = last - first
+    blocks = np.repeat(np.arange(targets.shape[0]), count)
+    leaves = np.repeat(first - np.concatenate([[0], np.cumsum(count)[:-1]]), count) + np.arange(count.sum())
+    sort = np.argsort(leaves, kind="stable")
+    start = np.concatenate([[0], np.cumsum(np.bincount(leaves, minlength=leaf_ranges.shape[0]))])
+    return start.astype(np.int64), blocks[sort].astype(np.int64)
+
+
+@njit(cache=True, parallel=True)
+def _aca_batch(blocks, max_rank, u_off, v_off, coll, nodes, far_pts, far_w, centers, radii, leaf_s, leaf_t, leaf_w,
+               eta, max_depth, tol, check_factor, u_work, v_work, rank):
+    """:func:`bem.kernels.aca_block` of each block (t0, t1, s0, s1) into its own work space."""
+    for b in prange(blocks.shape[0]):
+        t0, t1, s0, s1 = blocks[b, 0], blocks[b, 1], blocks[b, 2], blocks[b, 3]
+        cap = max_rank[b] + 3
+        u = u_work[u_off[b]:u_off[b + 1]].reshape((3 * (t1 - t0), cap))
+        v = v_work[v_off[b]:v_off[b + 1]].reshape((cap, 3 * (s1 - s0)))
+        rank[b] = kernels.aca_block(coll[t0:t1], s0, s1, nodes, far_pts, far_w, centers, radii, leaf_s, leaf_t,
+                                    leaf_w, eta, max_depth, tol, max_rank[b], 4, check_factor, u, v)
+
+
+@njit(cache=True, parallel=True, fastmath=True)
+def _near_blocks(blocks, offset, coll, nodes, far_pts, far_w, self_pts, self_w, centers, radii, leaf_s, leaf_t,
+                 leaf_w, eta, max_depth, out):
+    """The dense blocks (t0, t1, s0, s1), each in Fortran order at ``out[offset[b]:]``, with the
+    quadrature of :func:`bem.kernels.assemble_transpose` (a source's own collocation point by its
+    singular rule)."""
+    for b in prange(blocks.shape[0]):
+        t0, t1, s0, s1 = blocks[b, 0], blocks[b, 1], blocks[b, 2], blocks[b, 3]
+        m = t1 - t0
+        targets = coll[t0:t1]
+        cx = np.ascontiguousarray(targets[:, 0])
+        cy = np.ascontiguousarray(targets[:, 1])
+        cz = np.ascontiguousarray(targets[:, 2])
+        out_t = out[offset[b]:offset[b] + 9 * m * (s1 - s0)].reshape((3 * (s1 - s0), 3 * m))
+        acc = np.zeros((6, m))
+        for j in range(s0, s1):
+            acc[:] = 0.0
+            own = j - t0 if t0 <= j < t1 else -1
+            kernels._source_column(j, own, cx, cy, cz, targets, nodes, far_pts, far_w, self_pts, self_w, centers,
+                                   radii, leaf_s, leaf_t, leaf_w, eta, max_depth, acc)
+            kernels._store_column(acc, 3 * (j - s0), out_t)
+
+
+@njit(cache=True, parallel=True)
+def _far_right(far, rank, v_offset, v_data, x, t):
+    """``t_b = V_b x[sources of b]`` for every far block (r_b x C each, packed in ``t``)."""
+    c = x.shape[1]
+    t_offset = np.zeros(far.shape[0] + 1, dtype=np.int64)
+    for b in range(far.shape[0]):
+        t_offset[b + 1] = t_offset[b] + rank[b] * c
+    for b in prange(far.shape[0]):
+        n3 = 3 * (far[b, 3] - far[b, 2])
+        x0 = 3 * far[b, 2]
+        for k in range(rank[b]):
+            base = v_offset[b] + k * n3
+            for cc in range(c):
+                t[t_offset[b] + k * c + cc] = 0.0
+            for j in range(n3):
+                vk = np.float64(v_data[base + j])
+                for cc in range(c):
+                    t[t_offset[b] + k * c + cc] += vk * x[x0 + j, cc]
+
+
+@njit(cache=True, parallel=True)
+def _leaf_rows(leaf_ranges, pair_start, pair_block, near, near_offset, near_data, far, rank, u_offset, u_data, x, t,
+               y):
+    """``y[rows of each leaf] += `` the leaf's rows of every block whose targets hold it."""
+    c = x.shape[1]
+    n_near = near.shape[0]
+    t_offset = np.zeros(far.shape[0] + 1, dtype=np.int64)
+    for b in range(far.shape[0]):
+        t_offset[b + 1] = t_offset[b] + rank[b] * c
+    for leaf in prange(leaf_ranges.shape[0]):
+        l0, l1 = leaf_ranges[leaf, 0], leaf_ranges[leaf, 1]
+        rows = 3 * (l1 - l0)
+        for p in range(pair_start[leaf], pair_start[leaf + 1]):
+            b = pair_block[p]
+            if b < n_near:
+                t0, t1, s0, s1 = near[b, 0], near[b, 1], near[b, 2], near[b, 3]
+                m3 = 3 * (t1 - t0)
+                a0 = 3 * (l0 - t0)
+                for j in range(3 * (s1 - s0)):
+                    base = near_offset[b] + j * m3 + a0
+                    xj = 3 * s0 + j
+                    for a in range(rows):
+                        d = near_data[base + a]
+                        for cc in range(c):
+                            y[3 * l0 + a, cc] += d * x[xj, cc]
+            else:
+                f = b - n_near
+                r = rank[f]
+                a0 = 3 * (l0 - far[f, 0])
+                for a in range(rows):
+                    base = u_offset[f] + (a0 + a) * r
+                    for k in range(r):
+                        uk = np.float64(u_data[base + k])
+                        for cc in range(c):
+                            y[3 * l0 + a, cc] += uk * t[t_offset[f] + k * c + cc]
+
+
+@dataclass(frozen=True)
+class BlockJacobi:
+    """Exact LUs of the diagonal blocks of a partition of the tree's element order into clusters.
+
+    ranges : (P, 2) element ranges (tree order) of the clusters.
+    factors : scipy LU factors of each cluster's diagonal block of the matrix (with the deflation).
+    """
+
+    ranges: np.ndarray
+    factors: list
+
+    def __call__(self, r: np.ndarray) -> np.ndarray:
+        out = np.empty_like(r)
+        for (a, b), factor in zip(self.ranges, self.factors):
+            out[3 * a:3 * b] = sla.lu_solve(factor, r[3 * a:3 * b], check_finite=False)
+        return out
+
+
+def _preconditioner_clusters(tree: ClusterTree, size: int) -> np.ndarray:
+    """The largest clusters of at most ``size`` elements: a partition of the elements (P, 2)."""
+    out = []
+    stack = [0]
+    while stack:
+        k = stack.pop()
+        if tree.stop[k] - tree.start[k] <= size or tree.is_leaf(k):
+            out.append((tree.start[k], tree.stop[k]))
+        else:
+            stack += [int(tree.right[k]), int(tree.left[k])]
+    return np.array(sorted(out), dtype=np.int64).reshape(-1, 2)
+
+
+def block_jacobi(hmatrix: HMatrix, size: int) -> BlockJacobi:
+    """:class:`BlockJacobi` on the clusters of at most ``size`` elements: each diagonal block summed
+    from the dense and low-rank blocks inside it (and the deflation within it), then LU-factored."""
+    ranges = _preconditioner_clusters(hmatrix.tree, size)
+    owner = np.repeat(np.arange(ranges.shape[0]), ranges[:, 1] - ranges[:, 0])  # element -> cluster
+
+    def inside(blocks: np.ndarray) -> np.ndarray:
+        c = owner[blocks[:, 0]]
+        return (c == owner[blocks[:, 1] - 1]) & (c == owner[blocks[:, 2]]) & (c == owner[blocks[:, 3] - 1])
+
+    diagonal = [np.zeros((3 * (b - a), 3 * (b - a))) for a, b in ranges]
+    near_in = np.flatnonzero(inside(hmatrix.near))
+    far_in = np.flatnonzero(inside(hmatrix.far)) if hmatrix.far.size else np.empty(0, dtype=np.int64)
+    for k in near_in:
+        t0, t1, s0, s1 = hmatrix.near[k]
+        c = owner[t0]
+        p0 = ranges[c, 0]
+        size_k = 9 * (t1 - t0) * (s1 - s0)
+        block = hmatrix.near_data[hmatrix.near_offset[k]:hmatrix.near_offset[k] + size_k]
+        diagonal[c][3 * (t0 - p0):3 * (t1 - p0), 3 * (s0 - p0):3 * (s1 - p0)] += block.reshape(3 * (s1 - s0), -1).T
+    for k in far_in:
+        t0, t1, s0, s1 = hmatrix.far[k]
+        r = hmatrix.far_rank[k]
+        c = owner[t0]
+        p0 = ranges[c, 0]
+        u = hmatrix.u_data[hmatrix.u_offset[k]:hmatrix.u_offset[k] + 3 * (t1 - t0) * r].reshape(-1, r)
+        v = hmatrix.v_data[hmatrix.v_offset[k]:hmatrix.v_offset[k] + 3 * (s1 - s0) * r].reshape(r, -1)
+        diagonal[c][3 * (t0 - p0):3 * (t1 - p0), 3 * (s0 - p0):3 * (s1 - p0)] += u.astype(float) @ v.astype(float)
+    if hmatrix.deflation is not None:
+        row, col, body = hmatrix.deflation
+        for c, (a, b) in enumerate(ranges):
+            same = body[a:b, None] == body[None, a:b]
+            diagonal[c] += (row[a:b, :, None, None] * col[None, None, a:b, :]
+                            * same[:, None, :, None]).reshape(3 * (b - a), 3 * (b - a))
+    factors = []
+    for c in range(len(diagonal)):
+        factors.append(sla.lu_factor(diagonal[c], overwrite_a=True, check_finite=False))
+        diagonal[c] = None
+    return BlockJacobi(ranges, factors)
+
+
+def solve(hmatrix: HMatrix, rhs: np.ndarray, options: HMatrixOptions | None = None, tol: float = linalg.TOLERANCE,
+          max_iterations: int = 500) -> tuple[np.ndarray, linalg.SolveInfo]:
+    """``hmatrix @ x = rhs`` for all columns of rhs (3N, C) by :func:`bem.linalg.gmres` with the
+    :func:`block_jacobi` preconditioner on clusters of ``options.preconditioner_size`` elements."""
+    options = options or HMatrixOptions()
+    index = _unknowns(hmatrix.tree.order)
+    precondition = block_jacobi(hmatrix, options.preconditioner_size)
+    x_tree, info = linalg.gmres(hmatrix.product_in_tree_order, precondition, np.ascontiguousarray(rhs[index]), tol,
+                                max_iterations)
+    x = np.empty_like(x_tree)
+    x[index] = x_tree
+    return x, linalg.SolveInfo("hmatrix", info.iterations, info.residual, float("nan"), info.success,
+                               info.message.replace("GMRES", "H-matrix GMRES"))
