@@ -125,8 +125,21 @@ class TowedSolution:
 
     @property
     def mobility(self) -> np.ndarray:
-        """Inverse of ``resistance``: V per unit applied force/torque."""
-        return np.linalg.inv(self.resistance)
+        """(6, 6) inverse of ``resistance``: V about ``center`` per unit applied force and torque
+        about ``center`` (the same order and sign as ``resistance``).
+
+        The inverse is taken where it is well conditioned, of R about the mean of the bodies'
+        centroids ``p`` (built from ``grand_resistance``), and moved to ``center`` exactly:
+        ``M_center = T^-1 M_p T^-T`` with ``T = transfer(p - center)``.  Inverting R about a far
+        ``center`` itself would lose the rotation block to the cancellation of its ``|r|^2``
+        terms (at ``|r| = 1e9`` a units even the signs); this M is invariant to ``center``
+        as R is.
+        """
+        p = self.body_centers.mean(axis=0)
+        big_t = np.concatenate([transfer(c - p) for c in self.body_centers], axis=0)
+        mobility_p = np.linalg.inv(big_t.T @ self.grand_resistance @ big_t)
+        back = transfer(self.center - p)  # T^-1 of T = transfer(p - center)
+        return back @ mobility_p @ back.T
 
     @property
     def stokes_radius(self) -> float:

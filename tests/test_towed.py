@@ -89,6 +89,24 @@ def test_reference_point_transfer_is_exact() -> None:
     assert abs(about_0.resistance[0, 4] - 6 * np.pi * c[2]) < 1e-3 * 6 * np.pi * abs(c[2])
 
 
+@pytest.mark.parametrize("bodies", ["sphere", "two spheres"])
+def test_mobility_does_not_depend_on_the_reference_point(bodies: str) -> None:
+    # M about a far centre is the near M moved exactly, M_c = T^-1 M_p T^-T with T = transfer(p - c);
+    # inverting R about c = (1e9, 0, 0) itself gave the diagonal 2.6e14, -2.6e14, -2.6e-4 (issue 23)
+    surface = meshes.sphere(1.0, 2) if bodies == "sphere" else meshes.two_spheres_line(1.0, 0.5, 4.0, 1)
+    near = solve_towed(surface)
+    m_near = np.linalg.inv(near.resistance)
+    assert np.allclose(near.mobility, m_near, rtol=0, atol=1e-14 * np.abs(m_near).max())
+    for far in (1e3, 1e7, 1e9):
+        center = near.center + far * np.array([1.0, 0.0, 0.0])
+        sol = solve_towed(surface, center=center)
+        back = transfer(center - near.center)
+        expected = back @ m_near @ back.T
+        scale = np.sqrt(np.outer(np.diag(expected), np.diag(expected)))  # each entry's own size
+        assert np.all(np.abs(sol.mobility - expected) <= 1e-12 * scale)
+        assert np.all(np.diag(sol.mobility) > 0)
+
+
 def test_resistance_symmetric_on_curved_ellipsoid() -> None:
     sol = solve_towed(meshes.ellipsoid((1.0, 2.0, 3.0), elements=1000), center=np.array([0.1, 0.2, 0.3]))
     # the exact R is symmetric for any reference point; measured asymmetry ~5e-7
