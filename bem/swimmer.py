@@ -19,7 +19,8 @@ samples a period, :mod:`bem.swimming` solves the motion.
 
 Time derivatives of the prescribed motion are taken by a fourth-order
 central difference of the callables with step ``1e-4 T`` (truncation about
-1e-15 and round-off about 1e-12 relative for smooth strokes).
+1e-15 and round-off about 1e-12 relative for smooth strokes), unless a part
+gives them itself (``RigidPart.rates``, ``DeformingPart.velocity``).
 """
 from __future__ import annotations
 
@@ -42,6 +43,9 @@ Motion = Callable[[float], tuple[np.ndarray, np.ndarray]]
 Slip = Callable[[float, np.ndarray, np.ndarray], np.ndarray]
 """``(t, points (P, 3), normals (P, 3)) -> (P, 3)`` tangential slip velocity, body frame."""
 
+Rates = Callable[[float], tuple[np.ndarray, np.ndarray]]
+"""``t -> (omega (3,), d_dot (3,))``: angular velocity and offset rate of a :data:`Motion`, body frame."""
+
 _STEP = 1e-4
 
 
@@ -52,11 +56,15 @@ class RigidPart:
     surface : reference shape (body frame, at ``motion``'s reference pose).
     motion : pose ``t -> (Rot, d)``; None for a part fixed in the body frame.
     slip : optional tangential slip velocity.
+    rates : optional ``t -> (omega, d_dot)``, the pose's exact rates; default the fourth-order
+        differences of ``motion`` (give them when ``d`` is far larger than its changes: the
+        differences of a far ``d`` keep only ``1e-16 |d| / (1e-4 T)`` of its rate).
     """
 
     surface: Surface
     motion: Motion | None = None
     slip: Slip | None = None
+    rates: Rates | None = None
 
     def pose(self, t: float) -> tuple[np.ndarray, np.ndarray]:
         if self.motion is None:
@@ -83,13 +91,17 @@ class DeformingPart:
 
     elements : (m, 6) ``triangle6`` connectivity; nodes : ``t -> (n, 3)``
     body-frame positions; bodies : optional (m,) component index per element
-    (default: one component).
+    (default: one component); velocity : optional ``t -> (n, 3)``, the nodes'
+    exact velocities (default the fourth-order differences of ``nodes``; give
+    them for a part far from P, whose positions keep only ``1e-16 |x|`` of their
+    changes).
     """
 
     elements: np.ndarray
     nodes: Callable[[float], np.ndarray]
     slip: Slip | None = None
     bodies: np.ndarray | None = None
+    velocity: Callable[[float], np.ndarray] | None = None
 
     @property
     def body(self) -> np.ndarray:
@@ -104,6 +116,16 @@ Part = RigidPart | DeformingPart
 def _derivative(f: Callable[[float], np.ndarray], t: float, h: float) -> np.ndarray:
     """Fourth-order central difference ``f'(t)``."""
     return (8.0 * (f(t + h) - f(t - h)) - (f(t + 2 * h) - f(t - 2 * h))) / (12.0 * h)
+
+
+def pose_rates(motion: Motion, t: float, period: float) -> tuple[np.ndarray, np.ndarray]:
+    """``(omega, d_dot)`` (3,) of the pose ``motion`` at ``t``: ``omega = axial(Rot' Rot^T)``, with
+    ``Rot'`` and ``d'`` the fourth-order central differences of step ``1e-4 period``."""
+    h = _STEP * period
+    rot = np.asarray(motion(t)[0], float)
+    rot_dot = _derivative(lambda s: np.asarray(motion(s)[0], float), t, h)
+    d_dot = _derivative(lambda s: np.asarray(motion(s)[1], float), t, h)
+    return axial(rot_dot @ rot.T), d_dot
 
 
 @dataclass(frozen=True)
@@ -212,13 +234,13 @@ class Swimmer:
             surfaces.append(Surface(nodes, part.elements, body))
             if isinstance(part, RigidPart):
                 rot, d = part.pose(t)
-                rot_dot = _derivative(lambda s: part.pose(s)[0], t, h)
-                d_dot = _derivative(lambda s: part.pose(s)[1], t, h)
-                omega = axial(rot_dot @ rot.T)
+                rates = part.rates(t) if part.rates is not None else pose_rates(part.pose, t, self.period)
+                omega, d_dot = (np.asarray(r, float).reshape(3) for r in rates)
                 velocities.append(np.cross(omega, nodes - d) + d_dot)
                 rigid.append((omega, d_dot, d))
             else:
-                velocities.append(_derivative(part.nodes, t, h))
+                velocities.append(_derivative(part.nodes, t, h) if part.velocity is None
+                                  else np.asarray(part.velocity(t), float).reshape(nodes.shape))
                 rigid.append(None)
             owner += [k] * (int(body.max()) + 1)
         return Configuration(concatenate(surfaces), np.concatenate(velocities), np.array(owner), tuple(rigid))

@@ -31,7 +31,7 @@ from bem.geometry import Surface
 from bem.formats import SUPPORTED
 from bem.mesh_io import MeshError, load_surface, write
 from bem.rotations import nearest_rotation
-from bem.swimmer import DeformingPart, RigidPart, Swimmer
+from bem.swimmer import DeformingPart, RigidPart, Swimmer, pose_rates
 
 MIN_FRAMES = 4
 """Fewest frames of a period (as :func:`bem.sampling.sample_period` needs K >= 4)."""
@@ -212,24 +212,39 @@ def _best_fit(reference: np.ndarray, moved: np.ndarray) -> tuple[np.ndarray, np.
 
 
 class _InterpolatedMotion:
-    """Pose ``t -> (Rot(t), d(t))`` through K sampled poses of one period.
+    """Pose ``t -> (Rot(t), d(t))`` through K sampled poses of one period, and its exact rates.
 
     The rotation entries and the path of the body's node centroid
     ``c(t) = Rot c_0 + d`` are interpolated trigonometrically (so the
     interpolant does not depend on where the coordinate origin is), the
     rotation is projected on the nearest rotation, and
     ``d(t) = c(t) - Rot(t) c_0``.  At the samples it returns the sampled poses.
+    The path is interpolated as its displacement from ``c(0)``, whose
+    derivative is exact however far the body is from P (:meth:`rates`).
     """
 
     def __init__(self, rotations: np.ndarray, offsets: np.ndarray, centroid: np.ndarray, period: float) -> None:
         self.centroid = centroid
+        self.period = period
         paths = np.einsum("kij,j->ki", rotations, centroid) + offsets
-        self.series = TrigSeries.from_samples(np.concatenate([rotations.reshape(-1, 9), paths], axis=1), period)
+        self.start = paths[0]
+        self.series = TrigSeries.from_samples(np.concatenate([rotations.reshape(-1, 9), paths - paths[0]], axis=1),
+                                              period)
+
+    def _rotation(self, t: float) -> np.ndarray:
+        return nearest_rotation(self.series(float(t))[:9].reshape(3, 3))
 
     def __call__(self, t: float) -> tuple[np.ndarray, np.ndarray]:
         values = self.series(float(t))
         rot = nearest_rotation(values[:9].reshape(3, 3))
-        return rot, values[9:] - rot @ self.centroid
+        return rot, (self.start + values[9:]) - rot @ self.centroid
+
+    def rates(self, t: float) -> tuple[np.ndarray, np.ndarray]:
+        """``(omega, d_dot)``: ``omega`` from the differences of the rotation (entries of order 1),
+        ``d_dot = c_dot - omega x Rot c_0`` with ``c_dot`` the path's spectral derivative."""
+        omega, _ = pose_rates(lambda s: (self._rotation(s), np.zeros(3)), float(t), self.period)
+        path_rate = self.series(float(t), derivative=1)[9:]
+        return omega, path_rate - np.cross(omega, self._rotation(t) @ self.centroid)
 
 
 def _body_surface(surface: Surface, nodes: np.ndarray, bodies: np.ndarray) -> tuple[Surface, np.ndarray]:
@@ -323,12 +338,15 @@ def swimmer_from_frames(frames: Sequence[tuple[str, Surface]], period: float, de
             continue
         rotations = np.array([rot for rot, _, _ in poses])
         offsets = np.array([d for _, d, _ in poses])
-        parts.append(RigidPart(reference, _InterpolatedMotion(rotations, offsets, reference.nodes.mean(axis=0),
-                                                              period)))
+        motion = _InterpolatedMotion(rotations, offsets, reference.nodes.mean(axis=0), period)
+        parts.append(RigidPart(reference, motion, rates=motion.rates))
     if deforming:
         surface, used = _body_surface(first, positions[0], np.array(deforming))
-        trajectory = TrigSeries.from_samples(positions[:, used], period)
-        parts.append(DeformingPart(surface.elements, lambda t: trajectory(float(t)), bodies=surface.body))
+        start = positions[0, used]
+        # the displacement from frame 0, so that the velocities are exact however far the body is from P
+        trajectory = TrigSeries.from_samples(positions[:, used] - start, period)
+        parts.append(DeformingPart(surface.elements, lambda t: start + trajectory(float(t)), bodies=surface.body,
+                                   velocity=lambda t: trajectory(float(t), derivative=1)))
     defaults_replaced = {}
     if free is not None:
         defaults_replaced["free"] = free

@@ -16,6 +16,7 @@ import pytest
 
 import meshes
 from bem.mesh_io import MeshError, write
+from bem import dynamics
 from bem.sampling import sample_period
 from bem.swimming import swim
 from bem.swimmer import DeformingPart, RigidPart, Swimmer
@@ -94,6 +95,61 @@ def test_reference_point_shifts_the_body_frame(pair, tmp_path) -> None:
     r = np.einsum("ji,kjl,lm->kim", t, e0.resistance, t)
     assert _relative(got0.resistance, r) < 1e-10
     assert _relative(got0.thrust, e0.thrust @ t) < 1e-10
+
+
+def _at_point(v: np.ndarray, point: np.ndarray) -> np.ndarray:
+    """(K, 6) generalised velocities of P moved to the body-frame ``point`` (3,)."""
+    return v @ transfer(point).T
+
+
+@pytest.fixture(scope="module")
+def deforming_frames():
+    """The deforming sphere (80 elements) as K = 8 frames near the origin, and their swim."""
+    builtin = deforming_sphere(subdivisions=1).swimmer
+    frames = [(f"frame {k}", builtin.configuration(builtin.period * k / K).surface) for k in range(K)]
+    return builtin, frames, _far_run(builtin, frames, 0.0)
+
+
+def _far_run(builtin: Swimmer, frames: list, shift: float, reference_point: tuple = (0.0, 0.0, 0.0)):
+    """Frames moved by ``shift`` along x, P at ``reference_point``: samples, Stokes limit, first order."""
+    moved = [(name, surface.translated(np.array([shift, 0.0, 0.0]))) for name, surface in frames]
+    swimmer = swimmer_from_frames(moved, builtin.period, builtin.density, reference_point=reference_point)
+    data = sample_period(swimmer, K, workers=1).samples
+    return data, dynamics.stokes_limit(data), dynamics.first_order(data, swimmer.re_p)
+
+
+@pytest.mark.parametrize("shift", [1e3, 1e6])
+def test_time_series_far_from_p_swims_like_the_near_one(deforming_frames, shift: float) -> None:
+    # The frames' velocities are the spectral derivatives of their displacements from frame 0, so
+    # a body far from P keeps them (before, the differences of the far positions kept 1e-16 |x| of
+    # them: the Stokes-limit velocity of the body 1e-6 off at 1e6, its mean above round-off).
+    # Reference: the same far frames with P at the body, (s, 0, 0), whose body-frame coordinates are
+    # exact and near.  Required as for the built-ins (tests/test_invariance.py): the body's motion
+    # (velocities of its mean centroid W) the same to max(1e-9, 10 s 1e-16); measured 1.1e-11 (v0)
+    # and 1e-10 (the slope at W) at 1e6.  P, a point of the body s away, also moves with the body's
+    # net rotation (8.4e-13 per unit Re_p, the 80-element mesh is not axisymmetric) times s.
+    builtin, frames, (data0, stokes0, first0) = deforming_frames
+    data, stokes, first = _far_run(builtin, frames, shift)
+    near_p = _far_run(builtin, frames, shift, reference_point=(shift, 0.0, 0.0))
+    re_p = builtin.re_p
+    speed = np.abs(stokes0.v[:, :3]).max()
+    scale = abs(first0.net_velocity_per_re_p[2])
+    w = data.centroid.mean(axis=0)
+    slope = _at_point(first.v1, w).mean(axis=0)[:3] / re_p
+    for (ref_data, ref_stokes, ref_first), tol in ((near_p, max(1e-9, 10 * shift * 1e-16)), ((data0, stokes0, first0), 1e-7)):
+        # against the near frames the far frames' own rounding (5.8e-11 of a node at 1e6) shows:
+        # the slope at W 2.1e-8 off at 1e6 whatever P (measured with P at the body too); bound 1e-7
+        w0 = ref_data.centroid.mean(axis=0)
+        assert np.abs(_at_point(stokes.v, w) - _at_point(ref_stokes.v, w0)).max() < tol * speed
+        slope0 = _at_point(ref_first.v1, w0).mean(axis=0)[:3] / re_p
+        assert np.abs(slope - slope0).max() < tol * scale
+    spin = np.abs(first0.net_angular_velocity_per_re_p).max()
+    tol = max(1e-9, 10 * shift * 1e-16)
+    assert np.abs(first.net_velocity_per_re_p - near_p[2].net_velocity_per_re_p
+                  - np.cross(near_p[2].net_angular_velocity_per_re_p, [-shift, 0.0, 0.0])).max() < tol * scale + 1e-3 * spin * shift
+    assert np.abs(first.net_velocity_per_re_p - first0.net_velocity_per_re_p).max() < 1e-7 * scale + 2 * spin * shift
+    # the reciprocal stroke's Stokes-limit net motion stays at the solve's noise
+    assert np.abs(stokes.net_velocity).max() < 1e-9 * speed + 2 * np.abs(stokes.v[:, 3:]).max() * shift
 
 
 def test_rigid_and_deforming_bodies_are_split(tmp_path) -> None:
