@@ -57,3 +57,12 @@ def atomic_path(path: str | os.PathLike) -> Iterator[Path]:
         with contextlib.suppress(FileNotFoundError):
             os.unlink(temporary)
         raise
+
+
+def writable(folder: str | os.PathLike) -> bool:
+    """Whether files can be created in ``folder``: it exists and may be written and entered, or it
+    does not exist yet and its nearest existing parent may (so that it can be made)."""
+    path = Path(folder).absolute()
+    while not path.exists():
+        path = path.parent
+    return path.is_dir() and os.access(path, os.W_OK | os.X_OK)

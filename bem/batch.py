@@ -37,7 +37,7 @@ from pathlib import Path
 import numpy as np
 
 from bem import linalg
-from bem.atomic import atomic_path
+from bem.atomic import atomic_path, writable
 from bem.geometry import Surface
 from bem.operator import QuadratureOptions, assemble_block, discretise
 from bem.towed import TowedSolution, solve_towed
@@ -191,7 +191,8 @@ def solve_shapes(surfaces: Mapping[str, Surface | ShapeTask], viscosity: float, 
         and reused by later runs: an interrupted run resumes without
         recomputing.  An entry that fails its checks (unreadable, wrong
         shapes, not finite, checksum) is named in a warning, recomputed and
-        replaced.
+        replaced.  A read-only folder is read: what it holds is used, the rest
+        solved and not stored (a warning says how many).
     progress : print a progress bar to stderr.
     executor : run the solves there instead (any ``concurrent.futures.Executor``,
         e.g. a Dask ``Client.get_executor()`` for a cluster; its workers should
@@ -200,7 +201,8 @@ def solve_shapes(surfaces: Mapping[str, Surface | ShapeTask], viscosity: float, 
     out: dict[str, ShapeSolution] = {}
     todo = {}
     cache = Path(cache_dir) if cache_dir is not None else None
-    if cache is not None:
+    keep = cache is not None and writable(cache)
+    if keep:
         cache.mkdir(parents=True, exist_ok=True)
     names = {key: entry_name(key, viscosity, _solver(shape)) for key, shape in surfaces.items()}
     for key, surface in surfaces.items():
@@ -213,6 +215,9 @@ def solve_shapes(surfaces: Mapping[str, Surface | ShapeTask], viscosity: float, 
                 warnings.warn(f"cache entry {path} is corrupt ({corrupt}): recomputing and replacing it",
                               stacklevel=2)
         todo[key] = surface
+    if cache is not None and not keep and todo:
+        warnings.warn(f"cache folder {cache} is read-only: {len(todo)} shape(s) not in it are solved but not "
+                      "stored", stacklevel=2)
     workers = process_count(workers, len(todo))
     bar = None
     if progress and todo:
@@ -221,7 +226,7 @@ def solve_shapes(surfaces: Mapping[str, Surface | ShapeTask], viscosity: float, 
 
     def store(key: str, result: ShapeSolution) -> None:
         out[key] = result
-        if cache is not None and result.success:
+        if keep and result.success:
             _write_entry(cache / names[key], result)
         if bar is not None:
             bar.update()

@@ -41,7 +41,7 @@ from bem.mass import MassProperties, mass_properties
 from bem.quadrature import gauss_triangle
 from bem.rotations import LEVI_CIVITA
 from bem.stroke_solver import (DEFORMING_PRECISION, MirroredShape, PreconditionedShape, RecycledShape, RigidStroke,
-                               central_shape, check_deforming_memory, ensure_factor, factor_key)
+                               central_shape, check_deforming_memory, ensure_factor, factor_folder, factor_key)
 from bem.swimmer import Configuration, RigidPart, Swimmer, shape_velocity
 from bem.symmetry import mirror_group
 
@@ -182,10 +182,10 @@ def sample_period(swimmer: Swimmer, samples: int = 32, workers: int | None = Non
     factorizations = 0
     engine = workers
     with tempfile.TemporaryDirectory(prefix="bem-factors-") as scratch:
-        folder = str(cache_dir) if cache_dir is not None else scratch
         if recycled and rigid:
             stroke = RigidStroke.of(swimmer.parts)
             stroke.check_memory(swimmer.parts)
+            folder = factor_folder(cache_dir, scratch, stroke.keys)
             factorizations = sum(ensure_factor(ref, folder) for ref in stroke.references)
             shapes = {k: RecycledShape(configurations[first_of[k]].surface,
                                        stroke.blocks(swimmer.parts, float(times[first_of[k]])), folder)
@@ -198,11 +198,12 @@ def sample_period(swimmer: Swimmer, samples: int = 32, workers: int | None = Non
                 engine = 1  # each cheaper than starting a worker: in this process, its threads on the cores
             processes = 1 if executor is not None else process_count(engine, len(distinct))
             check_deforming_memory(configurations[0].surface.n_elements, processes, bool(plain))
-            key = None
+            key, folder = None, scratch
             if plain:
                 anchor = surfaces[plain[central_shape([surfaces[k] for k in plain])]]
-                factorizations = int(ensure_factor(anchor, folder, dtype=DEFORMING_PRECISION))
                 key = factor_key(anchor, dtype=DEFORMING_PRECISION)
+                folder = factor_folder(cache_dir, scratch, [key])
+                factorizations = int(ensure_factor(anchor, folder, dtype=DEFORMING_PRECISION))
             shapes = {k: PreconditionedShape(surfaces[k], key, folder) if groups[k] is None
                       else MirroredShape(surfaces[k], groups[k]) for k in distinct}
         else:

@@ -96,6 +96,7 @@ from pathlib import Path
 import numpy as np
 
 from bem import linalg
+from bem.atomic import writable
 from bem.batch import ShapeSolution, shape_key, shape_solution
 from bem.failures import NotConvergedWarning, ProblemTooLarge
 from bem.geometry import Surface
@@ -105,9 +106,10 @@ from bem.swimmer import RigidPart
 from bem.symmetry import MATCH_TOLERANCE, MirrorGroup, mirrored_solve, orthogonal_match
 from bem.towed import TowedSolution, deflation, local_origin, solved_near_origin, towed_solution
 
-FORMAT = "stroke-factor-4"
+FORMAT = "stroke-factor-5"
 """Version of the factor files; part of their key (4: the kernels' tie margin, :data:`bem.kernels.TIE`,
-changes the matrix of a flat regular mesh, and a factor must be the current matrix's to rounding)."""
+changes the matrix of a flat regular mesh, and a factor must be the current matrix's to rounding;
+5: each factor folder holds the sha256 of its arrays, :func:`factor_defect`)."""
 
 def factor_key(surface: Surface, quadrature: QuadratureOptions | None = None, dtype: type = np.float64) -> str:
     """Key of a surface's factors: its geometry (:func:`bem.batch.shape_key`: absolute nodes to 11
@@ -135,17 +137,74 @@ class PartFactor:
     condition: float
 
 
+FACTOR_FILES = ("lu.npy", "piv.npy", "condition.npy")
+"""The arrays of a factor folder ``factor-<key>``; its file ``checksum`` holds the sha256 of their bytes."""
+
+_WHOLE: dict[tuple, bool] = {}
+"""Factor folders found whole in this process, by path and the size and modification time of each
+file (a factor is hashed once per process, however many runs read it)."""
+
+
+def _files_checksum(path: Path) -> str:
+    """sha256 (hex) of the bytes of the :data:`FACTOR_FILES` in ``path``, read in 1 MiB pieces."""
+    h = hashlib.sha256()
+    for name in FACTOR_FILES:
+        h.update(name.encode())
+        with open(path / name, "rb") as f:
+            for piece in iter(lambda: f.read(1 << 20), b""):
+                h.update(piece)
+    return h.hexdigest()
+
+
+def factor_defect(folder: str | Path, key: str) -> str | None:
+    """What is wrong with the stored factor ``key`` in ``folder``, or None if it is whole: its files
+    are there and their sha256 is the one written with them (so a file altered, truncated or lost
+    after it was stored is found before its numbers are used)."""
+    path = Path(folder) / f"factor-{key}"
+    try:
+        stamp = (str(path),) + tuple((s.st_size, s.st_mtime_ns) for s in
+                                     (os.stat(path / name) for name in FACTOR_FILES + ("checksum",)))
+    except OSError:
+        return "files missing"
+    if stamp in _WHOLE:
+        return None
+    try:
+        whole = (path / "checksum").read_text().strip() == _files_checksum(path)
+    except OSError as failure:
+        return f"unreadable ({type(failure).__name__})"
+    if not whole:
+        return "checksum mismatch"
+    _WHOLE[stamp] = True
+    return None
+
+
+def factor_folder(cache_dir: str | Path | None, scratch: str, keys: Sequence[str]) -> str:
+    """Where a run reads and stores the factors ``keys``: the cache folder when it is writable, or,
+    read-only, when it holds every one of them whole (:func:`factor_defect`); else ``scratch``."""
+    if cache_dir is None:
+        return scratch
+    if writable(cache_dir) or all(factor_defect(cache_dir, key) is None for key in keys):
+        return str(cache_dir)
+    return scratch
+
+
 def ensure_factor(surface: Surface, folder: str | Path, quadrature: QuadratureOptions | None = None,
                   dtype: type = np.float64) -> bool:
     """Assemble ``surface``'s matrix and store its LU in precision ``dtype`` into ``folder`` unless
-    it is already there.
+    it is already there, whole.
 
     Written to a temporary folder and renamed, so an interrupted run leaves
-    no half-written factor.  Returns True if a factorization was made.
+    no half-written factor.  A stored factor that is not whole
+    (:func:`factor_defect`: altered, truncated, a file missing) is named in a
+    warning, rebuilt and replaced.  Returns True if a factorization was made.
     """
-    final = Path(folder) / f"factor-{factor_key(surface, quadrature, dtype)}"
+    key = factor_key(surface, quadrature, dtype)
+    final = Path(folder) / f"factor-{key}"
     if final.is_dir():
-        return False
+        defect = factor_defect(folder, key)
+        if defect is None:
+            return False
+        warnings.warn(f"factor {final} is corrupt ({defect}): rebuilding and replacing it", stacklevel=2)
     Path(folder).mkdir(parents=True, exist_ok=True)
     disc = discretise(surface.translated(-local_origin(surface)), quadrature)  # the same matrix, rounded less
     matrix = assemble(disc, deflation=deflation(disc))
@@ -156,6 +215,10 @@ def ensure_factor(surface: Surface, folder: str | Path, quadrature: QuadratureOp
         np.save(tmp / "lu.npy", lu)
         np.save(tmp / "piv.npy", piv)
         np.save(tmp / "condition.npy", np.array(condition))
+        (tmp / "checksum").write_text(_files_checksum(tmp) + "\n")
+        if final.is_dir():  # the corrupt one: out of the way first (a rename cannot replace a folder)
+            shutil.rmtree(final)
+            load_factor.cache_clear()
         try:
             os.rename(tmp, final)
         except OSError:  # another process stored the same factor meanwhile
@@ -169,7 +232,8 @@ def ensure_factor(surface: Surface, folder: str | Path, quadrature: QuadratureOp
 
 @functools.lru_cache(maxsize=8)
 def load_factor(folder: str, key: str) -> PartFactor:
-    """The factor ``key`` from ``folder`` (memory-mapped, kept per process)."""
+    """The factor ``key`` from ``folder`` (memory-mapped, kept per process; :func:`ensure_factor`
+    checked it whole)."""
     path = Path(folder) / f"factor-{key}"
     return PartFactor(np.load(path / "lu.npy", mmap_mode="r"), np.load(path / "piv.npy"),
                       float(np.load(path / "condition.npy")))

@@ -45,6 +45,7 @@ from pathlib import Path
 
 import numpy as np
 
+from bem.atomic import writable
 from bem.batch import compile_kernels, free_cores, put_back_environment
 from bem.swim_cache import read_swim, swim_key, write_swim
 from bem.swimming import PERIODS, SOLVER, SwimResult, swim
@@ -202,7 +203,7 @@ def run_points(builder: Callable[[dict], Swimmer], grid: Mapping[str, Sequence],
     try:
         with closing(_run_missing(client, workers, todo, samples, cache)) as finished:
             for i, result, address in finished:
-                if cache is not None:
+                if cache is not None and writable(cache):  # a read-only cache is read, not written
                     write_swim(cache, keys[i], result, address)
                 done[i] = (result, address)
                 if bar is not None:

@@ -51,6 +51,14 @@ def output_folder(option: str, given: str | None) -> None:
     _writable_folder(option, given, path if path.is_dir() else path.parent)
 
 
+def cache_folder(option: str, given: str | None) -> None:
+    """A cache folder: as :func:`output_folder`, except that an existing folder that can be read but
+    not written is accepted (its entries are read, and what is not in it is computed, not stored)."""
+    if given is not None and Path(given).is_dir() and os.access(given, os.R_OK | os.X_OK):
+        return
+    output_folder(option, given)
+
+
 def plot_suffixes() -> tuple[str, ...]:
     """The extensions matplotlib writes (``.png``, ``.pdf``, ``.svg``, ...)."""
     from matplotlib.backend_bases import FigureCanvasBase

@@ -155,7 +155,7 @@ def _check_outputs(args: argparse.Namespace) -> None:
 
 def check_run_options(args: argparse.Namespace) -> None:
     """Refuse a bad ``--cache``, ``--workers``, ``--scheduler`` with ``--workers``, and ``--samples``."""
-    checks.output_folder("--cache", args.cache)
+    checks.cache_folder("--cache", args.cache)
     if args.scheduler is not None and args.workers is not None:
         raise SpecError(f"--scheduler {args.scheduler} and --workers {args.workers} are alternatives: the "
                         "workers of an existing cluster are its own")

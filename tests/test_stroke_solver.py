@@ -373,3 +373,86 @@ def test_a_deforming_stroke_too_large_for_memory_is_refused_before_any_work(monk
     assert sample_period(mirrored, 8).solver == "recycled"  # by default in this process alone: it fits
     monkeypatch.setattr(linalg, "available_memory", lambda: int(2 * 12 * n * n / 0.9) + 1)
     check_deforming_memory(n // 3, 2, preconditioner=False)
+
+
+def _unequal_pair() -> Swimmer:
+    return paper_swimmers.two_spheres(**COARSE["two-spheres"]).swimmer
+
+
+def _slope_and_factor(cache) -> tuple[np.ndarray, object]:
+    sampled = sample_period(_unequal_pair(), 4, workers=1, cache_dir=cache)
+    return sampled.samples.thrust, sampled
+
+
+@pytest.mark.parametrize("damage", ["scaled", "truncated", "checksum lost"])
+def test_a_damaged_factor_is_named_rebuilt_and_replaced(tmp_path, damage: str) -> None:
+    """Issue 23 point 4: a factor file altered after it was stored (scaled by 1.001: before, the
+    slope came out 0.3 % off with residual 1.5e-13 and success) is found by its sha256 before use."""
+    from bem.stroke_solver import factor_defect
+    thrust, first = _slope_and_factor(tmp_path)
+    assert first.factorizations == 2  # the unequal spheres: one factor each
+    folders = sorted(tmp_path.glob("factor-*"))
+    lu_file = folders[0] / "lu.npy"
+    if damage == "scaled":
+        lu = np.load(lu_file)
+        np.save(lu_file, lu * 1.001)
+    elif damage == "truncated":
+        with open(lu_file, "r+b") as f:
+            f.truncate(lu_file.stat().st_size // 2)
+    else:
+        (folders[0] / "checksum").unlink()
+    for entry in tmp_path.glob("*.npz"):  # the towed entries: every shape is solved again, with the factors
+        entry.unlink()
+    with pytest.warns(UserWarning, match=f"factor {folders[0]} is corrupt"):
+        again, second = _slope_and_factor(tmp_path)
+    assert second.factorizations == 1  # the damaged one, rebuilt; the other read
+    assert np.abs(again - thrust).max() < 1e-10 * np.abs(thrust).max()
+    assert all(factor_defect(tmp_path, f.name.removeprefix("factor-")) is None for f in folders)
+    assert sorted(tmp_path.glob("factor-*")) == folders and not list(tmp_path.glob(".factor-*"))
+
+
+def _deny_writes(monkeypatch, folder) -> None:
+    """``os.access`` as for a folder without write permission (the tests may run as root, who may
+    write anywhere)."""
+    import os
+    real = os.access
+    locked = str(folder)
+
+    def access(path, mode, *args, **kwargs):
+        if mode & os.W_OK and str(path).startswith(locked):
+            return False
+        return real(path, mode, *args, **kwargs)
+
+    monkeypatch.setattr("bem.atomic.os.access", access)
+    monkeypatch.setattr("cli.checks.os.access", access)
+
+
+def _listing(folder) -> dict:
+    return {p.name: p.stat().st_mtime_ns for p in sorted(folder.rglob("*"))}
+
+
+@pytest.mark.parametrize("complete", [True, False])
+def test_a_read_only_cache_is_read_and_never_written(tmp_path, monkeypatch, complete: bool) -> None:
+    """Issue 23 point 4: a complete cache in a read-only folder gives the same answer with no solve;
+    one missing an entry solves that shape, says it is not stored, and writes nothing."""
+    from cli import checks
+    thrust, _ = _slope_and_factor(tmp_path)
+    if not complete:
+        next(iter(sorted(tmp_path.glob("*.npz")))).unlink()
+    before = _listing(tmp_path)
+    _deny_writes(monkeypatch, tmp_path)
+    checks.cache_folder("--cache", str(tmp_path))  # the CLI accepts it (it refused it before)
+    with pytest.raises(checks.OptionError, match="not writable"):
+        checks.cache_folder("--cache", str(tmp_path / "new"))  # a folder to be made in it: refused
+    if complete:
+        import warnings
+        with warnings.catch_warnings():
+            warnings.simplefilter("error")
+            again, sampled = _slope_and_factor(tmp_path)
+        assert sampled.factorizations == 0 and not any(r.solved for r in sampled.records)
+    else:
+        with pytest.warns(UserWarning, match="read-only: 1 shape"):
+            again, sampled = _slope_and_factor(tmp_path)
+        assert sampled.factorizations == 0 and sum(r.solved for r in sampled.records) == 1
+    assert np.abs(again - thrust).max() < 1e-10 * np.abs(thrust).max()
+    assert _listing(tmp_path) == before
