@@ -51,6 +51,7 @@ from scipy.integrate import solve_ivp
 from scipy.linalg import eigh
 from scipy.spatial.transform import Rotation
 
+from bem import linalg
 from bem.failures import NotConvergedWarning, NumericalFailure
 from bem.rotations import nearest_rotation, skew
 from bem.towed import transfer
@@ -828,6 +829,7 @@ def _run_periods(model: _Model, step: Callable, state: np.ndarray, periods: int,
                         orientations, n + 1, change, success, message, relaxation_time, re_p)
 
 
+@linalg.one_blas_thread()
 def stokes_limit(samples: PeriodSamples, periods: int = 50, tol: float = 1e-9,
                  initial_orientation: np.ndarray | None = None, rtol: float = 1e-10) -> MotionResult:
     """Motion without inertia: ``E^T R E v = E^T (F_d + W_g)`` at every t.
@@ -876,6 +878,7 @@ def stokes_limit(samples: PeriodSamples, periods: int = 50, tol: float = 1e-9,
     return _run_periods(model, step, y0, periods, tol, 0.0, scale, np.nan)
 
 
+@linalg.one_blas_thread()
 def first_order(samples: PeriodSamples, re_p: float, rtol: float = 1e-11) -> FirstOrderResult:
     """First order in inertia: ``V = V0 + V1``, ``E^T R E v1 = -E^T M_P[V0]`` (g = 0).
 
@@ -966,6 +969,7 @@ def _inertial_segment(model: _Model, y0: np.ndarray, t_eval: np.ndarray, rtol: f
     return y[:, :nf] @ model.E.T, y[:, nf:nf + 3], y[:, nf + 3:].reshape(-1, 3, 3), y[-1]
 
 
+@linalg.one_blas_thread()
 def integrate(samples: PeriodSamples, times: np.ndarray, initial_velocity: np.ndarray | None = None,
               initial_orientation: np.ndarray | None = None, rtol: float = 1e-10) -> Trajectory:
     """Finite-inertia initial-value problem from ``times[0]`` (P at the origin), output at ``times``.
@@ -991,6 +995,7 @@ def integrate(samples: PeriodSamples, times: np.ndarray, initial_velocity: np.nd
     return Trajectory(times, model.velocity_of_p(V), model.position_of_p(r, Q), Q)
 
 
+@linalg.one_blas_thread()
 def finite_inertia(samples: PeriodSamples, re_p: float, periods: int = 200, tol: float = 1e-8,
                    initial_velocity: np.ndarray | None = None,
                    initial_orientation: np.ndarray | None = None, rtol: float = 1e-10) -> MotionResult:

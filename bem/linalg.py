@@ -21,7 +21,7 @@ from __future__ import annotations
 import threading
 import warnings
 from collections.abc import Callable
-from contextlib import AbstractContextManager
+from contextlib import AbstractContextManager, ContextDecorator
 from dataclasses import dataclass
 
 import numpy as np
@@ -62,7 +62,7 @@ class SolveInfo:
     message: str
 
 
-class _OneBlasThread(AbstractContextManager):
+class _OneBlasThread(AbstractContextManager, ContextDecorator):
     """BLAS on one thread while any thread of this process is inside (:func:`one_blas_thread`):
     the first to enter limits it, the last to leave puts back what was there.  (Each thread
     saving and restoring the limit itself left BLAS on one thread for good when two overlapped.)
@@ -108,10 +108,13 @@ def _release_blas_control() -> None:
 _ONE_BLAS_THREAD = _OneBlasThread()
 
 
-def one_blas_thread() -> AbstractContextManager[None]:
+def one_blas_thread() -> _OneBlasThread:
     """A context in which BLAS and LAPACK run on one thread (threadpoolctl), safe to enter from
-    several threads at once; entering costs 0.03 ms, against 1.7 to 3.5 ms for
-    ``threadpoolctl.threadpool_limits``, and the solvers enter it once a sample or a cross block."""
+    several threads at once and nested; entering costs 0.03 ms, against 1.7 to 3.5 ms for
+    ``threadpoolctl.threadpool_limits``, and the solvers enter it once a sample or a cross block.
+    Also a decorator (``@one_blas_thread()``): the loops of small products (the dynamics, a
+    period's sampled data) run in it, since a threaded BLAS stalls such products whenever another
+    process holds a core (``benchmarks/dynamics.py``)."""
     return _ONE_BLAS_THREAD
 
 

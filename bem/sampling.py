@@ -35,7 +35,7 @@ from bem.batch import process_count, shape_key, solve_shapes
 from bem.dynamics import PeriodSamples, TrigSeries
 from bem.failures import ProblemTooLarge
 from bem.geometry import SurfaceSamples, sample as sample_surface
-from bem.linalg import available_memory
+from bem.linalg import available_memory, one_blas_thread
 from bem.mesh_checks import check_bodies_apart
 from bem.mass import MassProperties, mass_properties
 from bem.quadrature import gauss_triangle
@@ -164,8 +164,9 @@ def sample_period(swimmer: Swimmer, samples: int = 32, workers: int | None = Non
     check_memory(swimmer.configuration(0.0).surface.n_elements, samples)
     start = time.perf_counter()
     times = sample_times(swimmer.period, samples)
-    configurations = [swimmer.configuration(float(t)) for t in times]
-    resolution = stroke_interpolation_error(swimmer, configurations)
+    with one_blas_thread():  # small products in loops: a threaded BLAS would stall them on a busy machine
+        configurations = [swimmer.configuration(float(t)) for t in times]
+        resolution = stroke_interpolation_error(swimmer, configurations)
     if resolution > STROKE_ALIASING:
         raise ValueError(f"{samples} samples do not resolve the stroke: between them the shape velocity "
                          f"differs from its interpolant by {resolution:.0%} of its largest value; use more "
@@ -210,14 +211,16 @@ def sample_period(swimmer: Swimmer, samples: int = 32, workers: int | None = Non
             shapes = {k: configurations[first_of[k]].surface for k in distinct}
         solutions = solve_shapes(shapes, swimmer.viscosity, engine, cache_dir, progress, executor)
     factorizations += sum(s.method in ("lu", "lu64", "mirror-lu") for s in solutions.values())
-    mass = [mass_properties(c.surface, swimmer.density) for c in configurations]
-    motion = [_surface_motion(c) for c in configurations]
-    thrust = np.array([_thrust(swimmer, m, float(t), solutions[k].traction)
-                       for m, t, k in zip(motion, times, keys)])
+    with one_blas_thread():
+        mass = [mass_properties(c.surface, swimmer.density) for c in configurations]
+        motion = [_surface_motion(c) for c in configurations]
+        thrust = np.array([_thrust(swimmer, m, float(t), solutions[k].traction)
+                           for m, t, k in zip(motion, times, keys)])
+        internal = np.array([_internal_momentum(swimmer, c, mo, m) for c, mo, m in zip(configurations, motion, mass)])
+        mismatch = _centroid_rate_mismatch(motion, mass, swimmer.period)
     resistance = np.array([solutions[k].resistance for k in keys])
     centroid = np.array([m.centroid for m in mass])
     inertia = np.array([m.inertia for m in mass])
-    internal = np.array([_internal_momentum(swimmer, c, mo, m) for c, mo, m in zip(configurations, motion, mass)])
     e = np.eye(6)[:, swimmer.free]
     reference = np.array([solutions[k].center for k in keys])
     period_samples = PeriodSamples(swimmer.period, resistance, thrust, mass[0].mass, centroid, inertia,
@@ -237,7 +240,6 @@ def sample_period(swimmer: Swimmer, samples: int = 32, workers: int | None = Non
                                     sol.solve_seconds if solved else 0.0, sol.asymmetry, sol.success, sol.message,
                                     sol.method if solved else "cache", sol.iterations if solved else 0,
                                     sol.residual if solved else float("nan")))
-    mismatch = _centroid_rate_mismatch(motion, mass, swimmer.period)
     return SampledSwimmer(period_samples, tuple(records), len(distinct), volume_change, mismatch, resolution,
                           time.perf_counter() - start, solver, factorizations)
 

@@ -34,7 +34,8 @@ The one process runs as ``bem swim --workers 1`` does: numba's parallel
 kernels and BLAS may use every core (measured at 640 elements and 32
 samples: 10.2 s a point with two numba threads, 10.5 s with one).
 
-The results of both ways are compared (round-off only).  The machine's load
+The results of both ways are compared (round-off only), and a speed-up above
+the cores the sweep ran on is refused (:mod:`speedup`: the baseline was stalled).  The machine's load
 (``os.getloadavg()``) is printed beside the figures.
 """
 from __future__ import annotations
@@ -48,6 +49,7 @@ import sys
 import time
 
 import numpy as np
+from speedup import check_speedup
 
 
 def _betas(points: int) -> list[float]:
@@ -161,17 +163,18 @@ def main() -> None:
                 sys.exit(f"benchmarks/sweep.py: the {key} differ between runs: {reference[key]} {result[key]}")
     print(f"two spheres, {reference['elements']} elements, {args.samples} samples, {args.points} points, "
           f"{workers} workers; each way a fresh process, timed from its start to its exit")
-    speedups = []
+    # bracketing each sweep by serial runs: the machine's drift cancels to first order
+    speedups = [0.5 * (serial_runs[i][0] + serial_runs[i + 1][0]) / sweeps[i][0] for i in range(len(sweeps))]
+    check_speedup("benchmarks/sweep.py", speedups, workers)  # before any figure is printed
     for i, (sweep_seconds, sweep) in enumerate(sweeps):
         before, after = serial_runs[i][0], serial_runs[i + 1][0]
-        serial_seconds = 0.5 * (before + after)  # bracketing the sweep: the machine's drift cancels to first order
-        speedups.append(serial_seconds / sweep_seconds)
+        serial_seconds = 0.5 * (before + after)
         compute = sum(sweep["compute"])
         overhead = (workers * sweep["wall"] - compute) / args.points
         per_worker = collections.Counter(sweep["worker"])
         print(f"round {i + 1}: one process, one point after another: {before:.1f} s before the sweep, "
               f"{after:.1f} s after, mean {serial_seconds:.1f} s; sweep on the local cluster {sweep_seconds:.1f} s "
-              f"(start-up included): speed-up {speedups[-1]:.2f}x")
+              f"(start-up included): speed-up {speedups[i]:.2f}x")
         gaps, lead, tail = _idle(sweep["tasks"], sweep["wall"])
         handover = gaps / max(args.points - len(per_worker), 1)
         print(f"  scheduling overhead per point (a worker's gap between one point and its next) "

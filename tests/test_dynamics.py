@@ -537,3 +537,35 @@ def test_bad_input_is_rejected_with_a_reason():
         rotator = PeriodSamples(T, s.resistance, s.thrust, s.mass, s.centroid, s.inertia,
                                 s.internal_momentum, np.eye(6)[:, 5:], s.gravity)
         finite_inertia(rotator, re_p=1.0, initial_velocity=np.ones(6))
+
+
+def test_the_dynamics_runs_its_small_products_on_one_blas_thread(monkeypatch):
+    """Issue 23 point 8: on a threaded BLAS the interpolant's tiny products stalled whenever another
+    process held a core (10 to 45 s for a 0.8 s dynamics); every solution runs on one BLAS thread,
+    and the limit is put back after it (benchmarks/dynamics.py times the phase quiet and busy)."""
+    from threadpoolctl import threadpool_info, threadpool_limits
+
+    def blas_threads():
+        return max([p["num_threads"] for p in threadpool_info() if p["user_api"] == "blas"], default=1)
+
+    seen, calls = [], [0]
+    jet = TrigSeries.jet
+
+    def watched(self, t, order):
+        calls[0] += 1
+        if calls[0] % 20 == 1:  # threadpool_info takes milliseconds: every 20th of the thousands of calls
+            seen.append(blas_threads())
+        return jet(self, t, order)
+
+    samples = sphere_samples(2.0, gravity=(0.0, 0.0, -1.0))
+    monkeypatch.setattr(TrigSeries, "jet", watched)
+    with threadpool_limits(limits=2, user_api="blas"):  # a threaded BLAS outside, as on a 2-core machine
+        outside = blas_threads()
+        if outside == 1:
+            pytest.skip("this BLAS has one thread only: the limit cannot be seen lifted")
+        stokes_limit(samples)
+        first_order(sphere_samples(2.0), 0.1)
+        finite_inertia(samples, 0.1)
+        integrate(samples, np.linspace(0.0, T, 5))
+        assert blas_threads() == outside
+    assert seen and set(seen) == {1}
