@@ -11,11 +11,13 @@ Equations (bem/DESIGN.md section 4; paper eq 2.2-2.3 with gravity as stated belo
 eq 2.3).  With ``V = (U_P, Omega) = E v`` in body components,
 
     E^T ( M_P - (-R V + F_d) ) = 0,
-    M_P = [ m (a_G - g) ; xi_G x m (a_G - g) + dH_G/dt ],
+    M_P = [ m a_G - m_b g ; xi_G x (m a_G - m_b g) + dH_G/dt ],
     u_G = U_P + Omega x xi_G + d xi_G/dt,   a_G = du_G/dt,
     H_G = I_G Omega + H',
 
-where every lab-frame time derivative is taken in body components as
+with ``m_b = (rho_p - rho_f) V`` the buoyant mass (the weight less the
+buoyancy, acting at the centroid; the inertia is the body's ``m``: the fluid
+has none in Stokes flow), where every lab-frame time derivative is taken in body components as
 ``d/dt a + Omega x a`` and ``g`` in body components is ``Qb^T g_lab``.
 Lab kinematics: ``dr_P/dt = Qb U_P``, ``dQb/dt = Qb [Omega]x`` with ``Qb``
 the body-to-lab rotation matrix.
@@ -23,7 +25,7 @@ the body-to-lab rotation matrix.
 Three solutions:
 
 * :func:`stokes_limit` -- no inertia, the weight still acts:
-  ``E^T R E v = E^T (F_d + W_g)``, ``W_g = [m g; xi_G x m g]``.
+  ``E^T R E v = E^T (F_d + W_g)``, ``W_g = [m_b g; xi_G x m_b g]``.
 * :func:`first_order` -- first order in the inertia scale (the density):
   ``v = v0 + v1``, ``E^T R E v1 = -E^T M_P[v0]`` with g = 0.
 * :func:`finite_inertia` -- the full ODE integrated to the periodic state
@@ -76,7 +78,7 @@ class PeriodSamples:
     thrust : (K, 6) float
         ``F_d(t_k) = -int Q^T u' dS``: hydrodynamic ``(F, L_c)`` from the deformation alone.
     mass : float
-        ``m`` (constant).
+        ``m`` (constant), the body's mass: its inertia.
     centroid : (K, 3) float
         ``xi_G(t_k) = x_G - x_P``, body frame.
     inertia : (K, 3, 3) float
@@ -87,6 +89,10 @@ class PeriodSamples:
         ``E``: columns span the free directions of V (identity for a free swimmer).
     gravity : (3,) float
         Lab-frame ``g`` (zeros for none).
+    buoyant_mass : float, optional
+        ``m_b = (rho_p - rho_f) V``, the mass gravity acts on (the weight less the buoyancy
+        of the displaced fluid, both at the centroid); default ``mass`` (no fluid density).
+        Negative for a body lighter than the fluid.
     reference : (K, 3) float, optional
         Body-frame points ``c_k`` about which ``resistance`` and ``thrust``
         are given instead of P (torques about ``c_k``, ``V = (U_c, Omega)``);
@@ -105,12 +111,17 @@ class PeriodSamples:
     free: np.ndarray
     gravity: np.ndarray
     reference: np.ndarray | None = None
+    buoyant_mass: float | None = None
 
     def __post_init__(self) -> None:
         if not (np.isfinite(self.period) and self.period > 0):
             raise ValueError(f"period must be a positive number, got {self.period}")
         if not (np.isfinite(self.mass) and self.mass >= 0):
             raise ValueError(f"mass must be a non-negative number, got {self.mass}")
+        if self.buoyant_mass is None:
+            object.__setattr__(self, "buoyant_mass", float(self.mass))
+        if not np.isfinite(self.buoyant_mass):
+            raise ValueError(f"buoyant_mass must be a finite number, got {self.buoyant_mass}")
         resistance = np.asarray(self.resistance, dtype=float)
         if resistance.ndim != 3 or resistance.shape[1:] != (6, 6) or resistance.shape[0] < 1:
             raise ValueError(f"resistance must be (K, 6, 6), got {resistance.shape}")
@@ -141,6 +152,12 @@ class PeriodSamples:
         if bad.size:
             raise ValueError(f"E^T R E is not positive definite at sample {bad[0]}: "
                              "check the resistance and the free directions")
+
+    @property
+    def weighs(self) -> bool:
+        """Whether gravity acts: a nonzero ``gravity`` on a nonzero ``buoyant_mass`` (a neutrally
+        buoyant body moves as without gravity)."""
+        return bool(np.any(self.gravity != 0) and self.buoyant_mass != 0)
 
     @property
     def n_samples(self) -> int:
@@ -423,7 +440,7 @@ def _matvec_into(out, a, x):
 
 @njit(cache=True)
 def _weight_into(out, mass, xi, g_body):
-    """``out = W_g = [m g; xi_G x m g]`` (6,) about P, body frame."""
+    """``out = W_g = [m_b g; xi_G x m_b g]`` (6,) about P, body frame (``mass``: the buoyant mass m_b)."""
     out[:] = 0.0
     for i in range(3):
         out[i] = mass * g_body[i]
@@ -532,12 +549,13 @@ def _solve_spd(a, b):
 
 
 @njit(cache=True)
-def _acceleration(mass, R, Fd, xi, dxi, d2xi, inertia, d_inertia, h, dh, E, v, g_body):
-    """``dv/dt = (E^T M E)^-1 E^T (-R V + F_d + W_g - M_P[V, 0])`` with ``V = E v`` (one instant)."""
+def _acceleration(mass, buoyant_mass, R, Fd, xi, dxi, d2xi, inertia, d_inertia, h, dh, E, v, g_body):
+    """``dv/dt = (E^T M E)^-1 E^T (-R V + F_d + W_g - M_P[V, 0])`` with ``V = E v`` (one instant);
+    ``W_g`` of the buoyant mass, M and M_P of the mass."""
     V = np.zeros(6)
     _matvec_into(V, E, v)
     weight = np.empty(6)
-    _weight_into(weight, mass, xi, g_body)
+    _weight_into(weight, buoyant_mass, xi, g_body)
     rate = np.empty(6)
     _rate_into(rate, mass, xi, dxi, d2xi, inertia, d_inertia, h, dh, V, np.zeros(6))
     force = np.empty(6)
@@ -563,7 +581,8 @@ def _rows(a: np.ndarray, lead: tuple[int, ...], core: tuple[int, ...]) -> np.nda
 
 
 def _weight(mass: float, xi: np.ndarray, g_body: np.ndarray) -> np.ndarray:
-    """Weight about P, ``W_g = [m g; xi_G x m g]`` (..., 6), body frame (broadcasting)."""
+    """Weight less buoyancy about P, ``W_g = [m_b g; xi_G x m_b g]`` (..., 6), body frame
+    (broadcasting; ``mass`` the buoyant mass m_b)."""
     lead = np.broadcast_shapes(xi.shape[:-1], np.shape(g_body)[:-1])
     return _weights(float(mass), _rows(xi, lead, (3,)), _rows(g_body, lead, (3,))).reshape(lead + (6,))
 
@@ -619,7 +638,7 @@ class _Model:
 
     def stokes_velocity(self, s: _Instant, g_body: np.ndarray) -> np.ndarray:
         """Stokes-limit ``V`` (..., 6) with the weight for body-frame gravity ``g_body``."""
-        return self.restricted_solve(s.R, s.Fd + _weight(self.samples.mass, s.xi, g_body))
+        return self.restricted_solve(s.R, s.Fd + _weight(self.samples.buoyant_mass, s.xi, g_body))
 
     def velocity_scale(self) -> float:
         """Typical |V| entry: Stokes velocity of the thrust and of the weight, at least
@@ -645,7 +664,7 @@ class _Model:
     def _acceleration(self, s: _Instant, v: np.ndarray, Q: np.ndarray) -> np.ndarray:
         """``dv/dt`` (nf,) at shape ``s`` (one instant), velocity ``v``, orientation ``Q``
         (:func:`_acceleration`)."""
-        return _acceleration(float(self.samples.mass), s.R, s.Fd, s.xi, s.dxi, s.d2xi, s.I, s.dI, s.H, s.dH,
+        return _acceleration(float(self.samples.mass), float(self.samples.buoyant_mass), s.R, s.Fd, s.xi, s.dxi, s.d2xi, s.I, s.dI, s.H, s.dH,
                              self.E, np.ascontiguousarray(v), Q.T @ self.samples.gravity)
 
     def inertial_rhs(self, t: float, y: np.ndarray) -> np.ndarray:
@@ -673,7 +692,7 @@ class _Model:
             J[:nf, j] = (self._acceleration(s, v + dv, Q) - self._acceleration(s, v - dv, Q)) / (2 * step)
             J[nf:nf + 3, j] = Q @ E[:3, j]
             J[nf + 3:, j] = (Q @ skew(E[3:, j])).ravel()
-        if np.any(self.samples.gravity != 0):
+        if self.samples.weighs:
             for j in range(9):
                 dQ = np.zeros(9)
                 dQ[j] = 1.0
@@ -794,7 +813,7 @@ def _run_periods(model: _Model, step: Callable, state: np.ndarray, periods: int,
     T = samples.period
     phases = np.append(samples.times, T)
     contraction = np.exp(-T / relaxation_time) if relaxation_time > 0 else 0.0
-    stiff = relaxation_time > 0 and contraction <= STIFF_CONTRACTION and not np.any(samples.gravity != 0)
+    stiff = relaxation_time > 0 and contraction <= STIFF_CONTRACTION and not samples.weighs
     times, positions, orientations = [], [], []
     previous, change = None, np.nan
     for n in range(periods):
@@ -857,7 +876,7 @@ def stokes_limit(samples: PeriodSamples, periods: int = 50, tol: float = 1e-9,
         raise ValueError(f"periods must be >= 1, got {periods}")
     model = _Model(samples)
     scale = model.velocity_scale()
-    gravity = np.any(samples.gravity != 0)
+    gravity = samples.weighs
     atol = rtol * np.concatenate([np.full(3, scale * samples.period), np.ones(9)])
 
     def step(y0, t_eval):
@@ -901,8 +920,8 @@ def first_order(samples: PeriodSamples, re_p: float, rtol: float = 1e-11) -> Fir
     """
     if not (np.isfinite(re_p) and re_p > 0):
         raise ValueError(f"re_p must be a positive number, got {re_p}")
-    if np.any(samples.gravity != 0):
-        raise ValueError("first_order needs gravity = 0: use finite_inertia (or stokes_limit) with gravity")
+    if samples.weighs:
+        raise ValueError("first_order needs gravity = 0 (or neutral buoyancy): use finite_inertia (or stokes_limit) with gravity")
     _check_rtol(rtol)
     model = _Model(samples)
     T, times = samples.period, samples.times

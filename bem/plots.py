@@ -16,6 +16,7 @@ from matplotlib.figure import Figure
 from scipy.interpolate import CubicSpline
 from scipy.spatial.transform import Rotation
 
+from bem import results
 from bem.atomic import atomic_path
 from bem.dynamics import MotionResult, TrigSeries
 from bem.flow import FlowField, Grid
@@ -49,7 +50,7 @@ def plot_motion(result: SwimResult, component_labels: Sequence[str], path: str |
     if len(component_labels) != 6:
         raise ValueError(f"component_labels must name the six components, got {len(component_labels)}")
     motion = result.finite if result.finite is not None else result.stokes
-    regime = f"Re_p = {result.re_p:.3g}" if result.finite is not None else "Stokes limit"
+    regime = results.inertia_label(result) if result.finite is not None else "Stokes limit"
     fig = Figure(figsize=(15.0, 4.6), layout="constrained")
     ax_u, ax_o, ax_p = fig.subplots(1, 3)
     arm = _body_length(result.sampled.samples.resistance[0])

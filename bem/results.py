@@ -181,17 +181,24 @@ def towed_polydata(sol: TowedSolution) -> pyvista.PolyData:
 # swimmers
 
 
+def inertia_label(result: SwimResult) -> str:
+    """``Re_p = x`` for a stroke; ``finite inertia`` for a swimmer with none (Re_p is not defined)."""
+    return f"Re_p = {result.re_p:.4g}" if result.stroke else "finite inertia"
+
+
 def swim_summary(result: SwimResult) -> str:
     """A few lines on a swim: sampling, the net motions of the three solutions, status, time."""
     sampled = result.sampled
-    lines = [f"SwimResult: Re_p = {result.re_p:.6g}, period {result.period:.6g} (time), {len(sampled.records)} "
+    regime = (f"Re_p = {result.re_p:.6g}, period {result.period:.6g} (time)" if result.stroke else
+              f"no stroke (Re_p not defined), period {result.period:.6g} (time sampling only)")
+    lines = [f"SwimResult: {regime}, {len(sampled.records)} "
              f"samples of {sampled.records[0].elements} elements, {sampled.distinct_shapes} distinct shapes solved"]
     if result.finite is not None:
         f = result.finite
-        lines.append(f"  finite Re_p: periodic state {'reached' if f.success else 'NOT reached'} after "
+        lines.append(f"  {'finite Re_p' if result.stroke else 'finite inertia'}: periodic state {'reached' if f.success else 'NOT reached'} after "
                      f"{f.periods} periods (distance {f.change:.2e})")
     lines += ["  net motion per period, lab frame: U (length/time), Omega (rad/time)",
-              f"    Re_p = {result.re_p:<9.4g} U {_vector(result.net_velocity)}  "
+              f"    {inertia_label(result):<14s} U {_vector(result.net_velocity)}  "
               f"Omega {_vector(result.net_angular_velocity)}",
               f"    Stokes limit   U {_vector(result.stokes_net_velocity)}  "
               f"Omega {_vector(result.stokes_net_angular_velocity)}"]
@@ -209,7 +216,7 @@ def swim_summary(result: SwimResult) -> str:
 def swim_dict(result: SwimResult) -> dict:
     """JSON-safe summary of a swim (no time series: see :func:`swim_time_series`).
 
-    Keys as in ``bem swim --json``: Re_p, period, net_velocity,
+    Keys as in ``bem swim --json``: Re_p (None without a stroke: not defined), stroke, period, net_velocity,
     net_angular_velocity, stokes_net_velocity, stokes_net_angular_velocity,
     first_order (None with gravity, else net_velocity_per_Re_p and
     net_angular_velocity_per_Re_p), samples, elements, distinct_shapes,
@@ -219,7 +226,8 @@ def swim_dict(result: SwimResult) -> dict:
     """
     sampled = result.sampled
     return json_safe({
-        "Re_p": result.re_p,
+        "Re_p": result.re_p if result.stroke else None,
+        "stroke": result.stroke,
         "period": result.period,
         "net_velocity": result.net_velocity,
         "net_angular_velocity": result.net_angular_velocity,

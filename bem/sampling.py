@@ -219,8 +219,9 @@ def sample_period(swimmer: Swimmer, samples: int = 32, workers: int | None = Non
     internal = np.array([_internal_momentum(swimmer, c, mo, m) for c, mo, m in zip(configurations, motion, mass)])
     e = np.eye(6)[:, swimmer.free]
     reference = np.array([solutions[k].center for k in keys])
+    buoyant_mass = (swimmer.density - swimmer.fluid_density) * mass[0].volume  # weight less buoyancy
     period_samples = PeriodSamples(swimmer.period, resistance, thrust, mass[0].mass, centroid, inertia,
-                                   internal, e, swimmer.gravity, reference)
+                                   internal, e, swimmer.gravity, reference, buoyant_mass)
     volumes = np.array([m.volume for m in mass])
     volume_change = float(np.abs(volumes / volumes[0] - 1).max())
     if volume_change > VOLUME_WARNING:

@@ -237,14 +237,14 @@ def _run_missing(client, workers: int | None, todo: dict[int, Swimmer], samples:
 
 
 def summary(result: SwimResult) -> dict:
-    """The numbers of one swim as a flat record: ``Re_p``, ``period``, the lab net motion by
+    """The numbers of one swim as a flat record: ``Re_p`` (NaN without a stroke), ``period``, the lab net motion by
     component (``net_Ux .. net_Oz``: finite Re_p; ``stokes_Ux ..``: Re_p = 0; ``slope_Ux ..``:
     first-order ``d<.>/dRe_p``, NaN with gravity), ``success``, ``message``, ``seconds``."""
     net = np.concatenate([result.net_velocity, result.net_angular_velocity])
     stokes = np.concatenate([result.stokes_net_velocity, result.stokes_net_angular_velocity])
     slope = (np.full(6, np.nan) if result.net_velocity_per_re_p is None
              else np.concatenate([result.net_velocity_per_re_p, result.net_angular_velocity_per_re_p]))
-    record: dict = {"Re_p": result.re_p, "period": result.period}
+    record: dict = {"Re_p": result.re_p if result.stroke else np.nan, "period": result.period}
     for prefix, values in (("net", net), ("stokes", stokes), ("slope", slope)):
         record.update({f"{prefix}_{dof}": float(v) for dof, v in zip(DOF_NAMES, values)})
     record.update(success=result.success, message=result.message, seconds=result.seconds)

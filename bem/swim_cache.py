@@ -14,7 +14,7 @@ described): a sha256 over, at each of the K sample times,
   velocities);
 
 plus each rigid part's reference surface (the recycled solver factors it),
-the swimmer's period, density, viscosity, reference length and Re_p, free
+the swimmer's period, density, fluid density (when not zero), viscosity, reference length and Re_p, free
 directions and gravity, K, the solver, the most periods of the finite-Re_p
 run, the quadrature and linear-solver settings of the towed solves
 (:func:`bem.batch.solver_settings`), the tolerances that decide when two
@@ -79,6 +79,8 @@ def swim_key(swimmer: Swimmer, samples: int, solver: str = SOLVER, periods: int 
 
     for name in ("period", "density", "viscosity", "reference_length", "re_p"):
         add(name, np.float64(getattr(swimmer, name)))
+    if swimmer.fluid_density:  # absent when zero: the keys of runs without one stay as they were
+        add("fluid_density", np.float64(swimmer.fluid_density))
     add("free", swimmer.free)
     add("gravity", swimmer.gravity)
     for k, part in enumerate(swimmer.parts):

@@ -131,7 +131,8 @@ def shape_velocity(configuration: Configuration, s: np.ndarray, t: np.ndarray) -
 
 @dataclass(frozen=True)
 class Swimmer:
-    """A swimmer in a fluid of viscosity ``viscosity``, uniform body density ``density``.
+    """A swimmer in a fluid of viscosity ``viscosity`` and density ``fluid_density``, uniform body
+    density ``density``.
 
     parts : the rigid and deforming parts (each one or more closed components).
     period : T of the stroke (``omega = 2 pi / T``).
@@ -140,6 +141,11 @@ class Swimmer:
     gravity : (3,) lab-frame acceleration of gravity (default none).
     length : the length a in ``Re_p = density a^2 omega / viscosity``;
         default the equal-volume radius at t = 0.
+    fluid_density : rho_f >= 0 (default 0).  It enters the weight alone: gravity
+        pulls with ``(rho_p - rho_f) V g`` at the centroid (the weight less the
+        buoyancy; a neutrally buoyant body feels no gravity), while the inertia
+        stays ``rho_p``: in Stokes flow the fluid has no inertia
+        (bem/DESIGN.md section 4).
     """
 
     parts: Sequence[Part]
@@ -149,12 +155,15 @@ class Swimmer:
     free: np.ndarray = field(default_factory=lambda: np.ones(6, dtype=bool))
     gravity: np.ndarray = field(default_factory=lambda: np.zeros(3))
     length: float | None = None
+    fluid_density: float = 0.0
 
     def __post_init__(self) -> None:
         for name in ("period", "viscosity"):
             object.__setattr__(self, name, positive(name, getattr(self, name)))
         if not (np.isfinite(self.density) and self.density >= 0):
             raise ValueError(f"density must be >= 0 and finite, got {self.density}")
+        if not (np.isfinite(self.fluid_density) and self.fluid_density >= 0):
+            raise ValueError(f"fluid_density must be >= 0 and finite, got {self.fluid_density}")
         free = np.asarray(self.free, dtype=bool).reshape(-1)
         if free.shape != (6,) or not free.any():
             raise ValueError("free must be six booleans (Ux Uy Uz Ox Oy Oz) with at least one True")
@@ -172,6 +181,13 @@ class Swimmer:
         if self.length is not None:
             return float(self.length)
         return float((3.0 * mass_properties(self.configuration(0.0).surface).volume / (4.0 * np.pi)) ** (1 / 3))
+
+    @property
+    def has_stroke(self) -> bool:
+        """Whether anything moves in the body frame (a rigid motion, a deformation or a slip); without
+        a stroke the period only sets the time sampling, and ``Re_p`` (built on omega) means nothing."""
+        return any(isinstance(part, DeformingPart) or part.motion is not None or part.slip is not None
+                   for part in self.parts)
 
     @property
     def re_p(self) -> float:

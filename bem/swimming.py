@@ -36,11 +36,14 @@ class SwimResult:
     stokes_net_velocity, stokes_net_angular_velocity : (3,) at Re_p = 0 (zero for a
         reciprocal stroke without gravity).
     net_velocity_per_re_p, net_angular_velocity_per_re_p : (3,) first-order slopes
-        (None with gravity: the weight tilts the body at the same order).
+        (None with gravity, unless neutrally buoyant: the weight tilts the body at the same order).
     sampled : the sampled period; stokes, first_order, finite : the dynamics results.
     seconds : wall time.
     success : every towed solve reached its tolerance and the finite-Re_p run its periodic state.
     message : one sentence: what fell short, or that nothing did.
+    stroke : False for a swimmer with no stroke (:attr:`bem.swimmer.Swimmer.has_stroke`): its
+        period only sets the time sampling, and ``re_p`` (built on omega) is a label of the density,
+        not a Reynolds number; the finite-inertia result is the terminal motion.
     """
 
     re_p: float
@@ -58,6 +61,7 @@ class SwimResult:
     seconds: float
     success: bool
     message: str
+    stroke: bool = True
 
     def __repr__(self) -> str:
         """A few lines: sampling, net motions with units, success, seconds (no arrays)."""
@@ -110,10 +114,13 @@ def swim(swimmer: Swimmer, samples: int = 32, workers: int | None = None,
     sampled = sample_period(reference, samples, workers=workers, cache_dir=cache_dir, progress=progress,
                             solver=solver, executor=executor)
     data = sampled.samples
-    if re_p == 0:
-        data = replace(data, mass=0.0, inertia=0 * data.inertia, internal_momentum=0 * data.internal_momentum)
+    if re_p == 0:  # no inertia; the weight less the buoyancy is the swimmer's own, -rho_f V g
+        volume = data.mass / reference.density
+        data = replace(data, mass=0.0, inertia=0 * data.inertia, internal_momentum=0 * data.internal_momentum,
+                       buoyant_mass=-swimmer.fluid_density * volume)
     stokes = dynamics.stokes_limit(data)
-    first = None if np.any(swimmer.gravity) else dynamics.first_order(sampled.samples, reference.re_p)
+    first = None if data.weighs else dynamics.first_order(replace(sampled.samples, buoyant_mass=data.buoyant_mass),
+                                                          reference.re_p)
     finite = dynamics.finite_inertia(data, re_p, periods=periods) if re_p > 0 else None
     final = finite if finite is not None else stokes
     failed = [r for r in sampled.records if not r.success]
@@ -128,4 +135,4 @@ def swim(swimmer: Swimmer, samples: int = 32, workers: int | None = None,
         net_angular_velocity_per_re_p=None if first is None else first.net_angular_velocity_per_re_p,
         sampled=sampled, stokes=stokes, first_order=first, finite=finite,
         seconds=time.perf_counter() - start, success=not problems,
-        message="; ".join(problems) if problems else "all solves converged")
+        message="; ".join(problems) if problems else "all solves converged", stroke=swimmer.has_stroke)

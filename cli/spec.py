@@ -19,6 +19,8 @@ user's; nothing is non-dimensionalised)::
     period = 6.283                 # ... or the period T (one of the two)
     samples = 32                   # K time samples per period (default 32, at least 4)
     gravity = [0.0, 0.0, -9.81]    # lab-frame acceleration of gravity (default none)
+    fluid_density = 1.0            # rho_f (default 0): the weight is (rho_p - rho_f) V g, the
+                                   # buoyancy subtracted; the inertia stays rho_p (Stokes flow)
     # time series only:
     reference_point = [0, 0, 0]    # P, in the meshes' coordinates (default the origin)
     free = ["Uz"]                  # free DOF of P among Ux Uy Uz Ox Oy Oz (default all)
@@ -38,7 +40,10 @@ user's; nothing is non-dimensionalised)::
 A time series needs ``period`` or ``frequency`` and ``density`` or ``re_p``;
 a built-in defaults to omega = 1 and its paper's Re_p = 0.01.  ``density`` and
 ``re_p`` must be positive: every run reports the Stokes limit (Re_p = 0)
-and the first-order slope beside the finite-Re_p result.  Every unknown,
+and the first-order slope beside the finite-Re_p result.  A ``mesh`` has no
+stroke: it takes ``density``, not ``re_p`` (Re_p is built on the stroke's
+omega; the period only sets the time sampling), and ``fluid_density``
+matters with ``gravity`` only.  Every unknown,
 mistyped, missing or conflicting key raises :class:`SpecError` with one line
 naming the key and the file.
 """
@@ -101,8 +106,12 @@ PARAMETERS = {
 """The one table of the built-ins' shape parameters, by the paper's names."""
 
 _TOP_KEYS = ("time_series", "mesh", "example", "parameters", "density", "re_p", "viscosity", "frequency", "period",
-             "samples", "gravity", "reference_point", "free", "length")
+             "samples", "gravity", "fluid_density", "reference_point", "free", "length")
 _TIME_SERIES_ONLY = ("reference_point", "free", "length")
+
+
+NO_STROKE = ("a mesh of rigid bodies has no stroke, so Re_p = rho_p a^2 omega / mu is not defined "
+             "(the period only sets the time sampling)")
 
 
 class SpecError(ValueError):
@@ -123,7 +132,8 @@ class SwimSpec:
     example : name in :data:`validation.paper_swimmers.BUILTINS`; parameters : its shape
         parameters by the paper's names (theta0 in degrees).
     reference_point : (3,) P; free : (6,) bool over ``DOF_NAMES``;
-    gravity : (3,) lab frame; length : a in Re_p (time series only).
+    gravity : (3,) lab frame; fluid_density : rho_f >= 0 (the buoyancy of the weight);
+    length : a in Re_p (time series only).
     """
 
     source: str
@@ -137,6 +147,7 @@ class SwimSpec:
     frequency: float | None = None
     samples: int = DEFAULT_SAMPLES
     gravity: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    fluid_density: float = 0.0
     reference_point: tuple[float, float, float] = (0.0, 0.0, 0.0)
     free: tuple[bool, ...] = (True,) * 6
     length: float | None = None
@@ -242,6 +253,10 @@ def load_spec(path: str | Path) -> SwimSpec:
                         f"or 'example' (one of {', '.join(BUILTINS)})")
 
     density, re_p = number("density"), number("re_p")
+    fluid_density = data.get("fluid_density", 0.0)
+    if (isinstance(fluid_density, bool) or not isinstance(fluid_density, (int, float))
+            or not (math.isfinite(fluid_density) and fluid_density >= 0)):
+        raise fail("fluid_density", f"must be a finite number >= 0, got {fluid_density!r}")
     viscosity = number("viscosity")
     frequency = number("frequency")
     if "period" in data:
@@ -250,7 +265,8 @@ def load_spec(path: str | Path) -> SwimSpec:
     if isinstance(samples, bool) or not isinstance(samples, int) or samples < 4:
         raise fail("samples", f"must be a whole number >= 4, got {samples!r}")
     common = dict(source=where, density=density, re_p=re_p, viscosity=1.0 if viscosity is None else viscosity,
-                  frequency=frequency, samples=samples, gravity=vector("gravity", (0.0, 0.0, 0.0)))
+                  frequency=frequency, samples=samples, gravity=vector("gravity", (0.0, 0.0, 0.0)),
+                  fluid_density=float(fluid_density))
 
     if "example" in data:
         example = data["example"]
@@ -277,6 +293,8 @@ def load_spec(path: str | Path) -> SwimSpec:
     if not isinstance(series, str) or not series:
         raise fail(key, f"must be a path{', glob pattern or folder' if key == 'time_series' else ''} "
                         f"(a string), got {series!r}")
+    if key == "mesh" and re_p is not None:
+        raise fail("re_p", f"{NO_STROKE}: give 'density'")
     if key == "mesh" and frequency is None:
         common["frequency"] = frequency = 1.0  # no stroke: the period only sets the sampling
     if frequency is None:
@@ -297,8 +315,8 @@ def build_swimmer(spec: SwimSpec) -> tuple[Swimmer, Builtin | None]:
     """The swimmer a spec describes, and the built-in (None for a time series).
 
     For a built-in, ``density`` replaces the density its ``re_p`` gives (the
-    built-ins take a = ``radius`` as the length in Re_p); ``gravity`` is set
-    on the swimmer.  A time series is read by :mod:`bem.timeseries`.
+    built-ins take a = ``radius`` as the length in Re_p); ``gravity`` and
+    ``fluid_density`` are set on the swimmer.  A time series is read by :mod:`bem.timeseries`.
 
     Raises
     ------
@@ -328,7 +346,7 @@ def build_swimmer(spec: SwimSpec) -> tuple[Swimmer, Builtin | None]:
         swimmer = builtin.swimmer
         if spec.density is not None:
             swimmer = replace(swimmer, density=spec.density)
-        swimmer = replace(swimmer, gravity=np.array(spec.gravity))
+        swimmer = replace(swimmer, gravity=np.array(spec.gravity), fluid_density=spec.fluid_density)
         return swimmer, replace(builtin, swimmer=swimmer)
 
     if spec.mesh is not None:
@@ -336,10 +354,11 @@ def build_swimmer(spec: SwimSpec) -> tuple[Swimmer, Builtin | None]:
             surface = load_surface(spec.mesh).surface.translated(-np.array(spec.reference_point))
             swimmer = Swimmer((RigidPart(surface),), 2.0 * math.pi / spec.frequency,
                               0.0 if spec.density is None else spec.density, viscosity=spec.viscosity,
-                              free=np.array(spec.free), gravity=np.array(spec.gravity), length=spec.length)
+                              free=np.array(spec.free), gravity=np.array(spec.gravity), length=spec.length,
+                              fluid_density=spec.fluid_density)
         except (ValueError, OSError) as error:
             raise SpecError(f"{spec.source}: mesh {spec.mesh}: {error}") from None
-        return (swimmer.with_re_p(spec.re_p) if spec.re_p is not None else swimmer), None
+        return swimmer, None
     try:
         frames = timeseries.read_frames(spec.time_series)
         swimmer = timeseries.swimmer_from_frames(
@@ -348,6 +367,7 @@ def build_swimmer(spec: SwimSpec) -> tuple[Swimmer, Builtin | None]:
             length=spec.length, reference_point=spec.reference_point)
     except (ValueError, OSError) as error:
         raise SpecError(f"{spec.source}: time_series {spec.time_series}: {error}") from None
+    swimmer = replace(swimmer, fluid_density=spec.fluid_density)
     if spec.re_p is not None:
         swimmer = swimmer.with_re_p(spec.re_p)
     return swimmer, None

@@ -12,9 +12,13 @@ parameters go by the paper's names: ``--beta`` (b/a), ``--eps``,
 ``--slip`` (squirmer B), ``--subdivisions`` / ``--elements-per-arm``
 (resolution); a = omega = mu = 1 unless ``--radius``, ``--frequency``
 (radian), ``--viscosity`` are given; ``--density`` or ``--Re-p`` (not both)
-set the inertia (positive: the Stokes limit is reported with every run).
+set the inertia (positive: the Stokes limit is reported with every run);
+``--gravity GX GY GZ`` pulls with the weight less the buoyancy,
+``(rho_p - rho_f) V g`` with ``--fluid-density`` rho_f (default 0; the
+inertia stays rho_p: in Stokes flow the fluid has none).
 SPEC is a TOML file (see :mod:`cli.spec`); with it, ``--Re-p``,
-``--density`` and ``--samples`` override the file.  The towed solves run in
+``--density``, ``--gravity``, ``--fluid-density`` and ``--samples``
+override the file.  The towed solves run in
 one single-threaded process per core (``--workers N``), or on the workers
 of the Dask cluster at ``--scheduler tcp://HOST:PORT``.
 
@@ -44,7 +48,7 @@ from bem.atomic import atomic_path
 from bem.failures import NotConvergedWarning, NumericalFailure, ProblemTooLarge
 from bem.swimmer import Swimmer
 from cli import checks
-from cli.spec import (DEFAULT_SAMPLES, DOF_NAMES, PARAMETERS, SpecError, SwimSpec, build_swimmer, check_parameter,
+from cli.spec import (DEFAULT_SAMPLES, DOF_NAMES, NO_STROKE, PARAMETERS, SpecError, SwimSpec, build_swimmer, check_parameter,
                       example_parameters, load_spec)
 from validation.paper_swimmers import BUILTINS, Builtin
 from validation.report import relative_difference
@@ -71,6 +75,10 @@ def add_swimmer_options(p: argparse.ArgumentParser, spec: bool = True) -> None:
                            help=parameter.help)
     p.add_argument("--frequency", type=float, metavar="OMEGA", help="radian frequency omega (default 1)")
     p.add_argument("--viscosity", type=float, metavar="MU", help="dynamic viscosity (default 1)")
+    p.add_argument("--gravity", type=float, nargs=3, metavar=("GX", "GY", "GZ"),
+                   help="lab-frame acceleration of gravity (default none)")
+    p.add_argument("--fluid-density", type=float, metavar="RHO_F",
+                   help="fluid density rho_f (default 0): the weight is (rho_p - rho_f) V g, the inertia rho_p")
     inertia = p.add_argument_group("inertia (one of)")
     inertia.add_argument("--density", type=float, metavar="RHO", help="body density rho_p")
     inertia.add_argument("--Re-p", dest="re_p", type=float, metavar="X",
@@ -109,7 +117,9 @@ def run(args: argparse.Namespace) -> int:
         swimmer, builtin = build_swimmer(spec)
         if not args.quiet:
             print(f"bem swim: {spec.name}: {swimmer.configuration(0.0).surface.n_elements} elements, "
-                  f"{spec.samples} samples, Re_p = {swimmer.re_p:.4g} ...", file=sys.stderr, flush=True)
+                  f"{spec.samples} samples, "
+                  f"{f'Re_p = {swimmer.re_p:.4g}' if swimmer.has_stroke else 'no stroke'} ...",
+                  file=sys.stderr, flush=True)
         compiled = compile_kernels()
         if compiled is not None and not args.quiet:
             print(f"bem swim: compiled the numba kernels, once per install: {compiled:.0f} s", file=sys.stderr,
@@ -200,6 +210,10 @@ def swim_spec(args: argparse.Namespace) -> SwimSpec:
         if value is not None and not (np.isfinite(value) and value > 0):
             raise SpecError(f"{option} {value:g}: must be positive and finite (the Stokes limit, Re_p = 0, "
                             "and the first-order slope are reported with every run)")
+    if args.fluid_density is not None and not (np.isfinite(args.fluid_density) and args.fluid_density >= 0):
+        raise SpecError(f"--fluid-density {args.fluid_density:g}: must be a finite number >= 0")
+    if args.gravity is not None and not np.all(np.isfinite(args.gravity)):
+        raise SpecError(f"--gravity {' '.join(f'{g:g}' for g in args.gravity)}: must be three finite numbers")
     if getattr(args, "spec", None) is not None:
         if args.example is not None:
             raise SpecError(f"give either SPEC ({args.spec}) or --example {args.example}, not both")
@@ -223,8 +237,14 @@ def swim_spec(args: argparse.Namespace) -> SwimSpec:
         checks.positive("--frequency", args.frequency)
         spec = SwimSpec(source="command line", example=example, parameters=parameters,
                         viscosity=1.0 if args.viscosity is None else args.viscosity, frequency=args.frequency)
+    if spec.mesh is not None and args.re_p is not None:
+        raise SpecError(f"--Re-p {args.re_p:g}: {NO_STROKE}; give --density")
     if args.density is not None or args.re_p is not None:
         spec = replace(spec, density=args.density, re_p=args.re_p)
+    if args.gravity is not None:
+        spec = replace(spec, gravity=tuple(float(g) for g in args.gravity))
+    if args.fluid_density is not None:
+        spec = replace(spec, fluid_density=float(args.fluid_density))
     if getattr(args, "samples", None) is not None:
         spec = replace(spec, samples=args.samples)
     return spec
@@ -250,7 +270,9 @@ def _write_outputs(result: SwimResult, swimmer: Swimmer, args: argparse.Namespac
 
 def _write_csv(result: SwimResult, path: Path, length: float) -> None:
     header, table = result.time_series()
-    note = (f"# Re_p = rho_p a^2 omega / mu = {result.re_p:.17g} with length a = {length:.17g}; "
+    regime = (f"Re_p = rho_p a^2 omega / mu = {result.re_p:.17g}" if result.stroke
+              else "no stroke (Re_p not defined; the period sets the time sampling)")
+    note = (f"# {regime} with length a = {length:.17g}; "
             f"period {result.period:.17g}; body-frame velocities (read with pandas.read_csv(path, comment='#'))")
     with atomic_path(path) as temporary:
         np.savetxt(temporary, table, delimiter=",", header=note + "\n" + ",".join(header), comments="", fmt="%.17g")
@@ -315,17 +337,21 @@ def _shown(value: float, noise: float, width: int, digits: int) -> str:
 
 
 def _table(result: SwimResult, spec: SwimSpec, swimmer: Swimmer, builtin: Builtin | None) -> str:
+    from bem import results
     sampled = result.sampled
     stokes = np.concatenate([result.stokes_net_velocity, result.stokes_net_angular_velocity])
     finite = np.concatenate([result.net_velocity, result.net_angular_velocity])
     slope = None if result.first_order is None else _slope(result)
     noise = round_off(result, swimmer.reference_length)
+    regime = (f"Re_p = rho_p a^2 omega / mu: {result.re_p:.6g} with length a = {swimmer.reference_length:.6g}   "
+              f"period: {result.period:.6g}" if result.stroke else
+              f"no stroke: Re_p = rho_p a^2 omega / mu is not defined (the period {result.period:.6g} only sets "
+              "the time sampling);")
     lines = [f"swimmer: {spec.name}",
-             f"Re_p = rho_p a^2 omega / mu: {result.re_p:.6g} with length a = {swimmer.reference_length:.6g}   "
-             f"period: {result.period:.6g}   samples: {len(sampled.records)}   "
+             f"{regime}   samples: {len(sampled.records)}   "
              f"elements: {sampled.records[0].elements}   distinct shapes solved: {sampled.distinct_shapes}",
-             f"density: {swimmer.density:.6g}   viscosity: {swimmer.viscosity:.6g}   "
-             f"gravity: ({', '.join(f'{g:g}' for g in swimmer.gravity)})"]
+             f"density: {swimmer.density:.6g}   fluid density: {swimmer.fluid_density:.6g}   "
+             f"viscosity: {swimmer.viscosity:.6g}   gravity: ({', '.join(f'{g:g}' for g in swimmer.gravity)})"]
     if builtin is not None:
         c, lab = builtin.net_component, DOF_NAMES[builtin.net_component]
         lines += ["", f"net motion <{lab}> ({_units(c)}, lab frame, mean over one period; values below the "
@@ -350,16 +376,18 @@ def _table(result: SwimResult, spec: SwimSpec, swimmer: Swimmer, builtin: Builti
               "  Stokes limit     " + "".join(_shown(v, n, 13, 4) for v, n in zip(stokes, noise))]
     if slope is not None:
         lines.append("  d/dRe_p          " + "".join(_shown(v, n, 13, 4) for v, n in zip(slope, noise)))
-    lines.append(f"  Re_p = {result.re_p:<10.4g}" + "".join(_shown(v, n, 13, 4) for v, n in zip(finite, noise)))
+    lines.append(f"  {results.inertia_label(result):<17s}" + "".join(_shown(v, n, 13, 4) for v, n in zip(finite, noise)))
     if result.first_order is None:
         lines.append("  (no first-order slope with gravity: the weight tilts the body at the same order)")
+    if not result.stroke and result.finite is not None:
+        lines.append("  (no stroke: the finite-inertia row is the terminal motion, reached from rest)")
     lines += ["", f"checks: volume change over the period {sampled.volume_change:.2e}; centroid rate "
                   f"(spectral vs Reynolds transport) mismatch {sampled.centroid_rate_mismatch:.2e}; shape "
                   f"velocity between samples vs interpolant {sampled.stroke_interpolation_error:.2e}"]
     if result.finite is not None:
         f = result.finite
         state = "reached" if f.success else "NOT reached"
-        lines.append(f"finite Re_p: periodic state {state} after {f.periods} periods (distance {f.change:.2e}), "
+        lines.append(f"{'finite Re_p' if result.stroke else 'finite inertia'}: periodic state {state} after {f.periods} periods (distance {f.change:.2e}), "
                      f"slowest relaxation time {f.relaxation_time:.3g}")
     summary = sampled.solver_summary
     its = summary["iterations"]

@@ -9,6 +9,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import re
 
 import numpy as np
 import pytest
@@ -203,6 +204,38 @@ def test_mesh_spec_sediments_at_stokes_velocity(tmp_path, capsys):
     record = json.loads(out)
     terminal = 2 * 2.0 * 0.5 / 9
     assert abs(-record["net_velocity"][2] / terminal - 1) < 1e-3
+
+
+def test_mesh_spec_with_fluid_density_settles_with_the_excess_density_and_prints_no_re_p(tmp_path, capsys):
+    """``fluid_density`` in the spec and ``--fluid-density`` / ``--gravity`` on the command line: the
+    weight is (rho_p - rho_f) V g, so the sphere falls at 2 (rho_p - rho_f) a^2 g / (9 mu) (tolerance
+    as above).  A mesh has no stroke: no Re_p is printed (it was "Re_p 49.98", built on the sampling's
+    omega), and a spec or option that sets one is refused."""
+    import meshes
+    from bem.mesh_io import write
+    write(meshes.sphere(1.0, 2), str(tmp_path / "ball.vtu"))
+    spec = tmp_path / "fall.toml"
+    spec.write_text('mesh = "ball.vtu"\ndensity = 3.0\nfluid_density = 1.0\ngravity = [0.0, 0.0, -0.5]\n'
+                    'samples = 4\n')
+    code, out, err = run(capsys, str(spec), "--workers", "1", "--quiet")
+    assert code == 0, err
+    assert not re.search(r"Re_p\S* = [0-9]", out) and "mu: " not in out
+    assert "no stroke: Re_p = rho_p a^2 omega / mu is not defined" in out
+    assert "fluid density: 1" in out and "finite inertia" in out
+    code, out, err = run(capsys, str(spec), "--json", "--quiet", "--workers", "1", "--fluid-density", "2.5",
+                         "--gravity", "0", "0", "-1")
+    assert code == 0, err
+    record = json.loads(out)
+    assert record["Re_p"] is None and record["stroke"] is False
+    assert abs(-record["net_velocity"][2] / (2 * 0.5 * 1.0 / 9) - 1) < 1e-3
+    code, out, err = run(capsys, str(spec), "--Re-p", "1", "--quiet")
+    assert code == 2 and out == "" and "no stroke" in err and "--density" in err
+    spec.write_text('mesh = "ball.vtu"\nre_p = 1.0\n')
+    code, out, err = run(capsys, str(spec), "--quiet")
+    assert code == 2 and "key 're_p'" in err and "no stroke" in err
+    spec.write_text('mesh = "ball.vtu"\ndensity = 1.0\nfluid_density = -1.0\n')
+    code, out, err = run(capsys, str(spec), "--quiet")
+    assert code == 2 and "key 'fluid_density'" in err
 
 
 def test_solver_choice_reports_factorizations_iterations_and_residual(capsys) -> None:

@@ -81,6 +81,29 @@ def test_sedimenting_sphere_terminal_velocity(rho):
     assert np.abs(stokes.v[:, :3] - terminal).max() < 1e-12 * abs(terminal[2])
 
 
+@pytest.mark.parametrize("rho_f", [0.0, 1.0, 3.0, 5.0])
+def test_buoyancy_settles_a_sphere_with_its_excess_density_and_keeps_its_inertia(rho_f):
+    """Weight less buoyancy, inertia of the body alone: a sphere of density 3 in a fluid of density
+    rho_f settles at 2 (rho_p - rho_f) g a^2 / (9 mu) (rises for rho_f > rho_p, rests at rho_f = rho_p)
+    with the relaxation time m / (6 pi mu a) of its own mass m = rho_p V.  Tolerances as in
+    test_sedimenting_sphere_terminal_velocity."""
+    rho, g = 3.0, 9.81
+    s = sphere_samples(rho, gravity=(0, 0, -g))
+    s = PeriodSamples(**{**{f: getattr(s, f) for f in s.__dataclass_fields__},
+                         "buoyant_mass": (rho - rho_f) * 4 / 3 * np.pi * A**3})
+    terminal = np.array([0, 0, -2 * (rho - rho_f) * A**2 * g / (9 * MU)])
+    scale = 2 * rho * A**2 * g / (9 * MU)
+    assert s.weighs == (rho_f != rho)
+    inertial = finite_inertia(s, re_p=rho * A**2 * OMEGA / MU, tol=1e-9)
+    assert inertial.success
+    assert np.abs(inertial.net_velocity - terminal).max() < 1e-8 * scale
+    assert inertial.relaxation_time == pytest.approx(s.mass / (6 * np.pi * MU * A), rel=1e-12)
+    stokes = stokes_limit(s)
+    assert np.abs(stokes.v[:, :3] - terminal).max() < 1e-12 * scale
+    if rho_f == rho:  # neutrally buoyant: gravity does nothing, and the first order exists
+        assert np.abs(first_order(s, 1.0).net_velocity_per_re_p).max() < 1e-14 * scale
+
+
 def test_a_body_nothing_drives_rests_without_resolving_rounding_noise() -> None:
     """Thrust of rounding size only (1e-17: a deforming sphere sampled at K = 4 has zero shape
     velocity at every sample).  The velocity scale's floor (VELOCITY_FLOOR body sizes per period)
