@@ -75,6 +75,8 @@ def run(args: argparse.Namespace) -> int:
         }
         if any(swimmer.gravity):
             lines["gravity"] = "[" + ", ".join(repr(float(g)) for g in swimmer.gravity) + "]"
+        if swimmer.fluid_density:
+            lines["fluid_density"] = repr(swimmer.fluid_density)
         parent = out.parent if str(out.parent) else Path(".")
         staging = Path(tempfile.mkdtemp(dir=parent, prefix=f".{out.name}."))
         try:

@@ -303,6 +303,8 @@ def swim_record(result: SwimResult, spec: SwimSpec, swimmer: Swimmer, builtin: B
         slope = None if result.first_order is None else _slope(result)[c]
         out["net_component"] = DOF_NAMES[c]
         out["asymptotic"] = {"name": builtin.asymptotic_name, "slope": builtin.asymptotic_slope,
+                             "eps": builtin.eps, "truncation_order": builtin.truncation_order,
+                             "truncation": builtin.truncation(),
                              "relative_difference": None if slope is None or not builtin.asymptotic_slope
                              else relative_difference(slope, builtin.asymptotic_slope)}
     return out
@@ -371,6 +373,9 @@ def _table(result: SwimResult, spec: SwimSpec, swimmer: Swimmer, builtin: Builti
                         else f"{relative_difference(slope[c], builtin.asymptotic_slope):+.3g}")
             lines.append(f"  {builtin.asymptotic_name}: slope {builtin.asymptotic_slope:.6g}; "
                          f"BEM slope / asymptotic - 1 = {rel_text}")
+            if builtin.asymptotic_slope != 0:
+                lines.append(f"    (the closed form's own error: {builtin.truncation()}; a difference of "
+                             "that order is the form's, not the BEM's)")
     head = "                   " + "".join(f"{lab:>13s}" for lab in DOF_NAMES)
     lines += ["", "net motion vectors (lab frame; U in length/time, Omega in rad/time)", head,
               "  Stokes limit     " + "".join(_shown(v, n, 13, 4) for v, n in zip(stokes, noise))]

@@ -53,6 +53,7 @@ def test_default_example_json_csv_and_plot(capsys, tmp_path, cache) -> None:
     assert record["period"] == pytest.approx(2 * math.pi, rel=1e-12)
     assert (record["samples"], record["elements"], record["distinct_shapes"]) == (8, 160, 5)
     assert record["net_component"] == "Uz"
+    assert (record["asymptotic"]["eps"], record["asymptotic"]["truncation_order"]) == (0.1, 2)
     u, slope = record["net_velocity"][2], first["net_velocity_per_Re_p"][2]
     # ERRATA: the smaller sphere leads for every beta > 1, i.e. <Uz> > 0
     assert u > 0 and slope > 0
@@ -97,6 +98,9 @@ def test_default_example_table(capsys, cache) -> None:
     expected = 0.1 ** 2 * 4 / 27 - 0.1 ** 3 * 4 * 4 / (2 * 27)
     line = next(l for l in lines if "ERRATA" in l)
     assert float(line.split("slope ")[1].split(";")[0]) == pytest.approx(expected, rel=1e-5)
+    # the comparison says the form's own truncation: relative O(eps^2) (ERRATA, two-term form) at eps 0.1
+    assert ("(the closed form's own error: relative O(eps^2) = 0.01 at eps = 0.1, times a coefficient the "
+            "form does not give; a difference of that order is the form's, not the BEM's)") in text
 
 
 def test_reciprocal_squirmer_does_not_move(capsys) -> None:

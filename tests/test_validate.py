@@ -52,6 +52,8 @@ def test_two_spheres_table_structure_and_convergence(two_spheres_table: Table) -
     assert not ok and "DISAGREES" in sentence
     # mesh-error tolerance = change from 20 to 80 elements per sphere, measured 0.020
     assert 0 < t.tolerance < 0.05
+    # the report says what the form's own truncation is at the sweep's ends
+    assert "own relative error is O(eps^2) = 0.01 at eps = 0.1 to 0.0025 at eps = 0.05" in markdown(t)
 
 
 def test_verdict_flags_a_deliberately_wrong_formula(two_spheres_table: Table) -> None:

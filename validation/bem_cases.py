@@ -27,7 +27,7 @@ from validation import scallop as ref_scallop
 from validation import squirmer as ref_squirmer
 from validation import two_spheres as ref_two_spheres
 from validation.presets import PRESETS, SCALLOP_EPS, SCALLOP_GAP
-from validation.report import Row, Table
+from validation.report import Row, Table, truncation_sentence
 
 RE_P = 0.01
 """Re_p of every swimmer run: the slope is computed at Re_p = 0 by the first-order
@@ -295,7 +295,8 @@ def scallop(settings: Settings, lams=(10.0, 20.0, 40.0), theta0_deg: float = 28.
                         f"{abs(half / rows[0].bem - 1):.2g} (relative).",
                         "RFT is an O(1/ln lambda) approximation: the tolerance is "
                         f"{_RFT_TOLERANCE:g}, the size of 1/ln(10); a disagreement here measures RFT, "
-                        "the hinge gap and the arm interaction together."))
+                        "the hinge gap and the arm interaction together; "
+                        f"{truncation_sentence(2, [eps])} (eq 5.5 is the eps^2 term, next O(eps^4))."))
 
 
 def scallop_gaps(settings: Settings, gaps=(4.0, 6.0, SCALLOP_GAP), theta0_deg: float = 28.52,
@@ -320,7 +321,8 @@ def scallop_gaps(settings: Settings, gaps=(4.0, 6.0, SCALLOP_GAP), theta0_deg: f
                         "forcing of eq 5.3 alike by 1 + gap/L, so it would make the ratio grow with "
                         "the gap; a falling ratio is the arm interaction (it changes how R_zz varies "
                         "with theta, which sets the first-order mean).",
-                        "tolerance as in the scallop table (RFT is O(1/ln lambda))."))
+                        "tolerance as in the scallop table (RFT is O(1/ln lambda)); "
+                        f"{truncation_sentence(2, [eps])}."))
 
 
 def angle_of_maximum(theta0s_deg, values) -> float | None:
@@ -385,7 +387,7 @@ def scallop_angles(settings: Settings, theta0s_deg=(20.0, 25.0, 28.52, 32.0, 36.
                      + ", ".join(f"{r:.3f}" for r in _ratios(lam_rows))
                      + f"; mesh check at {check:g} deg: {capsule_elements(coarse, lam)} instead of "
                        f"{capsule_elements(settings, lam)} elements per arm changes the BEM value by {change:.2g}")
-    notes.append("tolerance as in the scallop table (RFT is O(1/ln lambda)).")
+    notes.append(f"tolerance as in the scallop table (RFT is O(1/ln lambda)); {truncation_sentence(2, [eps])}.")
     return replace(table, notes=tuple(notes))
 
 

@@ -36,6 +36,10 @@ class Builtin:
         net motion (lab components).
     asymptotic_slope : corrected closed form of ``d<net>/dRe_p`` (None if none).
     asymptotic_name : which formula.
+    eps : the expansion parameter the form is truncated in (None: the form is exact).
+    truncation_order : the order in eps of the form's own relative remainder
+        (validation/ERRATA.md; None: exact).
+    model_error : what else the form leaves out, in words ("" for nothing).
     """
 
     name: str
@@ -43,6 +47,20 @@ class Builtin:
     net_component: int
     asymptotic_slope: float | None
     asymptotic_name: str
+    eps: float | None = None
+    truncation_order: int | None = None
+    model_error: str = ""
+
+    def truncation(self) -> str:
+        """The form's own error in words, e.g. ``relative O(eps^2) = 0.01 at eps = 0.1`` (the order from
+        validation/ERRATA.md; the coefficient is not known, so the size is eps^order, an order of
+        magnitude); ``exact`` when the form has no truncation."""
+        if self.truncation_order is None:
+            return "exact" + (f" ({self.model_error})" if self.model_error else "")
+        power = "" if self.truncation_order == 1 else f"^{self.truncation_order}"
+        text = (f"relative O(eps{power}) = {self.eps ** self.truncation_order:.2g} at eps = {self.eps:g}, "
+                "times a coefficient the form does not give")
+        return text + (f"; plus {self.model_error}" if self.model_error else "")
 
 
 def _swimmer(parts: tuple, frequency: float, viscosity: float, re_p: float, a: float, **options) -> Swimmer:
@@ -71,7 +89,7 @@ def two_spheres(beta: float = 2.0, eps: float = 0.1, amplitude: float = 1.0, re_
     swimmer = _swimmer(parts, frequency, viscosity, re_p, a)
     slope = ref_two_spheres.dimensional(ref_two_spheres.corrected_two_term(beta, eps, amplitude), eps, 1.0,
                                         a, frequency)
-    return Builtin("two-spheres", swimmer, 2, slope, "ERRATA two-term <W> (exact hydrodynamics)")
+    return Builtin("two-spheres", swimmer, 2, slope, "ERRATA two-term <W> (exact hydrodynamics)", eps, 2)
 
 
 def rotator(beta: float = 2.0, eps: float = 0.1, amplitude: float = 1.0, theta0: float = np.pi / 4,
@@ -97,7 +115,7 @@ def rotator(beta: float = 2.0, eps: float = 0.1, amplitude: float = 1.0, theta0:
              RigidPart(sphere_b, lambda t: (about_axis(2, -theta(t)), np.zeros(3))))
     swimmer = _swimmer(parts, frequency, viscosity, re_p, a, free=np.array([False] * 5 + [True]))
     slope = ref_rotator.dimensional(ref_rotator.corrected(beta, eps, theta0, amplitude), eps, 1.0, frequency)
-    return Builtin("rotator", swimmer, 5, slope, "ERRATA eq 4.8/4.9 <Omega> (point forces)")
+    return Builtin("rotator", swimmer, 5, slope, "ERRATA eq 4.8/4.9 <Omega> (point forces)", eps, 1)
 
 
 def scallop(eps: float = 0.1, theta0: float = np.radians(28.52), lam: float = 10.0, re_p: float = 0.01,
@@ -130,7 +148,9 @@ def scallop(eps: float = 0.1, theta0: float = np.radians(28.52), lam: float = 10
              RigidPart(mirror, lambda t: (about_axis(1, theta(t)), np.zeros(3))))
     swimmer = _swimmer(parts, frequency, viscosity, re_p, a, free=np.array([False, False, True, False, False, False]))
     slope = ref_scallop.dimensional(ref_scallop.corrected(theta0, eps, lam), 1.0, lam, a, frequency)
-    return Builtin("scallop", swimmer, 2, slope, "ERRATA eq 5.5 <W> (resistive force theory)")
+    return Builtin("scallop", swimmer, 2, slope, "ERRATA eq 5.5 <W> (resistive force theory)", eps, 2,
+                   f"resistive-force theory's O(1/ln lambda) = {1 / np.log(lam):.2g}, with no arm interaction "
+                   "or hinge")
 
 
 def deforming_sphere(eps: float = 0.1, re_p: float = 0.01, radius: float = 1.0, frequency: float = 1.0,
@@ -151,7 +171,7 @@ def deforming_sphere(eps: float = 0.1, re_p: float = 0.01, radius: float = 1.0, 
 
     swimmer = _swimmer((DeformingPart(ref.elements, nodes),), frequency, viscosity, re_p, a)
     slope = ref_deforming.dimensional(ref_deforming.corrected(eps), eps, 1.0, a, frequency)
-    return Builtin("deforming-sphere", swimmer, 2, slope, "eq 6.18 <U>")
+    return Builtin("deforming-sphere", swimmer, 2, slope, "eq 6.18 <U>", eps, 2)
 
 
 def squirmer(slip: float = 0.1, re_p: float = 0.01, radius: float = 1.0, frequency: float = 1.0,

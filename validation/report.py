@@ -37,6 +37,17 @@ def relative_difference(value: float, reference: float) -> float:
     return (value - reference) / reference if reference != 0.0 else value - reference
 
 
+def truncation_sentence(order: float, epss: list[float]) -> str:
+    """What the corrected closed form's own truncation is over an eps sweep, in one sentence:
+    its relative remainder is ``O(eps^order)``, of size ``eps^order`` at each end (the coefficient is
+    the form's unknown next term)."""
+    big, small = max(epss), min(epss)
+    size = (f"{big ** order:.2g} at eps = {big:g}" if big == small else
+            f"{big ** order:.2g} at eps = {big:g} to {small ** order:.2g} at eps = {small:g}")
+    return (f"the corrected form is truncated: its own relative error is O(eps^{order:g}) = {size}, times a "
+            "coefficient it does not give; a difference of that order is the form's, not the BEM's")
+
+
 @dataclass(frozen=True)
 class Row:
     """One parameter point of a case.
@@ -171,6 +182,7 @@ def markdown(table: Table) -> str:
         lines.append("| " + " | ".join(cells) + " |")
     lines.append("")
     if table.expected_order is not None:
+        lines.append(f"- {truncation_sentence(table.expected_order, [r.eps for r in table.rows])}")
         for f in forms:
             rates = ", ".join(f"{x:.2f}" for x in table.rates(f))
             lines.append(f"- observed rate of the {FORM_LABELS[f]} difference with eps: {rates or 'n/a'}")
