@@ -38,7 +38,7 @@ if TYPE_CHECKING:  # for annotations
 
 _LAZY = {"SwimResult": "bem.swimming", "swim": "bem.swimming", "sweep": "bem.sweeps",
          "FlowField": "bem.flow", "towed_flow": "bem.flow", "SwimmerFlow": "bem.flow", "swimmer_flow": "bem.flow",
-         "Surface": "bem.geometry",
+         "Surface": "bem.geometry", "curved_fit": "bem.geometry",
          "LoadedSurface": "bem.mesh_io", "MeshError": "bem.mesh_io", "load_surface": "bem.mesh_io",
          "DeformingPart": "bem.swimmer", "RigidPart": "bem.swimmer", "Swimmer": "bem.swimmer",
          "TowedSolution": "bem.towed"}
@@ -51,7 +51,7 @@ def __getattr__(name: str) -> Any:
 
 
 def resistance(mesh: MeshLike, viscosity: float = 1.0, center: np.ndarray | None = None,
-               method: str = "auto") -> TowedSolution:
+               method: str = "auto", curve: bool = False) -> TowedSolution:
     """Resistance matrix and surface tractions of one or more rigid bodies.
 
     Parameters
@@ -64,6 +64,10 @@ def resistance(mesh: MeshLike, viscosity: float = 1.0, center: np.ndarray | None
     viscosity : dynamic viscosity mu (user's units).
     center : (3,) reference point for torques; default the volume centroid.
     method : "auto", "lu" or "gmres".
+    curve : raise flat (3-node) input to curved 6-node elements on the smooth surface its vertex
+        normals imply first (:func:`bem.geometry.curved_fit`; refused for curved input and for
+        bodies with sharp edges).  Without it, ``diagnostics.facet_error`` says how far flat facets
+        are from that surface.
 
     Returns
     -------
@@ -74,7 +78,7 @@ def resistance(mesh: MeshLike, viscosity: float = 1.0, center: np.ndarray | None
     """
     import warnings
 
-    from bem.geometry import Surface
+    from bem.geometry import Surface, curved_fit
     from bem.mesh_io import load_surface
     from bem.towed import solve_towed
 
@@ -85,9 +89,11 @@ def resistance(mesh: MeshLike, viscosity: float = 1.0, center: np.ndarray | None
         for note in loaded.notes:
             warnings.warn(f"{loaded.name}: {note}", stacklevel=2)
         surface = loaded.surface
+    if curve:
+        surface = curved_fit(surface)
     return solve_towed(surface, viscosity=viscosity, center=center, method=method)
 
 
-__all__ = ["resistance", "towed_flow", "swimmer_flow", "FlowField", "SwimmerFlow", "Surface", "TowedSolution",
-           "MeshError", "LoadedSurface", "load_surface", "Swimmer", "RigidPart", "DeformingPart", "SwimResult", "swim",
-           "sweep"]
+__all__ = ["resistance", "towed_flow", "swimmer_flow", "FlowField", "SwimmerFlow", "Surface", "curved_fit",
+           "TowedSolution", "MeshError", "LoadedSurface", "load_surface", "Swimmer", "RigidPart", "DeformingPart",
+           "SwimResult", "swim", "sweep"]

@@ -664,8 +664,9 @@ class _Model:
     def _acceleration(self, s: _Instant, v: np.ndarray, Q: np.ndarray) -> np.ndarray:
         """``dv/dt`` (nf,) at shape ``s`` (one instant), velocity ``v``, orientation ``Q``
         (:func:`_acceleration`)."""
-        return _acceleration(float(self.samples.mass), float(self.samples.buoyant_mass), s.R, s.Fd, s.xi, s.dxi, s.d2xi, s.I, s.dI, s.H, s.dH,
-                             self.E, np.ascontiguousarray(v), Q.T @ self.samples.gravity)
+        return _acceleration(float(self.samples.mass), float(self.samples.buoyant_mass), s.R, s.Fd, s.xi, s.dxi,
+                             s.d2xi, s.I, s.dI, s.H, s.dH, self.E, np.ascontiguousarray(v),
+                             Q.T @ self.samples.gravity)
 
     def inertial_rhs(self, t: float, y: np.ndarray) -> np.ndarray:
         """``d/dt (v, r_P, Qb)`` of the finite-inertia ODE; ``y = (v (nf), r_P (3), Qb (9, row-major))``."""
@@ -921,7 +922,8 @@ def first_order(samples: PeriodSamples, re_p: float, rtol: float = 1e-11) -> Fir
     if not (np.isfinite(re_p) and re_p > 0):
         raise ValueError(f"re_p must be a positive number, got {re_p}")
     if samples.weighs:
-        raise ValueError("first_order needs gravity = 0 (or neutral buoyancy): use finite_inertia (or stokes_limit) with gravity")
+        raise ValueError("first_order needs gravity = 0 (or neutral buoyancy): use finite_inertia (or stokes_limit) "
+                         "with gravity")
     _check_rtol(rtol)
     model = _Model(samples)
     T, times = samples.period, samples.times

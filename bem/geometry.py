@@ -364,3 +364,129 @@ def outward_volumes(surface: Surface) -> BodyVolume:
                          "reverse the node order of its elements ([0, 2, 1, 5, 4, 3]) or read the mesh "
                          "with bem.load_surface, which flips inward bodies", np.flatnonzero(surface.body == k))
     return vols
+
+
+# ---------------------------------------------------------------------------
+# Flat input: how far the facets are from a smooth surface, and a curved fit
+
+FLAT_TOLERANCE = 1e-9
+"""An element is flat when each edge node lies within this fraction of its edge's length of the
+edge's midpoint (what :func:`from_triangles` makes of 3-node input, to round-off)."""
+
+CREASE_ANGLE = 60.0
+"""Largest angle (degrees) between the normals of two facets that share an edge for
+:func:`curved_fit` to take them as samples of one smooth surface.  An icosphere's facets meet at
+22 deg at 80 facets and 11 deg at 320; a cube's at 90 deg: its edges are the geometry, not a
+sampling artefact, and are not rounded off."""
+
+
+def flat_elements(surface: Surface) -> np.ndarray:
+    """(m,) bool: the elements whose three edge nodes sit at their edges' midpoints
+    (:data:`FLAT_TOLERANCE`): straight-edged facets, as 3-node input becomes."""
+    x = surface.element_nodes()
+    off = 0.0
+    for a, b, mid in ((0, 1, 3), (1, 2, 4), (2, 0, 5)):
+        length = np.linalg.norm(x[:, b] - x[:, a], axis=1)
+        gap = np.linalg.norm(x[:, mid] - 0.5 * (x[:, a] + x[:, b]), axis=1)
+        off = np.maximum(off, gap / np.where(length > 0, length, 1.0))
+    return off <= FLAT_TOLERANCE
+
+
+def vertex_normals(surface: Surface) -> np.ndarray:
+    """(n_nodes, 3) unit normals at the corner nodes from the facets (corner triangles) that meet
+    there, each facet's ``e1 x e2`` weighted by ``1 / (|e1|^2 |e2|^2)``, e1 and e2 its two edges
+    from the node (Max, "Weights for computing vertex normals from facet normals", 1999): exact
+    for vertices on a sphere (the area-weighted mean is 1.2e-2 rad off on a 1280-facet
+    icosphere), and as good as it elsewhere; zero rows at edge nodes."""
+    x, corners = surface.nodes, surface.elements[:, :3]
+    total = np.zeros_like(x)
+    for k in range(3):
+        node, e1, e2 = corners[:, k], x[corners[:, (k + 1) % 3]], x[corners[:, (k + 2) % 3]]
+        e1, e2 = e1 - x[node], e2 - x[node]
+        weight = np.einsum("md,md->m", e1, e1) * np.einsum("md,md->m", e2, e2)
+        np.add.at(total, node, np.cross(e1, e2) / weight[:, None])
+    size = np.linalg.norm(total, axis=1)
+    return np.divide(total, size[:, None], out=np.zeros_like(total), where=size[:, None] > 0)
+
+
+def _crease_elements(surface: Surface) -> tuple[np.ndarray, float]:
+    """Elements with an edge where two facets meet at more than :data:`CREASE_ANGLE`, and the
+    largest such angle (degrees) over the surface."""
+    x, el = surface.nodes, surface.elements
+    facet = np.cross(x[el[:, 1]] - x[el[:, 0]], x[el[:, 2]] - x[el[:, 0]])
+    facet /= np.linalg.norm(facet, axis=1)[:, None]
+    mids = el[:, 3:].ravel()  # one edge node per edge, shared by the two facets of the edge
+    order = np.argsort(mids, kind="stable")
+    owner = np.repeat(np.arange(len(el)), 3)[order]
+    first, second = owner[0::2], owner[1::2]
+    cosine = np.clip(np.einsum("ed,ed->e", facet[first], facet[second]), -1.0, 1.0)
+    angle = np.degrees(np.arccos(cosine))
+    sharp = angle > CREASE_ANGLE
+    return np.unique(np.concatenate([first[sharp], second[sharp]])), float(angle.max())
+
+
+def curved_fit(surface: Surface, name: str = "Surface") -> Surface:
+    """Flat facets raised to curved 6-node elements on the smooth surface their vertex normals imply.
+
+    Every edge node moves to the midpoint of the cubic curve of a curved PN triangle (Vlachos,
+    Peters, Boyd and Mitchell, "Curved PN triangles", 2001) through its edge's two corners
+    ``P0, P1`` with their vertex normals ``N0, N1`` (:func:`vertex_normals`):
+
+        x_mid = (P0 + P1) / 2 - (w01 N0 + w10 N1) / 8,   w01 = (P1 - P0) . N0,  w10 = (P0 - P1) . N1,
+
+    the Bezier edge's point at its parameter 1/2.  On a sphere with exact normals it lies
+    ``(3/8) alpha^4`` of the radius inside (alpha half the angle the edge subtends), against
+    ``alpha^2 / 2`` for the straight midpoint; corners do not move.  A 1280-facet icosphere's
+    drag goes from 3.3e-3 to 1.9e-5 off Stokes' law
+    (``tests/test_mesh_io.py::test_curved_fit_of_flat_spheres_and_spheroids``).
+
+    Raises
+    ------
+    MeshError
+        An element that is not flat (the surface has curved elements already), or facets that meet
+        at a sharp edge (above :data:`CREASE_ANGLE`: a fit would round it off), or an edge node not
+        shared by exactly two elements (the surface is not closed).
+    """
+    flat = flat_elements(surface)
+    if not flat.all():
+        raise mesh_error(name, "has curved 6-node elements already", "fit only flat (3-node) input",
+                         np.flatnonzero(~flat))
+    counts = np.bincount(surface.elements[:, 3:].ravel(), minlength=len(surface.nodes))
+    open_edges = (counts[surface.elements[:, 3:]] != 2).any(axis=1)
+    if open_edges.any():
+        raise mesh_error(name, "has edges not shared by exactly two elements", "close the surface before "
+                         "fitting it (bem.load_surface checks it)", np.flatnonzero(open_edges))
+    sharp, largest = _crease_elements(surface)
+    if sharp.size:
+        raise mesh_error(name, f"has sharp edges: facets meet at up to {largest:.3g} deg, above the "
+                         f"{CREASE_ANGLE:g} deg a smooth fit takes", "leave the flat facets as they are "
+                         "(the edges are the body's), or refine the mesh", sharp)
+    x, el = surface.nodes, surface.elements
+    normal = vertex_normals(surface)
+    nodes = x.copy()
+    for a, b, mid in ((0, 1, 3), (1, 2, 4), (2, 0, 5)):
+        p0, p1, n0, n1 = x[el[:, a]], x[el[:, b]], normal[el[:, a]], normal[el[:, b]]
+        w01 = np.einsum("md,md->m", p1 - p0, n0)[:, None]
+        w10 = np.einsum("md,md->m", p0 - p1, n1)[:, None]
+        nodes[el[:, mid]] = 0.5 * (p0 + p1) - (w01 * n0 + w10 * n1) / 8.0
+    return Surface(nodes, el, surface.body)
+
+
+def facet_error(surface: Surface) -> float | None:
+    """How far flat facets are from the smooth body they sample: the largest relative volume
+    difference ``|V_flat / V_fit - 1|`` over the bodies, the fit of :func:`curved_fit`.
+
+    It measures the error of a flat mesh where the solver's own diagnostics cannot see it: on
+    icospheres of 80 to 1280 facets the drag is off by 0.39-0.42 of it and the rotational
+    resistance by 1.17-1.23 (sizes scale as V^(1/3) and V), on a 1:1:2 spheroid by 0.40 and 1.22
+    (``tests/test_mesh_io.py::test_facet_error_says_the_geometry_bounds_a_flat_mesh``).  None
+    when the surface has a curved element, sharp edges (the facets are the body) or an open edge:
+    then there is no fit to compare with.
+    """
+    if not flat_elements(surface).all():
+        return None
+    try:
+        fit = curved_fit(surface)
+    except MeshError:
+        return None
+    return float(np.abs(body_volumes(surface).volume / body_volumes(fit).volume - 1).max())

@@ -195,7 +195,8 @@ def swim_summary(result: SwimResult) -> str:
              f"samples of {sampled.records[0].elements} elements, {sampled.distinct_shapes} distinct shapes solved"]
     if result.finite is not None:
         f = result.finite
-        lines.append(f"  {'finite Re_p' if result.stroke else 'finite inertia'}: periodic state {'reached' if f.success else 'NOT reached'} after "
+        lines.append(f"  {'finite Re_p' if result.stroke else 'finite inertia'}: periodic state "
+                     f"{'reached' if f.success else 'NOT reached'} after "
                      f"{f.periods} periods (distance {f.change:.2e})")
     lines += ["  net motion per period, lab frame: U (length/time), Omega (rad/time)",
               f"    {inertia_label(result):<14s} U {_vector(result.net_velocity)}  "

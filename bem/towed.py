@@ -34,7 +34,7 @@ import numpy as np
 
 from bem import linalg, results
 from bem.failures import NotConvergedWarning
-from bem.geometry import Surface, outward_volumes
+from bem.geometry import Surface, facet_error, outward_volumes
 from bem.operator import Discretisation, QuadratureOptions, assemble, discretise, single_layer_field
 
 if TYPE_CHECKING:
@@ -81,6 +81,10 @@ class Diagnostics:
         and the interior velocity error and the asymmetry are within
         :data:`INTERIOR_VELOCITY_LIMIT` and :data:`ASYMMETRY_LIMIT`; the
         message says how the solve ended or which check failed.
+    facet_error : for a mesh of flat facets (3-node input), the relative volume difference from
+        the smooth curved fit through its vertices (:func:`bem.geometry.facet_error`): an error
+        of the geometry the other indicators do not see (R is off by 0.4 to 1.2 times it on a
+        sphere); None for curved elements or a body with sharp edges.
     """
 
     asymmetry: float
@@ -93,6 +97,14 @@ class Diagnostics:
     solve_seconds: float
     success: bool
     message: str
+    facet_error: float | None = None
+
+    @property
+    def geometry_bound(self) -> bool:
+        """Whether the flat facets, not the solver, bound the error: the facet error exceeds
+        the solver's own indicators (residual, asymmetry, interior velocity error)."""
+        return self.facet_error is not None and self.facet_error > max(
+            self.residual, self.asymmetry, self.interior_velocity_error)
 
 
 @dataclass(frozen=True)
@@ -326,7 +338,8 @@ def towed_solution(disc: Discretisation, viscosity: float, center: np.ndarray | 
     if info.success and not success:
         warnings.warn(message, NotConvergedWarning, stacklevel=3)
     diag = Diagnostics(asym, info.residual, info.condition, interior, info.method, info.iterations,
-                       (begin - start) + assembly_seconds, solved - begin - assembly_seconds, success, message)
+                       (begin - start) + assembly_seconds, solved - begin - assembly_seconds, success, message,
+                       facet_error(surface))
     return TowedSolution(surface, resistance, center, grand, vols.centroid, traction, traction_grand,
                          float(viscosity), diag, time.perf_counter() - start)
 

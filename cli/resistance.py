@@ -1,9 +1,18 @@
-"""``bem resistance [MESH] [--viscosity MU] [--center X Y Z] [--json] [--out FILE.vtu]``.
+"""``bem resistance [MESH] [--viscosity MU] [--center X Y Z] [--curve] [--json] [--out FILE.vtu]``.
 
 The resistance of the rigid bodies in MESH (any format meshio or trimesh
 reads; several closed components are several bodies).  Without MESH it
 solves the built-in default, a curved unit sphere of 1280 elements, and
 prints the error against Stokes' exact 6 pi mu a and 8 pi mu a^3.
+
+Flat facets (STL, OBJ, ... 3-node triangles) are an error of the geometry
+that the solver's diagnostics do not see: the output gives the facets'
+volume difference from a smooth fit through their vertices (the resistance
+is off by about 0.4 to 1.2 times it on a sphere) and says when it, not the
+solver, bounds the error.  ``--curve`` solves on that fit instead: curved
+6-node elements whose edge nodes lie on the curved PN triangles of the
+vertex normals (bem.geometry.curved_fit; a 1280-facet sphere's drag goes
+from 3e-3 to 4e-5 off).
 
 Sign convention: the hydrodynamic force and torque (about the center) on the
 body moving with V = (Ux, Uy, Uz, Ox, Oy, Oz) are -R V.
@@ -39,6 +48,8 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
                    help="reference point for torques (default: volume centroid)")
     p.add_argument("--method", choices=("auto", "lu", "gmres"), default="auto",
                    help="linear solver (default: auto, LU below 7000 elements)")
+    p.add_argument("--curve", action="store_true",
+                   help="raise flat (3-node) input to curved 6-node elements by a smooth fit to the vertex normals")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.add_argument("--quiet", action="store_true", help="no status line on stderr")
     p.add_argument("--out", metavar="FILE.vtu", help="write the six traction fields per unit velocity")
@@ -49,6 +60,7 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
 def run(args: argparse.Namespace) -> int:
     # the solver loads here, not with the options: `bem resistance --help` answers at once
     from bem.linalg import check_memory
+    from bem.geometry import curved_fit
     from bem.mesh_io import load_surface, write_vtu
     from bem.towed import solve_towed
 
@@ -57,11 +69,17 @@ def run(args: argparse.Namespace) -> int:
         checks.positive("--viscosity", args.viscosity)
         checks.finite_point("--center", args.center)
         if args.mesh is None:
+            if args.curve:
+                raise ValueError("--curve: the built-in sphere is curved already; give a flat MESH to fit")
             surface = meshes.sphere(radius=1.0, subdivisions=DEFAULT_SUBDIVISIONS)
             name, notes = f"built-in curved unit sphere ({surface.n_elements} elements)", ()
         else:
             loaded = load_surface(args.mesh)
             surface, name, notes = loaded.surface, loaded.name, loaded.notes
+            if args.curve:
+                surface = curved_fit(surface, f"--curve: {name}")
+                notes = (*notes, f"--curve: {surface.n_elements} flat elements raised to curved 6-node "
+                                 "elements (edge nodes on the PN triangles of the vertex normals)")
         method = check_memory(surface.n_elements, args.method)
         for note in notes:
             print(f"bem resistance: {name}: {note}", file=sys.stderr)
@@ -112,7 +130,8 @@ def _record(sol: TowedSolution, name: str, notes: tuple[str, ...], exact: np.nda
         "diagnostics": {"asymmetry": d.asymmetry, "residual": d.residual, "condition": d.condition,
                         "interior_velocity_error": d.interior_velocity_error, "method": d.method,
                         "iterations": d.iterations, "assembly_seconds": d.assembly_seconds,
-                        "solve_seconds": d.solve_seconds, "success": d.success, "message": d.message},
+                        "solve_seconds": d.solve_seconds, "success": d.success, "message": d.message,
+                        "facet_error": d.facet_error, "geometry_bound": d.geometry_bound},
         "seconds": sol.seconds,
         "notes": list(notes),
     }
@@ -163,6 +182,11 @@ def _table(sol: TowedSolution, name: str, exact: np.ndarray | None) -> str:
               f"condition = {cond}, interior velocity error = {d.interior_velocity_error:.2e}",
               f"solver: {d.method} ({d.iterations} iterations); assembly {d.assembly_seconds:.2f} s, "
               f"solve {d.solve_seconds:.2f} s, total {sol.seconds:.2f} s"]
+    if d.facet_error is not None:
+        bound = ("the facets, not the solver, bound the error; --curve solves on the fit" if d.geometry_bound
+                 else "below the solver's own indicators")
+        lines.append(f"geometry: flat facets, volume {d.facet_error:.2e} off a smooth fit through the vertices "
+                     f"(a sphere's R is off by 0.4 to 1.2 times that): {bound}")
     if exact is not None:
         err = np.diag(sol.resistance) / np.diag(exact) - 1
         lines += [f"exact (Stokes): 6 pi mu a = {exact[0, 0]:.6g}, 8 pi mu a^3 = {exact[3, 3]:.6g}; "

@@ -48,8 +48,8 @@ from bem.atomic import atomic_path
 from bem.failures import NotConvergedWarning, NumericalFailure, ProblemTooLarge
 from bem.swimmer import Swimmer
 from cli import checks
-from cli.spec import (DEFAULT_SAMPLES, DOF_NAMES, NO_STROKE, PARAMETERS, SpecError, SwimSpec, build_swimmer, check_parameter,
-                      example_parameters, load_spec)
+from cli.spec import (DEFAULT_SAMPLES, DOF_NAMES, NO_STROKE, PARAMETERS, SpecError, SwimSpec, build_swimmer,
+                      check_parameter, example_parameters, load_spec)
 from validation.paper_swimmers import BUILTINS, Builtin
 from validation.report import relative_difference
 
@@ -381,7 +381,8 @@ def _table(result: SwimResult, spec: SwimSpec, swimmer: Swimmer, builtin: Builti
               "  Stokes limit     " + "".join(_shown(v, n, 13, 4) for v, n in zip(stokes, noise))]
     if slope is not None:
         lines.append("  d/dRe_p          " + "".join(_shown(v, n, 13, 4) for v, n in zip(slope, noise)))
-    lines.append(f"  {results.inertia_label(result):<17s}" + "".join(_shown(v, n, 13, 4) for v, n in zip(finite, noise)))
+    lines.append(f"  {results.inertia_label(result):<17s}"
+                 + "".join(_shown(v, n, 13, 4) for v, n in zip(finite, noise)))
     if result.first_order is None:
         lines.append("  (no first-order slope with gravity: the weight tilts the body at the same order)")
     if not result.stroke and result.finite is not None:
@@ -392,7 +393,8 @@ def _table(result: SwimResult, spec: SwimSpec, swimmer: Swimmer, builtin: Builti
     if result.finite is not None:
         f = result.finite
         state = "reached" if f.success else "NOT reached"
-        lines.append(f"{'finite Re_p' if result.stroke else 'finite inertia'}: periodic state {state} after {f.periods} periods (distance {f.change:.2e}), "
+        lines.append(f"{'finite Re_p' if result.stroke else 'finite inertia'}: periodic state {state} after "
+                     f"{f.periods} periods (distance {f.change:.2e}), "
                      f"slowest relaxation time {f.relaxation_time:.3g}")
     summary = sampled.solver_summary
     its = summary["iterations"]

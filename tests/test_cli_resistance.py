@@ -99,3 +99,36 @@ def test_problem_too_large_for_memory(capsys, monkeypatch) -> None:
 def test_wrong_output_suffix(capsys) -> None:
     code, _, err = run(capsys, "resistance", "--out", "t.txt")
     assert code == 2 and ".vtu" in err
+
+
+def test_flat_stl_says_the_facets_bound_the_error_and_curve_fits_them(capsys, tmp_path) -> None:
+    """A 320-facet STL sphere: drag 1.3e-2 off while the solver's indicators read 2.5e-3 or less;
+    the output says the facets bound the error (facet error 3.3e-2, of which the drag error is
+    0.39).  With --curve the drag is 2.9e-4 off and no facet error is left to report."""
+    mesh = tmp_path / "ball.stl"
+    trimesh.creation.icosphere(subdivisions=2).export(mesh)
+    code, out, err = run(capsys, "resistance", str(mesh), "--quiet")
+    assert code == 0, err
+    assert "geometry: flat facets, volume 3.31e-02 off a smooth fit" in out
+    assert "the facets, not the solver, bound the error; --curve solves on the fit" in out
+    code, out, err = run(capsys, "resistance", str(mesh), "--json", "--quiet")
+    diagnostics = json.loads(out)["diagnostics"]
+    assert diagnostics["geometry_bound"] and diagnostics["facet_error"] == pytest.approx(0.0331, rel=1e-2)
+    code, out, err = run(capsys, "resistance", str(mesh), "--json", "--quiet", "--curve")
+    assert code == 0, err
+    record = json.loads(out)
+    assert record["diagnostics"]["facet_error"] is None and not record["diagnostics"]["geometry_bound"]
+    assert abs(record["resistance"][0][0] / (6 * np.pi) - 1) < 5e-4
+    assert any("--curve: 320 flat elements raised" in note for note in record["notes"])
+
+
+@pytest.mark.parametrize("curved", [True, False])
+def test_curve_of_curved_input_is_refused(capsys, tmp_path, curved) -> None:
+    argv = ["resistance", "--curve", "--quiet"]
+    if curved:
+        mesh = tmp_path / "s.vtu"
+        write(meshes.sphere(1.0, 1), str(mesh))
+        argv.append(str(mesh))
+    code, out, err = run(capsys, *argv)
+    assert code == 2 and out == "" and len(err.strip().splitlines()) == 1
+    assert ("has curved 6-node elements already" if curved else "the built-in sphere is curved already") in err

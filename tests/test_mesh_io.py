@@ -505,3 +505,81 @@ def test_atomic_path_permissions_and_cleanup(tmp_path):
     with pytest.raises(FileNotFoundError, match="folder .* does not exist"):
         with atomic_path(tmp_path / "missing" / "out.txt"):
             pass
+
+
+# ---------------------------------------------------------------------------
+# flat input: the facets' own error, and the curved fit (bem.geometry.curved_fit)
+
+def _resistance_error(path, exact: np.ndarray, curve: bool) -> tuple[np.ndarray, object]:
+    import bem
+    sol = bem.resistance(str(path), curve=curve)
+    return np.diag(sol.resistance) / np.diag(exact) - 1, sol.diagnostics
+
+
+def test_curved_fit_of_flat_spheres_and_spheroids(tmp_path):
+    """STL spheres (trimesh icospheres, 320 and 1280 facets) and a 1:1:2 spheroid (meshes.ellipsoid,
+    flat, 300 and 1200 elements) against the exact resistance.  Measured, flat -> fit: sphere drag
+    1.30e-2 -> 2.9e-4 and 3.32e-3 -> 1.9e-5 (the fit's order 4.0 in h against 2 for the facets),
+    rotation 9.98e-3 -> 9.7e-5 at 1280; spheroid (worst translation entry) 1.48e-2 -> 8.0e-4 and
+    3.79e-3 -> 5.9e-5 (order 3.8)."""
+    import meshes
+    from bem.mesh_io import write
+    from validation.references import ellipsoid_resistance
+    drag = {}
+    for subdivisions in (2, 3):
+        path = tmp_path / f"sphere{subdivisions}.stl"
+        sphere(subdivisions).export(path)
+        flat, _ = _resistance_error(path, ellipsoid_resistance((1, 1, 1)), False)
+        fit, diagnostics = _resistance_error(path, ellipsoid_resistance((1, 1, 1)), True)
+        assert diagnostics.success and diagnostics.facet_error is None  # the fit is curved
+        drag[subdivisions] = (abs(flat[0]), abs(fit[0]), abs(fit[3]))
+    assert drag[3][0] > 3e-3  # what the facets alone give
+    assert drag[3][1] < 1e-4 and drag[3][2] < 2e-4  # the aim: the 1280-facet sphere's drag to 1e-4
+    assert np.log2(drag[2][1] / drag[3][1]) > 3.5 and np.log2(drag[2][0] / drag[3][0]) < 2.1
+    axes = (1.0, 1.0, 2.0)
+    worst = {}
+    for n in (300, 1200):
+        path = tmp_path / f"spheroid{n}.stl"
+        write(meshes.ellipsoid(axes, n, curved=False), str(path))
+        flat, _ = _resistance_error(path, ellipsoid_resistance(axes), False)
+        fit, _ = _resistance_error(path, ellipsoid_resistance(axes), True)
+        worst[n] = (np.abs(flat[:3]).max(), np.abs(fit[:3]).max())
+    assert worst[1200][1] < 1e-4 < 3e-3 < worst[1200][0]
+    assert worst[300][1] / worst[1200][1] > 10.0  # h halved at order 3.8: measured 13.6
+
+
+def test_facet_error_says_the_geometry_bounds_a_flat_mesh(tmp_path):
+    """On flat icospheres the drag error is 0.39-0.42 of the facet error and the rotation's
+    1.17-1.23 (80, 320 and 1280 facets; the spheroid above 0.40-0.41 and 1.22-1.24): the facet
+    error is the error's size, 13 times the solver's own largest indicator (the interior velocity
+    error) at 80 and 320 facets, and the diagnostics say so."""
+    from validation.references import ellipsoid_resistance
+    for subdivisions in (1, 2):
+        path = tmp_path / f"sphere{subdivisions}.stl"
+        sphere(subdivisions).export(path)
+        error, diagnostics = _resistance_error(path, ellipsoid_resistance((1, 1, 1)), False)
+        assert diagnostics.geometry_bound
+        assert 0.35 < abs(error[0]) / diagnostics.facet_error < 0.45
+        assert 1.1 < abs(error[3]) / diagnostics.facet_error < 1.3
+        assert diagnostics.facet_error > 5 * diagnostics.interior_velocity_error
+
+
+def test_curved_fit_refuses_curved_input_and_sharp_edges():
+    """A fit of curved elements or of a box (facets at 90 deg) would change the body: refused, and
+    the facet error is not defined there."""
+    from bem.geometry import curved_fit, facet_error
+    with pytest.raises(MeshError, match="curved 6-node elements already"):
+        curved_fit(curved_sphere6(1))
+    box = trimesh.creation.box()
+    flat_box = from_triangles(box.vertices, box.faces)
+    with pytest.raises(MeshError, match="sharp edges: facets meet at up to 90 deg"):
+        curved_fit(flat_box)
+    assert facet_error(flat_box) is None and facet_error(curved_sphere6(1)) is None
+    # on a sphere the fitted edge nodes lie (3/8) alpha^4 inside, alpha half the edge's angle
+    flat = from_triangles(sphere(3).vertices, sphere(3).faces)
+    fit = curved_fit(flat)
+    edge = fit.elements[:, 3:].ravel()
+    a, b = flat.nodes[fit.elements[:, [0, 1, 2]]], flat.nodes[fit.elements[:, [1, 2, 0]]]
+    alpha = 0.5 * np.arccos(np.clip(np.einsum("mkd,mkd->mk", a, b), -1, 1)).ravel()
+    depth = 1 - np.linalg.norm(fit.nodes[edge], axis=1)
+    assert np.abs(depth / (3 / 8 * alpha ** 4) - 1).max() < 1e-2  # measured 2.3e-3: the next order, alpha^2
