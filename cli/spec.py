@@ -32,6 +32,7 @@ user's; nothing is non-dimensionalised)::
     amplitude = 1.0                # At = A/a
     theta0 = 45.0                  # degrees
     lambda = 10.0                  # L/a
+    gap = 8.14                     # g/a, the scallop's hinge gap (each near tip g a / 2 from P)
     radius = 1.0                   # a
     slip = 0.1                     # squirmer slip amplitude B
     subdivisions = 3               # sphere mesh resolution
@@ -96,6 +97,8 @@ PARAMETERS = {
     "amplitude": Parameter("amplitude", "--amplitude", "At = A/a, stroke amplitude"),
     "theta0": Parameter("theta0", "--theta0", "mean angle theta0 (degrees)", degrees=True),
     "lambda": Parameter("lam", "--lambda", "L/a, scallop arm length", positive=True),
+    "gap": Parameter("gap", "--gap", "g/a, scallop hinge gap: each near arm tip g a / 2 from the hinge "
+                     "(default 8.14, fixed whatever theta0)", positive=True),
     "radius": Parameter("radius", "--radius", "a, the length scale", positive=True),
     "slip": Parameter("slip", "--slip", "squirmer slip amplitude B"),
     "subdivisions": Parameter("subdivisions", "--subdivisions", "sphere mesh subdivisions (resolution)",

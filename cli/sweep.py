@@ -5,9 +5,10 @@ one parameter's values (a list, or N equispaced values from START to STOP
 inclusive), and the grid is the product of them all, the first one varying
 slowest.  A built-in varies its shape parameters by the paper's names
 (``beta``, ``eps``, ``amplitude``, ``theta0`` in degrees, ``lambda``,
-``radius``, ``slip``, ``subdivisions``, ``elements_per_arm``: those it
-takes) and ``Re_p``; a time-series or mesh spec varies ``Re_p``.  The other
-options fix the rest as in ``bem swim``.
+``gap``, ``radius``, ``slip``, ``subdivisions``, ``elements_per_arm``: those
+it takes) and ``Re_p``; a time-series spec varies ``Re_p``.  The other
+options fix the rest as in ``bem swim``: the scallop's hinge ``gap`` stays at
+its value (default 8.14 a) while theta0 varies, unless it is varied too.
 
 Every point is one ``bem swim`` run (K samples, one towed solve per
 distinct shape) computed on a Dask cluster: by default a local one of one
@@ -46,7 +47,7 @@ from pathlib import Path
 
 import numpy as np
 
-from cli.spec import PARAMETERS, SpecError, SwimSpec, check_parameter, example_parameters
+from cli.spec import NO_STROKE, PARAMETERS, SpecError, SwimSpec, check_parameter, example_parameters
 from cli import checks
 from cli.swim import add_swimmer_options, check_run_options, connect, swim_spec
 
@@ -164,6 +165,8 @@ def parse_grid(options: list[str], base: SwimSpec, fixed: tuple[str, ...] = ()) 
                             f"{', '.join(names)}")
         if name in grid:
             raise SpecError(f"{where}: {name} is varied twice; give all its values in one --vary")
+        if name == RE_P and base.mesh is not None:
+            raise SpecError(f"{where}: {NO_STROKE}, and a mesh spec has no other parameter to vary")
         if name == RE_P and base.density is not None:
             raise SpecError(f"{where}: the density is fixed by --density or the spec; vary one of the two")
         if name in fixed:

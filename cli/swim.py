@@ -9,6 +9,7 @@ Without SPEC it runs a built-in of the paper (``--example``, default
 ``two-spheres`` with beta = 2, eps = 0.1, At = 1, Re_p = 0.01).  Built-in
 parameters go by the paper's names: ``--beta`` (b/a), ``--eps``,
 ``--amplitude`` (At = A/a), ``--theta0`` (degrees), ``--lambda`` (L/a),
+``--gap`` (the scallop's hinge gap g/a, default 8.14 whatever theta0),
 ``--slip`` (squirmer B), ``--subdivisions`` / ``--elements-per-arm``
 (resolution); a = omega = mu = 1 unless ``--radius``, ``--frequency``
 (radian), ``--viscosity`` are given; ``--density`` or ``--Re-p`` (not both)

@@ -179,6 +179,11 @@ def test_bad_spec_one_line_error_exit_2_no_output(capsys, tmp_path, text, key) -
 @pytest.mark.parametrize("argv, phrase", [
     (("--example", "squirmer", "--beta", "2"), "--beta does not apply to squirmer; it takes --radius --slip"),
     (("--example", "scallop", "--subdivisions", "1"), "--subdivisions does not apply to scallop"),
+    (("--example", "scallop", "--gap", "3"), "gap 3 a lets the arms touch at theta0 - eps = 22.79 deg: give a "
+                                             "gap above 3.163 (a clearance of a/2 needs 4.454"),
+    (("--example", "scallop", "--gap", "0"), "--gap must be positive"),
+    (("--gap", "6"), "--gap does not apply to two-spheres"),
+    (("--fluid-density", "-1"), "--fluid-density -1: must be a finite number >= 0"),
     (("--density", "0.1", "--Re-p", "0.1"), "--density and --Re-p are alternatives"),
     (("--Re-p", "0"), "--Re-p 0: must be positive"),
     (("--eps", "-0.1"), "--eps must be positive"),

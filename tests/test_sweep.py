@@ -240,6 +240,8 @@ def test_cli_on_a_dask_scheduler_with_two_workers(dask_cluster, reference, tmp_p
     (["--vary", "Re_p=0.1,1", "--Re-p", "0.5"], "--Re-p fixes Re_p too"),
     (["--vary", "Re_p=0.1,1", "--density", "0.5"], "the density is fixed"),
     (["--vary", "beta=5", "--eps", "0.3"], "make the spheres touch"),
+    (["--example", "scallop", "--vary", "theta0=15,20"],
+     "gap 8.142 a lets the arms touch at theta0 - eps = 9.27 deg: give a gap above 10.42"),
     ([], "nothing to sweep"),
     (["--vary", "beta=2", "--scheduler", "tcp://127.0.0.1:1", "--workers", "2"], "are alternatives"),
     (["--vary", "beta=2", "--plot", "x.nope"], "--plot x.nope: unsupported extension '.nope'"),
@@ -250,6 +252,53 @@ def test_bad_input_one_line_exit_2(argv, phrase, capsys) -> None:
     out, err = capsys.readouterr()
     assert code == 2 and out == ""
     assert err.startswith("bem sweep: error: ") and err.count("\n") == 1 and phrase in err, err
+
+
+def test_a_mesh_spec_has_no_re_p_to_vary(tmp_path, capsys) -> None:
+    """A mesh of rigid bodies has no stroke: its Re_p is not defined, so a sweep of it is refused
+    (it used to set a density from the sampling's omega)."""
+    import meshes
+    from bem.mesh_io import write
+    write(meshes.sphere(1.0, 1), str(tmp_path / "ball.vtu"))
+    spec = tmp_path / "ball.toml"
+    spec.write_text('mesh = "ball.vtu"\ndensity = 1.0\n')
+    code = main(["sweep", str(spec), "--vary", "Re_p=1,2"])
+    out, err = capsys.readouterr()
+    assert code == 2 and out == "" and err.count("\n") == 1 and "has no stroke" in err, err
+
+
+def test_a_theta0_sweep_keeps_the_scallop_gap_unless_it_is_varied() -> None:
+    """The README's grid (theta0 = 20:40:5, lambda = 6, 10): every point at the default gap 8.14 a
+    (each near arm tip 4.07 a from the hinge, to the mesh's round-off), named in the swimmer; once
+    the default followed theta0 (10.2 a at 20 deg, 3.3 a at 40 deg).  ``--vary gap`` varies it."""
+    import argparse
+
+    from bem.sweeps import grid_points
+    from cli import sweep as sweep_command
+    from cli.spec import build_swimmer
+    from validation.presets import SCALLOP_GAP
+    parser = argparse.ArgumentParser(prog="bem")
+    sweep_command.add_parser(parser.add_subparsers(dest="command", required=True))
+
+    def tips(*vary: str) -> list[tuple[str, float]]:
+        args = parser.parse_args(["sweep", "--example", "scallop", "--elements-per-arm", "60", *vary])
+        base = sweep_command.swim_spec(args)
+        grid = sweep_command.parse_grid(args.vary, base)
+        out = []
+        for point in grid_points(grid):
+            spec = sweep_command.spec_at(base, point)
+            swimmer, _ = build_swimmer(spec)
+            arm = swimmer.parts[0].surface.nodes
+            out.append((spec.name, float(np.linalg.norm(arm, axis=1).min())))
+        return out
+
+    readme = tips("--vary", "theta0=20:40:5", "--vary", "lambda=6,10")
+    assert len(readme) == 10
+    for name, tip in readme:
+        assert f"gap = {SCALLOP_GAP:.6g}" in name and abs(tip - SCALLOP_GAP / 2) < 1e-9
+    varied = tips("--vary", "gap=6.5,10", "--theta0", "30")
+    assert [round(2 * tip, 9) for _, tip in varied] == [6.5, 10.0]
+    assert "gap = 6.5" in varied[0][0] and "theta0 = 30" in varied[0][0]
 
 
 def test_unreachable_scheduler(capsys) -> None:

@@ -26,6 +26,7 @@ from validation import deforming_sphere as ref_deforming
 from validation import rotator as ref_rotator
 from validation import scallop as ref_scallop
 from validation import two_spheres as ref_two_spheres
+from validation.presets import SCALLOP_GAP
 
 
 @dataclass(frozen=True)
@@ -119,31 +120,36 @@ def rotator(beta: float = 2.0, eps: float = 0.1, amplitude: float = 1.0, theta0:
 
 
 def scallop(eps: float = 0.1, theta0: float = np.radians(28.52), lam: float = 10.0, re_p: float = 0.01,
-            radius: float = 1.0, frequency: float = 1.0, viscosity: float = 1.0, gap: float | None = None,
+            radius: float = 1.0, frequency: float = 1.0, viscosity: float = 1.0, gap: float = SCALLOP_GAP,
             elements_per_arm: int = 1200) -> Builtin:
     """Two capsules (radius a, tip-to-tip length ``L = lam a``) hinged at P with opening
     half-angle ``theta = theta0 + eps sin(omega t)`` (paper sec 3.3), axes along
-    ``(+-sin theta, 0, -cos theta)``.  The hinge is left open by ``gap`` (each near tip at
-    gap/2 from P; default: one radius of clearance at the smallest angle, :func:`meshes.scallop_gap`),
-    so the arms never touch.  The default grows as theta0 - eps shrinks: a sweep over theta0
-    must pass one fixed ``gap``.  Only ``U_z`` is free (positive: the hinge leads).  The asymptotic slope is the
-    paper's resistive-force result (ERRATA eq 5.5), which neglects arm interactions and the hinge."""
+    ``(+-sin theta, 0, -cos theta)``.  The hinge is left open by ``gap a`` (``gap`` in units of
+    a, like ``lam``: each near tip at ``gap a / 2`` from P), so the arms never touch; it does not
+    follow theta0, so a sweep over theta0 is at one gap.  The default,
+    :data:`validation.presets.SCALLOP_GAP` = 8.14, leaves a/2 between the arms at 20 deg - 0.1 rad
+    (``bem validate``'s gap); smaller angles need a larger gap (refused, with the gap they need).
+    Only ``U_z`` is free (positive: the hinge leads).  The asymptotic slope is the paper's
+    resistive-force result (ERRATA eq 5.5), which neglects arm interactions and the hinge."""
     a = radius
     length = lam * a
     smallest = theta0 - eps
     if not (0 < smallest and theta0 + eps < np.pi / 2):
         raise ValueError(f"scallop: theta0 +- eps must stay in (0, 90) deg, got {np.degrees(theta0):.4g} +- "
                          f"{np.degrees(eps):.4g}")
-    if gap is None:
-        gap = meshes.scallop_gap(smallest, a, a)
-    arm = meshes.scallop_arm(a, length, gap, elements_per_arm)
+    if not (np.isfinite(gap) and gap > 0):
+        raise ValueError(f"scallop: gap must be a positive number (units of a), got {gap}")
+    if meshes.scallop_clearance(1.0, smallest, gap) <= 0:
+        raise ValueError(f"scallop: gap {gap:.4g} a lets the arms touch at theta0 - eps = "
+                         f"{np.degrees(smallest):.4g} deg: give a gap above {2 * (1 / np.sin(smallest) - 1):.4g} (a clearance of a/2 needs "
+                         f"{meshes.scallop_gap(smallest, clearance=0.5):.4g}, of one radius "
+                         f"{meshes.scallop_gap(smallest):.4g})")
+    arm = meshes.scallop_arm(a, length, gap * a, elements_per_arm)
     mirror = meshes.mirrored_x(arm)
 
     def theta(t: float) -> float:
         return theta0 + eps * np.sin(frequency * t)
 
-    if meshes.scallop_clearance(a, smallest, gap) <= 0:
-        raise ValueError(f"scallop: gap {gap:.4g} lets the arms touch at theta = {np.degrees(smallest):.4g} deg")
     parts = (RigidPart(arm, lambda t: (about_axis(1, -theta(t)), np.zeros(3))),
              RigidPart(mirror, lambda t: (about_axis(1, theta(t)), np.zeros(3))))
     swimmer = _swimmer(parts, frequency, viscosity, re_p, a, free=np.array([False, False, True, False, False, False]))

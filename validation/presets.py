@@ -18,8 +18,10 @@ SCALLOP_SMALLEST_THETA0_DEG = 20.0
 """Smallest theta0 of the angle sweep: below it one fixed gap would exceed the arm length
 (the arms need ``gap > 2a (1/sin(theta0 - eps) - 1)``, 10.4 a at 15 deg)."""
 SCALLOP_GAP = meshes.scallop_gap(np.radians(SCALLOP_SMALLEST_THETA0_DEG) - SCALLOP_EPS, clearance=0.5)
-"""The one hinge gap (units of a) of the lambda and theta0 sweeps: clearance a/2 between
-the arms at the smallest half-angle of the theta0 sweep, 20 deg - eps (8.14 a)."""
+"""The one hinge gap (units of a) of the lambda and theta0 sweeps, and the default of the
+built-in scallop (:func:`validation.paper_swimmers.scallop`, ``bem swim --example scallop``):
+clearance a/2 between the arms at the smallest half-angle of the theta0 sweep, 20 deg - eps
+(8.14 a)."""
 
 PRESETS = {
     "quick": dict(settings=dict(subdivisions=2, samples=16, capsule_elements=600),
