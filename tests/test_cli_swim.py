@@ -9,6 +9,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import re
 
 import numpy as np
 import pytest
@@ -52,6 +53,7 @@ def test_default_example_json_csv_and_plot(capsys, tmp_path, cache) -> None:
     assert record["period"] == pytest.approx(2 * math.pi, rel=1e-12)
     assert (record["samples"], record["elements"], record["distinct_shapes"]) == (8, 160, 5)
     assert record["net_component"] == "Uz"
+    assert (record["asymptotic"]["eps"], record["asymptotic"]["truncation_order"]) == (0.1, 2)
     u, slope = record["net_velocity"][2], first["net_velocity_per_Re_p"][2]
     # ERRATA: the smaller sphere leads for every beta > 1, i.e. <Uz> > 0
     assert u > 0 and slope > 0
@@ -96,6 +98,9 @@ def test_default_example_table(capsys, cache) -> None:
     expected = 0.1 ** 2 * 4 / 27 - 0.1 ** 3 * 4 * 4 / (2 * 27)
     line = next(l for l in lines if "ERRATA" in l)
     assert float(line.split("slope ")[1].split(";")[0]) == pytest.approx(expected, rel=1e-5)
+    # the comparison says the form's own truncation: relative O(eps^2) (ERRATA, two-term form) at eps 0.1
+    assert ("(the closed form's own error: relative O(eps^2) = 0.01 at eps = 0.1, times a coefficient the "
+            "form does not give; a difference of that order is the form's, not the BEM's)") in text
 
 
 def test_reciprocal_squirmer_does_not_move(capsys) -> None:
@@ -174,6 +179,11 @@ def test_bad_spec_one_line_error_exit_2_no_output(capsys, tmp_path, text, key) -
 @pytest.mark.parametrize("argv, phrase", [
     (("--example", "squirmer", "--beta", "2"), "--beta does not apply to squirmer; it takes --radius --slip"),
     (("--example", "scallop", "--subdivisions", "1"), "--subdivisions does not apply to scallop"),
+    (("--example", "scallop", "--gap", "3"), "gap 3 a lets the arms touch at theta0 - eps = 22.79 deg: give a "
+                                             "gap above 3.163 (a clearance of a/2 needs 4.454"),
+    (("--example", "scallop", "--gap", "0"), "--gap must be positive"),
+    (("--gap", "6"), "--gap does not apply to two-spheres"),
+    (("--fluid-density", "-1"), "--fluid-density -1: must be a finite number >= 0"),
     (("--density", "0.1", "--Re-p", "0.1"), "--density and --Re-p are alternatives"),
     (("--Re-p", "0"), "--Re-p 0: must be positive"),
     (("--eps", "-0.1"), "--eps must be positive"),
@@ -203,6 +213,38 @@ def test_mesh_spec_sediments_at_stokes_velocity(tmp_path, capsys):
     record = json.loads(out)
     terminal = 2 * 2.0 * 0.5 / 9
     assert abs(-record["net_velocity"][2] / terminal - 1) < 1e-3
+
+
+def test_mesh_spec_with_fluid_density_settles_with_the_excess_density_and_prints_no_re_p(tmp_path, capsys):
+    """``fluid_density`` in the spec and ``--fluid-density`` / ``--gravity`` on the command line: the
+    weight is (rho_p - rho_f) V g, so the sphere falls at 2 (rho_p - rho_f) a^2 g / (9 mu) (tolerance
+    as above).  A mesh has no stroke: no Re_p is printed (it was "Re_p 49.98", built on the sampling's
+    omega), and a spec or option that sets one is refused."""
+    import meshes
+    from bem.mesh_io import write
+    write(meshes.sphere(1.0, 2), str(tmp_path / "ball.vtu"))
+    spec = tmp_path / "fall.toml"
+    spec.write_text('mesh = "ball.vtu"\ndensity = 3.0\nfluid_density = 1.0\ngravity = [0.0, 0.0, -0.5]\n'
+                    'samples = 4\n')
+    code, out, err = run(capsys, str(spec), "--workers", "1", "--quiet")
+    assert code == 0, err
+    assert not re.search(r"Re_p\S* = [0-9]", out) and "mu: " not in out
+    assert "no stroke: Re_p = rho_p a^2 omega / mu is not defined" in out
+    assert "fluid density: 1" in out and "finite inertia" in out
+    code, out, err = run(capsys, str(spec), "--json", "--quiet", "--workers", "1", "--fluid-density", "2.5",
+                         "--gravity", "0", "0", "-1")
+    assert code == 0, err
+    record = json.loads(out)
+    assert record["Re_p"] is None and record["stroke"] is False
+    assert abs(-record["net_velocity"][2] / (2 * 0.5 * 1.0 / 9) - 1) < 1e-3
+    code, out, err = run(capsys, str(spec), "--Re-p", "1", "--quiet")
+    assert code == 2 and out == "" and "no stroke" in err and "--density" in err
+    spec.write_text('mesh = "ball.vtu"\nre_p = 1.0\n')
+    code, out, err = run(capsys, str(spec), "--quiet")
+    assert code == 2 and "key 're_p'" in err and "no stroke" in err
+    spec.write_text('mesh = "ball.vtu"\ndensity = 1.0\nfluid_density = -1.0\n')
+    code, out, err = run(capsys, str(spec), "--quiet")
+    assert code == 2 and "key 'fluid_density'" in err
 
 
 def test_solver_choice_reports_factorizations_iterations_and_residual(capsys) -> None:
