@@ -144,6 +144,7 @@ class PeriodSamples:
 
     @property
     def n_samples(self) -> int:
+        """Number of samples K of the period."""
         return int(self.resistance.shape[0])
 
     def about(self, points: np.ndarray) -> "PeriodSamples":

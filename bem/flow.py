@@ -134,10 +134,12 @@ class Grid:
 
     @property
     def shape(self) -> tuple[int, int, int]:
+        """Points along x, y and z (1 along a plane's normal)."""
         return tuple(a.size for a in self.axes)
 
     @property
     def size(self) -> int:
+        """Number of grid points P."""
         return int(np.prod(self.shape))
 
     @property

@@ -9,11 +9,10 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
-# extension -> meshio format; these keep the 6-node ``triangle6`` cells and a
-# "body" cell-data array
 CURVED_FORMATS = {".msh": "gmsh", ".vtu": "vtu", ".vtk": "vtk"}
-# extension -> meshio format; flat triangles only, no cell data
+"""meshio's format of each suffix that keeps curved 6-node ``triangle6`` cells and a "body" cell-data array."""
 FLAT_FORMATS = {".stl": "stl", ".obj": "obj", ".ply": "ply", ".off": "off"}
+"""meshio's format of each suffix that holds flat 3-node triangles only, without cell data."""
 SUPPORTED = tuple(CURVED_FORMATS) + tuple(FLAT_FORMATS)
 """Extensions :func:`bem.mesh_io.write` writes (and a folder of frames may hold); any format
 meshio or trimesh reads is accepted by :func:`bem.mesh_io.load_surface`."""

@@ -128,10 +128,12 @@ class Surface:
 
     @property
     def n_elements(self) -> int:
+        """Number of elements m (rows of ``elements``)."""
         return int(self.elements.shape[0])
 
     @property
     def n_bodies(self) -> int:
+        """Number of closed components K (``body.max() + 1``; 0 for an empty surface)."""
         return int(self.body.max()) + 1 if self.body.size else 0
 
     def element_nodes(self) -> np.ndarray:
@@ -139,6 +141,7 @@ class Surface:
         return self.nodes[self.elements]
 
     def translated(self, shift: np.ndarray) -> "Surface":
+        """The same surface with every node moved by ``shift`` (3,), in length units."""
         return Surface(self.nodes + np.asarray(shift, float), self.elements, self.body)
 
 
@@ -270,6 +273,8 @@ class ElementMoments:
 
 
 def element_moments(surface: Surface) -> ElementMoments:
+    """Area, first moment and integrated normal of each element (:class:`ElementMoments`), by an
+    8-point Gauss rule, exact to round-off on the quadratic elements."""
     smp = sample(surface, gauss_triangle(8))
     area = smp.weights.sum(axis=1)
     first = np.einsum("mq,mqd->md", smp.weights, smp.points)

@@ -121,6 +121,8 @@ def available_memory() -> int:
 
 
 def choose_method(n_unknowns: int, method: str = "auto") -> str:
+    """The solver for ``n_unknowns``: ``method`` itself, or for "auto" "lu" up to
+    :data:`LU_MAX_UNKNOWNS` unknowns and "gmres" above."""
     if method not in ("auto", "lu", "gmres"):
         raise ValueError(f"method must be 'auto', 'lu' or 'gmres', not {method!r}")
     if method == "auto":

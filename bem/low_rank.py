@@ -72,10 +72,12 @@ class LowRankBlock:
 
     @property
     def shape(self) -> tuple[int, int]:
+        """``(3m, 3n)``, the shape of the block ``u @ v`` stands for."""
         return self.u.shape[0], self.v.shape[1]
 
     @property
     def rank(self) -> int:
+        """The rank r (``u`` is 3m x r, ``v`` r x 3n)."""
         return self.v.shape[0]
 
     def __matmul__(self, x: np.ndarray) -> np.ndarray:

@@ -33,6 +33,7 @@ class TriangleRule:
 
     @property
     def size(self) -> int:
+        """Number of points of the rule."""
         return int(self.w.size)
 
 

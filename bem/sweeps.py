@@ -102,6 +102,8 @@ LOCAL_CLUSTER_CONFIG = {
     "distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_": None,
     "distributed.worker.preload": ["bem.sweeps"],  # dask_setup: the solver loaded as the worker starts
 }
+"""The Dask settings of the local cluster (:func:`local_client`): no profiler, monitors once a second,
+one numba thread per worker, a point handed only to a free worker, the solver preloaded."""
 
 
 def dask_setup(worker: object) -> None:

@@ -59,21 +59,25 @@ class RigidPart:
     slip: Slip | None = None
 
     def pose(self, t: float) -> tuple[np.ndarray, np.ndarray]:
+        """``(Rot (3, 3), d (3,))`` of the part at time ``t``, body frame; identity and zero without ``motion``."""
         if self.motion is None:
             return np.eye(3), np.zeros(3)
         rot, d = self.motion(t)
         return np.asarray(rot, float), np.asarray(d, float)
 
     def nodes(self, t: float) -> np.ndarray:
+        """(n, 3) node positions at time ``t``, body frame: ``Rot X + d``."""
         rot, d = self.pose(t)
         return self.surface.nodes @ rot.T + d
 
     @property
     def elements(self) -> np.ndarray:
+        """(m, 6) ``triangle6`` connectivity of the part's surface."""
         return self.surface.elements
 
     @property
     def body(self) -> np.ndarray:
+        """(m,) closed-component index of each element."""
         return self.surface.body
 
 
@@ -93,12 +97,14 @@ class DeformingPart:
 
     @property
     def body(self) -> np.ndarray:
+        """(m,) closed-component index of each element (all 0 without ``bodies``)."""
         if self.bodies is None:
             return np.zeros(len(self.elements), dtype=np.int64)
         return np.asarray(self.bodies, dtype=np.int64)
 
 
 Part = RigidPart | DeformingPart
+"""A part of a :class:`Swimmer`: rigid or deforming."""
 
 
 def _derivative(f: Callable[[float], np.ndarray], t: float, h: float) -> np.ndarray:
@@ -165,10 +171,13 @@ class Swimmer:
 
     @property
     def omega(self) -> float:
+        """Radian frequency ``2 pi / period`` (rad/time)."""
         return 2.0 * np.pi / self.period
 
     @property
     def reference_length(self) -> float:
+        """The length a of ``Re_p = rho_p a^2 omega / mu``: ``length``, or the equal-volume radius at t = 0
+        (bem/DESIGN.md section 1)."""
         if self.length is not None:
             return float(self.length)
         return float((3.0 * mass_properties(self.configuration(0.0).surface).volume / (4.0 * np.pi)) ** (1 / 3))

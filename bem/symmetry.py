@@ -151,6 +151,7 @@ class MirrorGroup:
 
     @property
     def order(self) -> int:
+        """The group's order m = 2^k, the identity included."""
         return self.images.shape[0]
 
     @property

@@ -40,6 +40,7 @@ XDMF_DISPLACEMENT = "displacement"
 """Point-data name of an XDMF time series' node displacement: frame positions are ``points + displacement``."""
 
 Frames = list[tuple[str, Surface]]
+"""A time series read from files: ``(name, surface)`` of each frame, in time order."""
 
 
 # ---------------------------------------------------------------------------

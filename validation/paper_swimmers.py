@@ -8,7 +8,7 @@ Parameters go by the paper's names: ``beta = b/a``, ``eps``, ``amplitude``
 length scale).  Each builder returns a :class:`Builtin`: the swimmer, the
 component of the generalised velocity that is the paper's net motion, and
 the corrected closed-form slope ``d<net>/dRe_p`` where one exists (the
-modules of :mod:`validation` hold those forms; ``validation/ERRATA.md`` says
+modules of ``validation`` hold those forms; ``validation/ERRATA.md`` says
 what the paper printed and why it changed).  The geometry comes from the
 generators of :mod:`meshes`.
 """
