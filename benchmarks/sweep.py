@@ -141,6 +141,14 @@ def main() -> None:
     if args.phase is not None:
         print(json.dumps((_serial if args.phase == "serial" else _sweep)(args)))
         return
+    measure(args)
+
+
+def measure(args: argparse.Namespace) -> dict:
+    """The rounds of ``args`` (the options of this script), printed as they finish; returns the
+    seconds of each serial run (``serial``, one more than the sweeps), of each sweep (``sweeps``),
+    each round's speed-up over the mean of the serial runs either side of it (``speedups``), and
+    the points' ``elements``."""
     from bem.batch import compile_kernels, free_cores
     workers = free_cores() if args.workers is None else args.workers
     compile_kernels()  # untimed: a fresh install's first run would otherwise compile inside the first way
@@ -193,6 +201,8 @@ def main() -> None:
     print(f"speed-up over {args.rounds} rounds: median {float(np.median(speedups)):.2f}x, "
           f"range {min(speedups):.2f}x to {max(speedups):.2f}x")
     print(f"load after: {', '.join(f'{x:.2f}' for x in os.getloadavg())}")
+    return {"serial": [s for s, _ in serial_runs], "sweeps": [s for s, _ in sweeps], "speedups": speedups,
+            "elements": reference["elements"], "workers": workers}
 
 
 if __name__ == "__main__":

@@ -61,6 +61,18 @@ def period_seconds(builtin: paper_swimmers.Builtin, samples: int, workers: int |
     return time.perf_counter() - start, result
 
 
+def bracketed_period(builtin: paper_swimmers.Builtin, samples: int, workers: int | None, solver: str,
+                     before: float) -> dict:
+    """One period, then an LU of the same matrix: the period's seconds, the 1-minute load at its
+    end, the LU after it, the ratio of the period to the mean of ``before`` and that LU, and the
+    :class:`bem.swimming.SwimResult`."""
+    seconds, result = period_seconds(builtin, samples, workers, solver)
+    load = os.getloadavg()[0]
+    after = lu_seconds(builtin)  # each period between two LUs
+    return {"seconds": seconds, "load": load, "lu_before": before, "lu_after": after,
+            "ratio": seconds / (0.5 * (before + after)), "result": result}
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--samples", type=int, default=32)
@@ -79,16 +91,14 @@ def main() -> None:
         print(f"{name}, {elements} elements: one float64 LU of the {3 * elements}-unknown matrix "
               f"{before:.2f} s ({_load()})", flush=True)
         for solver in ("recycled", "direct") if args.direct else ("recycled",):
-            seconds, result = period_seconds(builtin, args.samples, args.workers, solver)
-            load = _load()
-            after = lu_seconds(builtin)  # each period between two LUs
-            lu = 0.5 * (before + after)
+            timed = bracketed_period(builtin, args.samples, args.workers, solver, before)
+            result, after = timed["result"], timed["lu_after"]
             summary = result.sampled.solver_summary
             print(f"  {solver}: one period ({args.samples} samples, {result.sampled.distinct_shapes} distinct "
-                  f"shapes) {seconds:.1f} s ({load}), then an LU {after:.2f} s ({_load()}): "
-                  f"{seconds / lu:.2f} LU (their mean {lu:.2f} s); {summary['factorizations']} "
-                  f"factorization(s), iterations {summary['iterations']}, worst residual "
-                  f"{summary['worst_residual']:.1e}", flush=True)
+                  f"shapes) {timed['seconds']:.1f} s (load {timed['load']:.1f}), then an LU {after:.2f} s "
+                  f"({_load()}): {timed['ratio']:.2f} LU (their mean {0.5 * (before + after):.2f} s); "
+                  f"{summary['factorizations']} factorization(s), iterations {summary['iterations']}, worst "
+                  f"residual {summary['worst_residual']:.1e}", flush=True)
             before = after
     if args.large:
         builtin = paper_swimmers.scallop(theta0=np.radians(30.0), lam=40.0, elements_per_arm=4800)

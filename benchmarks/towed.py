@@ -34,18 +34,26 @@ def lu_seconds(n: int) -> float:
     return time.perf_counter() - start
 
 
+def sphere_row(level: int) -> dict:
+    """One curved unit sphere: its elements, the solve's assembly, solve and total seconds, the
+    largest relative error of diag R against Stokes, and the LU of a random 3N matrix timed after it."""
+    surface = meshes.sphere(1.0, level)
+    sol = solve_towed(surface)
+    d = sol.diagnostics
+    lu = lu_seconds(3 * surface.n_elements)
+    err = float(np.abs(np.diag(sol.resistance) / EXACT - 1).max())
+    return {"elements": surface.n_elements, "assembly": d.assembly_seconds, "solve": d.solve_seconds,
+            "total": sol.seconds, "error": err, "lu": lu, "method": d.method}
+
+
 def spheres(levels: list[int]) -> None:
     print("curved unit sphere: resistance and its cost")
     print(f"{'elements':>9} {'assembly s':>11} {'solve s':>8} {'total s':>8} {'max rel err':>12} "
           f"{'LU(3N) s':>9} {'total/LU':>9} {'method':>7}")
     for level in levels:
-        surface = meshes.sphere(1.0, level)
-        sol = solve_towed(surface)
-        d = sol.diagnostics
-        lu = lu_seconds(3 * surface.n_elements)
-        err = np.abs(np.diag(sol.resistance) / EXACT - 1).max()
-        print(f"{surface.n_elements:9d} {d.assembly_seconds:11.2f} {d.solve_seconds:8.2f} {sol.seconds:8.2f} "
-              f"{err:12.2e} {lu:9.2f} {sol.seconds / lu:9.2f} {d.method:>7}", flush=True)
+        r = sphere_row(level)
+        print(f"{r['elements']:9d} {r['assembly']:11.2f} {r['solve']:8.2f} {r['total']:8.2f} "
+              f"{r['error']:12.2e} {r['lu']:9.2f} {r['total'] / r['lu']:9.2f} {r['method']:>7}", flush=True)
 
 
 def ellipsoid() -> None:
