@@ -9,11 +9,10 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
-# extension -> meshio format; these keep the 6-node ``triangle6`` cells and a
-# "body" cell-data array
 CURVED_FORMATS = {".msh": "gmsh", ".vtu": "vtu", ".vtk": "vtk"}
-# extension -> meshio format; flat triangles only, no cell data
+"""meshio's format of each suffix that keeps curved 6-node ``triangle6`` cells and a "body" cell-data array."""
 FLAT_FORMATS = {".stl": "stl", ".obj": "obj", ".ply": "ply", ".off": "off"}
+"""meshio's format of each suffix that holds flat 3-node triangles only, without cell data."""
 BYTES_PER_ELEMENT = {".msh": 140, ".vtu": 120, ".vtk": 125, ".stl": 330, ".obj": 55, ".ply": 30, ".off": 55}
 """Upper bounds of a file's bytes per element, by extension (:func:`bem.mesh_io.write`): measured
 132, 43, 116, 305, 47, 25 and 46 on a sphere of 20480 elements; the ``.vtu`` bound is its

@@ -183,6 +183,8 @@ def _gib(size: float) -> str:
 
 
 def choose_method(n_unknowns: int, method: str = "auto") -> str:
+    """The solver for ``n_unknowns``: ``method`` itself, or for "auto" "lu" up to
+    :data:`LU_MAX_UNKNOWNS` unknowns and "gmres" above."""
     if method not in ("auto", "lu", "gmres"):
         raise ValueError(f"method must be 'auto', 'lu' or 'gmres', not {method!r}")
     if method == "auto":
