@@ -7,14 +7,47 @@ failed write leaves no trace, and an existing file is either kept or
 replaced whole.  The standard library has the pieces
 (:func:`tempfile.mkstemp`, :func:`os.replace`) but no helper that joins them
 with the permissions an ordinary ``open(path, "w")`` would give.
+
+A process that must end at once (the command line's second chance on
+Ctrl-C, :mod:`cli.interrupts`, ends it with ``os._exit``, which runs no
+``finally``) calls :func:`remove_unfinished` first: every temporary of
+:func:`atomic_path`, and every path a writer marks with :func:`unfinished`,
+is removed.
 """
 from __future__ import annotations
 
 import contextlib
 import os
+import shutil
 import tempfile
 from collections.abc import Iterator
 from pathlib import Path
+
+
+_UNFINISHED: set[Path] = set()
+"""Files and folders being written now (:func:`unfinished`)."""
+
+
+@contextlib.contextmanager
+def unfinished(path: str | os.PathLike) -> Iterator[Path]:
+    """Mark ``path`` (a temporary file or folder being written) as unfinished for the ``with`` block:
+    :func:`remove_unfinished` removes it if the process has to end inside the block."""
+    path = Path(path)
+    _UNFINISHED.add(path)
+    try:
+        yield path
+    finally:
+        _UNFINISHED.discard(path)
+
+
+def remove_unfinished() -> None:
+    """Remove every file and folder marked :func:`unfinished` now (before ``os._exit``)."""
+    for path in list(_UNFINISHED):
+        if path.is_dir():
+            shutil.rmtree(path, ignore_errors=True)
+        else:
+            with contextlib.suppress(FileNotFoundError):
+                os.unlink(path)
 
 
 def current_umask() -> int:
@@ -50,9 +83,10 @@ def atomic_path(path: str | os.PathLike) -> Iterator[Path]:
     descriptor, temporary = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=path.suffix)
     os.close(descriptor)
     try:
-        yield Path(temporary)
-        os.chmod(temporary, 0o666 & ~current_umask())
-        os.replace(temporary, path)
+        with unfinished(temporary):
+            yield Path(temporary)
+            os.chmod(temporary, 0o666 & ~current_umask())
+            os.replace(temporary, path)
     except BaseException:
         with contextlib.suppress(FileNotFoundError):
             os.unlink(temporary)

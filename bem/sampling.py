@@ -31,6 +31,7 @@ from pathlib import Path
 import numpy as np
 
 from bem.arguments import SOLVERS, one_of
+from bem.atomic import unfinished
 from bem.batch import process_count, shape_key, solve_shapes
 from bem.dynamics import PeriodSamples, TrigSeries
 from bem.failures import ProblemTooLarge
@@ -181,7 +182,7 @@ def sample_period(swimmer: Swimmer, samples: int = 32, workers: int | None = Non
     recycled = solver == "recycled"
     factorizations = 0
     engine = workers
-    with tempfile.TemporaryDirectory(prefix="bem-factors-") as scratch:
+    with tempfile.TemporaryDirectory(prefix="bem-factors-") as scratch, unfinished(scratch):
         folder = str(cache_dir) if cache_dir is not None else scratch
         if recycled and rigid:
             stroke = RigidStroke.of(swimmer.parts)

@@ -38,6 +38,8 @@ from __future__ import annotations
 import itertools
 import logging
 import os
+import signal
+import threading
 from collections.abc import Callable, Iterator, Mapping, Sequence
 from contextlib import closing, contextmanager
 from dataclasses import dataclass
@@ -101,13 +103,22 @@ LOCAL_CLUSTER_CONFIG = {
     "distributed.nanny.pre-spawn-environ.NUMBA_NUM_THREADS": 1,  # beside Dask's OMP_NUM_THREADS=1 etc.
     "distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_": None,
     "distributed.worker.preload": ["bem.sweeps"],  # dask_setup: the solver loaded as the worker starts
+    "bem.local-worker": True,  # read by dask_setup in the worker (a nanny hands its workers its config)
 }
 
 
 def dask_setup(worker: object) -> None:
     """Dask's preload hook (``dask worker --preload bem.sweeps``; the local cluster sets it): the
     worker imports the solver and loads its numba kernels as it starts (:func:`bem.batch.compile_kernels`,
-    from the cache), so that this start-up is paid once per worker, and not inside its first point."""
+    from the cache), so that this start-up is paid once per worker, and not inside its first point.
+
+    A worker of :func:`local_client` also ignores SIGINT: a Ctrl-C reaches every process of the
+    terminal's process group, and stopping the sweep is the calling process's job (it closes or
+    kills its cluster); a worker of a cluster of your own keeps Ctrl-C.
+    """
+    import dask
+    if dask.config.get("bem.local-worker", False) and threading.current_thread() is threading.main_thread():
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
     compile_kernels()
 
 

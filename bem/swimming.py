@@ -10,6 +10,7 @@ lab frame.
 """
 from __future__ import annotations
 
+import sys
 import time
 from concurrent.futures import Executor
 from dataclasses import dataclass, replace
@@ -112,6 +113,11 @@ def swim(swimmer: Swimmer, samples: int = 32, workers: int | None = None,
     data = sampled.samples
     if re_p == 0:
         data = replace(data, mass=0.0, inertia=0 * data.inertia, internal_momentum=0 * data.internal_momentum)
+    if progress:  # the phase after the towed solves' bar, which can be long at larger Re_p
+        parts = ["the Stokes limit", *(() if np.any(swimmer.gravity) else ("the first order in Re_p",)),
+                 *((f"finite Re_p = {re_p:.4g} to its periodic state (at most {periods} periods)",) if re_p > 0
+                   else ())]
+        print(f"dynamics: {', '.join(parts)} ...", file=sys.stderr, flush=True)
     stokes = dynamics.stokes_limit(data)
     first = None if np.any(swimmer.gravity) else dynamics.first_order(sampled.samples, reference.re_p)
     finite = dynamics.finite_inertia(data, re_p, periods=periods) if re_p > 0 else None

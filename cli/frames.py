@@ -19,7 +19,7 @@ import sys
 import tempfile
 from pathlib import Path
 
-from bem.atomic import current_umask
+from bem.atomic import current_umask, unfinished
 from cli import checks
 from cli.spec import DEFAULT_SAMPLES, DOF_NAMES, SpecError
 from cli.swim import add_swimmer_options, swim_spec
@@ -78,14 +78,15 @@ def run(args: argparse.Namespace) -> int:
         parent = out.parent if str(out.parent) else Path(".")
         staging = Path(tempfile.mkdtemp(dir=parent, prefix=f".{out.name}."))
         try:
-            paths = write_frames(swimmer, args.frames, str(staging / FRAME_PATTERN))
-            header = (f"# {spec.name}, written by bem frames: one period in {args.frames} frames, "
-                      f"Re_p = {swimmer.re_p:.6g}\n")
-            (staging / SPEC_NAME).write_text(header + _toml(lines))
-            os.chmod(staging, 0o777 & ~current_umask())  # mkdtemp makes it 0700
-            if out.is_dir():
-                out.rmdir()
-            os.replace(staging, out)
+            with unfinished(staging):
+                paths = write_frames(swimmer, args.frames, str(staging / FRAME_PATTERN))
+                header = (f"# {spec.name}, written by bem frames: one period in {args.frames} frames, "
+                          f"Re_p = {swimmer.re_p:.6g}\n")
+                (staging / SPEC_NAME).write_text(header + _toml(lines))
+                os.chmod(staging, 0o777 & ~current_umask())  # mkdtemp makes it 0700
+                if out.is_dir():
+                    out.rmdir()
+                os.replace(staging, out)
         except BaseException:
             shutil.rmtree(staging, ignore_errors=True)
             raise

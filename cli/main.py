@@ -7,10 +7,9 @@ stderr and exit code 2, and leaves no partial output file.
 from __future__ import annotations
 
 import argparse
-import signal
 import sys
 
-from cli import flow, frames, mesh, resistance, sweep, swim, validate
+from cli import flow, frames, interrupts, mesh, resistance, sweep, swim, validate
 
 
 def _version() -> str:
@@ -32,27 +31,26 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-def _interrupt(signum: int, frame: object) -> None:
-    raise KeyboardInterrupt
+def _interrupted_line(args: argparse.Namespace) -> str:
+    """The line an interrupted command prints: where its finished solves are kept, or the option of
+    this command that would keep them (none for a command that has no cache)."""
+    if args.command == "validate":
+        cache, option = (f"{args.out}/cache" if args.out else None), "--out DIR"
+    elif hasattr(args, "cache"):
+        cache, option = args.cache, "--cache DIR"
+    else:
+        return f"bem {args.command}: interrupted"
+    resume = (f"finished solves are kept in {cache}: run the same command again to resume" if cache
+              else f"give {option} to keep finished solves across an interruption")
+    return f"bem {args.command}: interrupted; {resume}"
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Run one subcommand; Ctrl-C and SIGTERM stop it with exit code 130 and a line on how to resume."""
+    """Run one subcommand; Ctrl-C and SIGTERM stop it within about a second with exit code 130 and a
+    line on how to resume (:mod:`cli.interrupts`)."""
     args = build_parser().parse_args(argv)
-    previous = signal.signal(signal.SIGTERM, _interrupt)
-    try:
-        return args.handler(args)
-    except KeyboardInterrupt:
-        if args.command == "validate":
-            cache, option = (f"{args.out}/cache" if args.out else None), "--out DIR"
-        else:
-            cache, option = getattr(args, "cache", None), "--cache DIR"
-        resume = (f"finished solves are kept in {cache}: run the same command again to resume" if cache
-                  else f"give {option} to keep finished solves across an interruption")
-        print(f"bem {args.command}: interrupted; {resume}", file=sys.stderr)
-        return 130
-    finally:
-        signal.signal(signal.SIGTERM, previous)
+    # as the program (no argv), an interrupted run ends the process itself; a caller gets 130
+    return interrupts.run(lambda: args.handler(args), _interrupted_line(args), exit_process=argv is None)
 
 
 if __name__ == "__main__":

@@ -63,10 +63,12 @@ def run(args: argparse.Namespace) -> int:
     preset = PRESETS[level]
     names = args.cases or list(CASE_NAMES)
     from bem import batch  # the solver loads here, not with the options (`bem validate --help`)
+    from bem.atomic import unfinished
     from validation import bem_cases
 
     out = Path(args.out) if args.out is not None else None
-    with tempfile.TemporaryDirectory(prefix="bem-validate-") as scratch, ExitStack() as workers:
+    with tempfile.TemporaryDirectory(prefix="bem-validate-") as scratch, unfinished(scratch), \
+            ExitStack() as workers:
         cache = (out / "cache") if out is not None else Path(scratch)
         start = time.perf_counter()
         run_settings = bem_cases.preset_settings(level, cache)
