@@ -41,6 +41,7 @@ import sys
 import tempfile
 import time
 import warnings
+from concurrent.futures import CancelledError
 from dataclasses import replace
 from pathlib import Path
 
@@ -48,7 +49,7 @@ import numpy as np
 
 from cli.spec import PARAMETERS, SpecError, SwimSpec, check_parameter, example_parameters
 from cli import checks
-from cli.swim import add_swimmer_options, check_run_options, connect, swim_spec
+from cli.swim import add_swimmer_options, check_run_options, connect, scheduler_lost, swim_spec
 
 RE_P = "Re_p"
 
@@ -94,6 +95,7 @@ def run(args: argparse.Namespace) -> int:
     except (SpecError, ValueError) as error:
         print(f"bem sweep: error: {error}", file=sys.stderr)
         return 2
+    scheduler = args.scheduler or "the local cluster"
     try:
         with _client(args) as client:
             scheduler = client.scheduler.address
@@ -113,6 +115,9 @@ def run(args: argparse.Namespace) -> int:
         return 2
     except (NumericalFailure, KilledWorker) as failure:
         print(f"bem sweep: failed: {failure}", file=sys.stderr)
+        return 1
+    except CancelledError:  # the cluster's scheduler stopped answering: its futures are cancelled
+        print(f"bem sweep: failed: {scheduler_lost(scheduler, args.cache)}", file=sys.stderr)
         return 1
     records = [_point_record(point, *built[_key(point.parameters)], args) for point in points]
     try:

@@ -33,6 +33,7 @@ import json
 import os
 import sys
 import warnings
+from concurrent.futures import CancelledError
 from dataclasses import replace
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -130,6 +131,11 @@ def run(args: argparse.Namespace) -> int:
     except NumericalFailure as failure:
         print(f"bem swim: failed: {failure}", file=sys.stderr)
         return 1
+    except CancelledError:  # a Dask cluster's futures, cancelled as its scheduler went away
+        if args.scheduler is None:
+            raise
+        print(f"bem swim: failed: {scheduler_lost(args.scheduler, args.cache)}", file=sys.stderr)
+        return 1
     except (ProblemTooLarge, ValueError, OSError) as error:
         print(f"bem swim: error: {error}", file=sys.stderr)
         return 2
@@ -154,11 +160,14 @@ def _check_outputs(args: argparse.Namespace) -> None:
 
 
 def check_run_options(args: argparse.Namespace) -> None:
-    """Refuse a bad ``--cache``, ``--workers``, ``--scheduler`` with ``--workers``, and ``--samples``."""
+    """Refuse a bad ``--cache``, ``--workers``, ``--scheduler`` with ``--workers``, a ``--scheduler``
+    where no Dask scheduler answers (:func:`check_scheduler`), and a bad ``--samples``."""
     checks.output_folder("--cache", args.cache)
     if args.scheduler is not None and args.workers is not None:
         raise SpecError(f"--scheduler {args.scheduler} and --workers {args.workers} are alternatives: the "
                         "workers of an existing cluster are its own")
+    if args.scheduler is not None:
+        check_scheduler(args.scheduler)
     if args.workers is not None and args.workers < 1:
         raise SpecError(f"--workers {args.workers}: must be at least 1")
     if args.samples is not None and args.samples < 4:
@@ -168,17 +177,29 @@ def check_run_options(args: argparse.Namespace) -> None:
 CONNECT_SECONDS = 5
 """How long to wait for a Dask scheduler to answer, and then for its first worker."""
 
+HANDSHAKE_SECONDS = 3
+"""How long :func:`check_scheduler` waits for a connection and Dask's handshake (a scheduler sends
+its handshake as it accepts a connection, in milliseconds)."""
+
 
 def connect(address: str):
     """A ``distributed.Client`` of the Dask cluster at ``address`` that has at least one worker.
+
+    Dask's log lines are silenced in this process from here on: the command reports a lost
+    scheduler once (:func:`scheduler_lost`), not with Dask's log lines and tracebacks.
 
     Raises
     ------
     SpecError
         no scheduler answers within CONNECT_SECONDS, or it has no worker (with how to start them).
     """
+    import logging
+
     from distributed import Client
-    how = f"start one with `dask scheduler` and workers with `dask worker {address} --nthreads 1`"
+    for name in [n for n in logging.root.manager.loggerDict if n.split(".")[0] == "distributed"]:
+        logging.getLogger(name).setLevel(logging.CRITICAL + 1)  # those Dask's config gives a level of their own
+    logging.getLogger("distributed").setLevel(logging.CRITICAL + 1)  # and the rest, which inherit it
+    how = _how_to_start(address)
     try:
         client = Client(address, timeout=CONNECT_SECONDS)
     except (OSError, TimeoutError, ValueError, TypeError) as error:
@@ -190,6 +211,55 @@ def connect(address: str):
         client.close()
         raise SpecError(f"--scheduler {address}: the scheduler has no workers; {how}") from None
     return client
+
+
+def _how_to_start(address: str) -> str:
+    return f"start one with `dask scheduler` and workers with `dask worker {address} --nthreads 1`"
+
+
+def check_scheduler(address: str) -> None:
+    """Refuse ``address`` unless a Dask scheduler there completes Dask's handshake within
+    HANDSHAKE_SECONDS.  Dask's own connection waits for the handshake without a limit, so a port that
+    answers another protocol (an HTTP server, a dashboard) would hang the client, or make it
+    allocate whatever size the first bytes of a reply spell.
+
+    Raises
+    ------
+    SpecError
+        nothing listens there, what answers is not a Dask scheduler, or the address is malformed.
+    """
+    import asyncio
+
+    from distributed.comm import connect as dask_connect
+    how = _how_to_start(address)
+
+    async def shake() -> None:
+        comm = await dask_connect(address, timeout=HANDSHAKE_SECONDS)  # the connection, retried until then
+        await comm.close()
+
+    where = f"--scheduler {address}"
+    try:
+        asyncio.run(asyncio.wait_for(shake(), HANDSHAKE_SECONDS + 0.5))  # and the handshake, never limited
+    except (asyncio.TimeoutError, TimeoutError):
+        raise SpecError(f"{where}: something answers there but not as a Dask scheduler (no Dask handshake "
+                        f"within {HANDSHAKE_SECONDS} s; a scheduler's dashboard is HTTP, its address is "
+                        f"tcp://HOST:8786 by default); {how}") from None
+    except OSError as error:
+        raise SpecError(f"{where}: no Dask scheduler answers there within {HANDSHAKE_SECONDS} s "
+                        f"({type(error).__name__}); {how}") from None
+    except (ValueError, TypeError) as error:
+        raise SpecError(f"{where}: not a scheduler address ({error}); give tcp://HOST:PORT") from None
+    except Exception as error:  # a reply Dask cannot read: a length of exabytes (MemoryError), bad frames
+        raise SpecError(f"{where}: something answers there but not as a Dask scheduler (its reply is not "
+                        f"a Dask message: {type(error).__name__}); {how}") from None
+
+
+def scheduler_lost(address: str, cache: str | None) -> str:
+    """The failure line of a run whose Dask scheduler stopped answering (Dask cancels the run's
+    futures once its client fails to reconnect, within CONNECT_SECONDS)."""
+    kept = (f"the finished solves are kept in {cache}: run again to resume" if cache
+            else "give --cache DIR to keep finished solves across such a failure")
+    return f"the Dask scheduler at {address} stopped answering and the work it held is lost; {kept}"
 
 
 def swim_spec(args: argparse.Namespace) -> SwimSpec:

@@ -160,3 +160,58 @@ def test_stroke_that_brings_bodies_together_is_refused() -> None:
              RigidPart(sphere, lambda t: (np.eye(3), np.array([0.0, 0.0, -1.5 - 1.0 * np.cos(t)]))))
     with pytest.raises(MeshError, match=r"the swimmer at t = 2\.35619 \(sample 3\): bodies 0 and 1 intersect"):
         sample_period(Swimmer(parts, 2 * np.pi, 1.0), 8, workers=1)
+
+
+class _NotDask:
+    """A TCP server on 127.0.0.1 that is not a Dask scheduler: an HTTP server (it waits for a request
+    line: Dask's client, waiting for a handshake, hung) or a service that greets first (Dask read its
+    first 8 bytes as a length and tried to allocate 3 EiB)."""
+
+    def __init__(self, kind: str) -> None:
+        import socketserver
+        import threading
+        from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
+
+        class Greeter(socketserver.BaseRequestHandler):
+            def handle(self) -> None:
+                self.request.sendall(b"HTTP/1.1 400 Bad Request\r\nContent-Length: 0\r\n\r\n")
+                self.request.recv(1024)
+
+        class Quiet(BaseHTTPRequestHandler):
+            def log_message(self, *args) -> None:
+                pass
+
+        self.server = (ThreadingHTTPServer(("127.0.0.1", 0), Quiet) if kind == "http"
+                       else socketserver.ThreadingTCPServer(("127.0.0.1", 0), Greeter))
+        self.server.daemon_threads = True
+        self.address = f"tcp://127.0.0.1:{self.server.server_address[1]}"
+        threading.Thread(target=self.server.serve_forever, daemon=True).start()
+
+    def close(self) -> None:
+        self.server.shutdown()
+        self.server.server_close()
+
+
+@pytest.mark.parametrize("command", ["swim", "sweep"])
+@pytest.mark.parametrize("kind", ["http", "greeting"])
+def test_a_port_that_is_not_a_dask_scheduler_is_refused_in_seconds(capsys, tmp_path, kind, command) -> None:
+    """Refused before any work, within cli.swim.HANDSHAKE_SECONDS (+ 1 s for a loaded machine)."""
+    import time
+
+    import bem.sweeps  # noqa: F401  (the commands' imports before the clock starts)
+    import bem.swimming  # noqa: F401
+    import distributed.comm  # noqa: F401
+
+    from cli.swim import HANDSHAKE_SECONDS
+    server = _NotDask(kind)
+    argv = [*SWIM[:-3], "--scheduler", server.address] if command == "swim" else \
+        ["sweep", "--subdivisions", "1", "--samples", "8", "--vary", "beta=2,3", "--scheduler", server.address]
+    try:
+        start = time.monotonic()
+        line = refused(capsys, tmp_path, argv, f"--scheduler {server.address}: something answers there but not "
+                       "as a Dask scheduler")
+        seconds = time.monotonic() - start
+    finally:
+        server.close()
+    assert seconds < HANDSHAKE_SECONDS + 1.5, seconds
+    assert ("no Dask handshake" if kind == "http" else "its reply is not a Dask message") in line

@@ -1,4 +1,5 @@
-"""Ctrl-C and SIGTERM stop every phase of every long command (cli/interrupts.py).
+"""Ctrl-C and SIGTERM stop every phase of every long command (cli/interrupts.py); a Dask scheduler
+that dies under a run ends it with one line.
 
 Each test starts a real ``bem`` command in a session of its own (a terminal's Ctrl-C reaches the
 whole process group: ``os.killpg``), waits for the line that marks the phase, sends the signal and
@@ -16,11 +17,14 @@ import subprocess
 import sys
 import threading
 import time
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
 
 import psutil
 import pytest
+
+from cli import interrupts
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -49,6 +53,16 @@ def interrupt(argv: list[str], marker: str, signum: int, group: bool = True, ign
 
     ignored : start it with SIGINT ignored, as a non-interactive shell starts a background job.
     """
+    def send(process: subprocess.Popen) -> None:
+        os.killpg(process.pid, signum) if group else process.send_signal(signum)
+
+    return run_until(argv, marker, send, ignored, children)
+
+
+def run_until(argv: list[str], marker: str, act: Callable[[subprocess.Popen], None], ignored: bool = False,
+              children: int = 0) -> Stopped:
+    """Run ``bem argv``; when stderr matches ``marker`` (and at least ``children`` processes of it
+    run) call ``act(process)``; how it ended, ``seconds`` counted from ``act``."""
     disposition = signal.SIG_IGN if ignored else signal.SIG_DFL
 
     def start() -> None:  # in the child: the SIGINT disposition a shell would give it
@@ -75,7 +89,7 @@ def interrupt(argv: list[str], marker: str, signum: int, group: bool = True, ign
                 break
             time.sleep(0.02)
         sent = time.monotonic()
-        os.killpg(process.pid, signum) if group else process.send_signal(signum)
+        act(process)
         process.wait(timeout=60)
         seconds = time.monotonic() - sent
     finally:
@@ -166,8 +180,6 @@ def test_local_sweep_stops_with_its_cluster(signum, group) -> None:
 def test_a_caller_in_the_same_process_gets_130_and_keeps_its_handlers(capfd) -> None:
     """``cli.main.main(argv)`` called in a program (the tests): an interrupted command returns 130 and
     the caller's own handlers and process outlive it (the watch thread does not end it later)."""
-    from cli import interrupts
-
     def command() -> int:
         threading.Timer(0.2, os.kill, (os.getpid(), signal.SIGINT)).start()
         time.sleep(30)
@@ -178,3 +190,97 @@ def test_a_caller_in_the_same_process_gets_130_and_keeps_its_handlers(capfd) -> 
     time.sleep(interrupts.GRACE_SECONDS + 0.3)  # still here after the grace
     assert (signal.getsignal(signal.SIGINT), signal.getsignal(signal.SIGTERM)) == before
     assert capfd.readouterr().err == "\nbem x: interrupted\n"
+
+
+STUCK = """
+import subprocess, sys
+import numba
+from cli import interrupts
+
+@numba.njit(nogil=True)
+def spin(n):  # a call that does not come back to Python, as a large LU or a numba loop over elements
+    s = 0.0
+    for i in range(n):
+        s += (i % 7) * 1e-9
+    return s
+
+def command():
+    spin(10)
+    subprocess.Popen(["sleep", "300"])  # a process this one started, as a worker
+    print("spinning", file=sys.stderr, flush=True)
+    spin(10**13)
+    return 0
+
+sys.exit(interrupts.run(command, "bem x: interrupted", exit_process=True))
+"""
+
+
+def test_a_call_that_does_not_return_is_cut_short_with_its_children() -> None:
+    """The main thread in a compiled loop for minutes: 1 s after SIGTERM the watch thread kills the
+    process it started, prints the line and ends the process with 130."""
+    process = subprocess.Popen([sys.executable, "-c", STUCK], cwd=REPO, stderr=subprocess.PIPE, text=True,
+                               start_new_session=True)
+    try:
+        assert process.stderr.readline() == "spinning\n"
+        children = psutil.Process(process.pid).children()
+        sent = time.monotonic()
+        process.send_signal(signal.SIGTERM)
+        process.wait(timeout=60)
+        seconds = time.monotonic() - sent
+    finally:
+        if process.poll() is None:
+            os.killpg(process.pid, signal.SIGKILL)
+    err = process.stderr.read()
+    assert process.returncode == 130 and seconds < STOP_SECONDS, (process.returncode, seconds, err)
+    assert seconds >= interrupts.GRACE_SECONDS  # the grace was given
+    assert err == "\nbem x: interrupted\n"
+    assert len(children) == 1 and not _alive(children[0])
+
+
+# --------------------------------------------------------------------------- a Dask scheduler that dies
+
+LOST_SECONDS = 10.0
+"""Promised: one line and exit 1 within 10 s of the scheduler's death (the client gives up
+reconnecting within cli.swim.CONNECT_SECONDS = 5 s; measured 1.4 to 1.7 s)."""
+
+
+@pytest.fixture
+def doomed_scheduler() -> Iterator[tuple[str, subprocess.Popen]]:
+    """A ``dask scheduler`` and one single-threaded ``dask worker`` on 127.0.0.1, for one test."""
+    import socket
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    address = f"tcp://127.0.0.1:{port}"
+    env = {**os.environ, "OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "NUMBA_NUM_THREADS": "1"}
+    dask = [sys.executable, "-m", "dask"]
+    quiet = {"env": env, "stdout": subprocess.DEVNULL, "stderr": subprocess.DEVNULL, "start_new_session": True}
+    scheduler = subprocess.Popen([*dask, "scheduler", "--host", "127.0.0.1", "--port", str(port),
+                                  "--no-dashboard"], **quiet)
+    worker = subprocess.Popen([*dask, "worker", address, "--nthreads", "1", "--no-nanny", "--no-dashboard",
+                               "--host", "127.0.0.1"], **quiet)
+    try:
+        yield address, scheduler
+    finally:
+        for p in (worker, scheduler):
+            p.kill()
+            p.wait()
+
+
+@pytest.mark.parametrize("argv, marker", [
+    (["sweep", "--subdivisions", "2", "--samples", "8", "--vary", "beta=2,3,4"], r"sweep: +\d+%"),
+    (["swim", "--subdivisions", "2", "--samples", "8"], r"towed solves: +\d+%")], ids=["sweep", "swim"])
+def test_a_scheduler_that_dies_under_a_run_ends_it_with_one_line(doomed_scheduler, argv, marker) -> None:
+    address, scheduler = doomed_scheduler
+
+    def kill(process: subprocess.Popen) -> None:
+        time.sleep(0.5)  # the work is on the worker
+        scheduler.kill()
+
+    run = run_until([*argv, "--scheduler", address], marker, kill)
+    assert run.status == 1, run.stderr
+    assert run.seconds < LOST_SECONDS + 0.5, run.seconds
+    assert "Traceback" not in run.stderr and "ERROR" not in run.stderr, run.stderr
+    assert run.stderr.replace("\r", "\n").strip().splitlines()[-1] == (
+        f"bem {argv[0]}: failed: the Dask scheduler at {address} stopped answering and the work it held is "
+        "lost; give --cache DIR to keep finished solves across such a failure")
