@@ -13,11 +13,10 @@ from __future__ import annotations
 import argparse
 import contextlib
 import os
-import signal
 import sys
 
 from bem.failures import ProblemTooLarge
-from cli import flow, frames, mesh, resistance, sweep, swim, validate
+from cli import flow, frames, interrupts, mesh, resistance, sweep, swim, validate
 
 
 def _version() -> str:
@@ -39,8 +38,18 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-def _interrupt(signum: int, frame: object) -> None:
-    raise KeyboardInterrupt
+def _interrupted_line(args: argparse.Namespace) -> str:
+    """The line an interrupted command prints: where its finished solves are kept, or the option of
+    this command that would keep them (none for a command that has no cache)."""
+    if args.command == "validate":
+        cache, option = (f"{args.out}/cache" if args.out else None), "--out DIR"
+    elif hasattr(args, "cache"):
+        cache, option = args.cache, "--cache DIR"
+    else:
+        return f"bem {args.command}: interrupted"
+    resume = (f"finished solves are kept in {cache}: run the same command again to resume" if cache
+              else f"give {option} to keep finished solves across an interruption")
+    return f"bem {args.command}: interrupted; {resume}"
 
 
 class _NamedStdout:
@@ -74,9 +83,16 @@ class _NamedStdout:
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Run one subcommand; Ctrl-C and SIGTERM stop it with exit code 130 and a line on how to resume."""
+    """Run one subcommand; Ctrl-C and SIGTERM stop it within about a second with exit code 130 and a
+    line on how to resume (:mod:`cli.interrupts`)."""
     args = build_parser().parse_args(argv)
-    previous = signal.signal(signal.SIGTERM, _interrupt)
+    # as the program (no argv), an interrupted run ends the process itself; a caller gets 130
+    return interrupts.run(lambda: _run(args), _interrupted_line(args), exit_process=argv is None)
+
+
+def _run(args: argparse.Namespace) -> int:
+    """``args.handler(args)`` with the standard output named in its write errors: an output that
+    cannot be written is one line and exit 1, a job too large for the machine one line and exit 2."""
     stdout, sys.stdout = sys.stdout, _NamedStdout(sys.stdout)
     try:
         code = args.handler(args)
@@ -94,18 +110,8 @@ def main(argv: list[str] | None = None) -> int:
         print(f"bem {args.command}: failed: out of memory ({error or 'MemoryError'}): use a smaller problem",
               file=sys.stderr)
         return 1
-    except KeyboardInterrupt:
-        if args.command == "validate":
-            cache, option = (f"{args.out}/cache" if args.out else None), "--out DIR"
-        else:
-            cache, option = getattr(args, "cache", None), "--cache DIR"
-        resume = (f"finished solves are kept in {cache}: run the same command again to resume" if cache
-                  else f"give {option} to keep finished solves across an interruption")
-        print(f"bem {args.command}: interrupted; {resume}", file=sys.stderr)
-        return 130
     finally:
         sys.stdout = stdout
-        signal.signal(signal.SIGTERM, previous)
 
 
 if __name__ == "__main__":
