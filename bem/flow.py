@@ -261,9 +261,9 @@ def check_velocity(velocity: Sequence[float], center: np.ndarray, points: np.nda
     reach = float(np.abs(np.asarray(points, dtype=float) - center).max(initial=0.0))
     speed = np.linalg.norm(v[:3] / LARGEST_SPEED) + np.linalg.norm(v[3:] / LARGEST_SPEED) * reach
     if not speed <= 1.0:  # scaled first: the products themselves may overflow
-        raise ValueError(f"{name} = {v.tolist()}: gives rigid speeds of about {speed * LARGEST_SPEED:.3g} at points "
-                         f"up to {reach:.3g} from the centre, beyond {LARGEST_SPEED:g}, where the flow's norms overflow: "
-                         "scale the velocity down (the flow is linear in it)")
+        raise ValueError(f"{name} = {v.tolist()}: gives rigid speeds of about {speed * LARGEST_SPEED:.3g} at "
+                         f"points up to {reach:.3g} from the centre, beyond {LARGEST_SPEED:g}, where the flow's norms "
+                         "overflow: scale the velocity down (the flow is linear in it)")
     return v
 
 

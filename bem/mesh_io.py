@@ -247,6 +247,16 @@ def write(surface: Surface, path: str | os.PathLike) -> None:
         meshio.write(temporary, mesh, file_format=fmt)
 
 
+def check_vtu_fits(surface: Surface, path: str | os.PathLike, values_per_element: int) -> None:
+    """Refuse (:class:`bem.failures.ProblemTooLarge`) a :func:`write_vtu` file of ``surface`` with
+    ``values_per_element`` field values an element (8 bytes each beyond :func:`file_size`) that
+    would not fit on the disk of ``path``'s folder (:func:`bem.linalg.check_fits`)."""
+    check_fits(f"{surface.n_elements} elements with {values_per_element} values each for '{os.fspath(path)}'", 0.0,
+               lambda fraction: "use a coarser mesh",
+               disk=file_size(surface, path) + 8 * values_per_element * surface.n_elements,
+               folder=Path(path).parent)
+
+
 def write_vtu(path: str | os.PathLike, surface: Surface, cell_data: dict[str, np.ndarray]) -> None:
     """Write ``surface`` with per-element fields as a ``.vtu`` (``triangle6`` cells).
 
@@ -259,6 +269,9 @@ def write_vtu(path: str | os.PathLike, surface: Surface, cell_data: dict[str, np
     cell_data : dict of str to array
         Per-element fields, shape ``(m,)`` or ``(m, 3)``, e.g. the traction
         per unit generalised velocity.  The body index is added as ``"body"``.
+
+    Raises ProblemTooLarge if the file would not fit on its disk (:func:`check_vtu_fits`), before
+    anything is written.
     """
     if not os.fspath(path).endswith(".vtu"):
         raise ValueError(f"write_vtu writes VTK XML unstructured grids: {os.fspath(path)!r} must end in .vtu")
@@ -271,5 +284,6 @@ def write_vtu(path: str | os.PathLike, surface: Surface, cell_data: dict[str, np
         if value.shape not in ((m,), (m, 3)):
             raise ValueError(f"cell_data[{key!r}] must have shape ({m},) or ({m}, 3), got {value.shape}")
         mesh.cell_data[key] = [value]
+    check_vtu_fits(surface, path, sum(np.asarray(value).size for value in cell_data.values()) // max(m, 1))
     with atomic_path(path) as temporary:
         meshio.write(temporary, mesh, file_format="vtu")

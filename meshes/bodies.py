@@ -14,7 +14,6 @@ import numpy as np
 
 from bem.arguments import point3, positive
 from bem.geometry import Surface
-from bem.linalg import check_fits
 from bem.rotations import rotation_from_z
 from meshes.elements import orient_outward, rigidly_moved, six_node_surface
 from meshes.relax import relax
@@ -40,6 +39,8 @@ def even_element_count(elements: int, minimum: int) -> int:
     """
     if int(elements) != elements or elements < minimum:
         raise ValueError(f"elements must be an integer >= {minimum}, got {elements}")
+    from bem.linalg import check_fits  # heavy (scipy): imported on first use, not with the package (bem --help)
+
     check_fits(f"elements = {elements}: {elements} elements", GENERATED_BYTES_PER_ELEMENT * elements,
                lambda fraction: f"use at most about {int(fraction * elements)} elements")
     return int(elements) + int(elements) % 2
@@ -56,10 +57,14 @@ def icosphere(subdivisions: int) -> tuple[np.ndarray, np.ndarray]:
     """
     if int(subdivisions) != subdivisions or subdivisions < 0:
         raise ValueError(f"subdivisions must be an integer >= 0, got {subdivisions}")
+    from bem.linalg import check_fits  # heavy (scipy): imported on first use, not with the package (bem --help)
+
+    def fix(fraction: float) -> str:
+        levels = int(subdivisions) + int(np.floor(np.log(fraction) / np.log(4)))  # each level: 4 x the elements
+        return f"use at most subdivisions = {levels}"
+
     n = 20 * 4 ** int(subdivisions)
-    check_fits(f"subdivisions = {subdivisions}: {n} elements", ICOSPHERE_BYTES_PER_ELEMENT * n,
-               lambda fraction: f"use at most subdivisions = {int(subdivisions) + int(np.floor(np.log(fraction) / np.log(4)))} "
-                                "(each level is 4 times the elements)")
+    check_fits(f"subdivisions = {subdivisions}: {n} elements", ICOSPHERE_BYTES_PER_ELEMENT * n, fix)
     import trimesh  # heavy: imported on first use, not with the package (bem --help)
 
     mesh = trimesh.creation.icosphere(subdivisions=int(subdivisions), radius=1.0)

@@ -228,6 +228,14 @@ def test_sweep_csv_too_large_for_the_disk(capsys, tmp_path, eight_gib) -> None:
                                "eps=0.1:0.2:1000", "--out", "s.csv"], "1000 points of 160 elements would write about")
 
 
+def test_resistance_tractions_too_large_for_the_disk_refused_before_the_solve(capsys, tmp_path, eight_gib) -> None:
+    from bem import linalg
+    eight_gib.setattr(linalg, "available_disk", lambda folder: 100_000)  # 1280 x (120 + 18 x 8) B = 338 kB
+    eight_gib.setattr("bem.towed.solve_towed", lambda *a, **k: pytest.fail("solved despite a full disk"))
+    refused(capsys, tmp_path, ["resistance", "--out", "t.vtu"],
+            "1280 elements with 18 values each for 't.vtu' would write about 0.000315 GiB")
+
+
 def test_flow_grid_too_large_for_the_disk(capsys, tmp_path, eight_gib) -> None:
     from bem import linalg
     eight_gib.setattr(linalg, "available_disk", lambda folder: 1_000_000)  # 100^3 points x 160 B = 160 MB

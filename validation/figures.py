@@ -14,6 +14,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402  (the backend must be chosen first)
 import numpy as np  # noqa: E402
 
+from bem.atomic import atomic_path  # noqa: E402
 from validation import scallop as ref_scallop  # noqa: E402
 from validation.report import FORM_LABELS, Table  # noqa: E402
 
@@ -25,8 +26,11 @@ def _save(fig, path: str | Path) -> Path:
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+    try:
+        with atomic_path(path) as temporary:  # whole or not at all; a full device's error names the figure
+            fig.savefig(temporary, dpi=120)
+    finally:
+        plt.close(fig)
     return path
 
 

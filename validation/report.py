@@ -23,6 +23,8 @@ import math
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from bem.atomic import atomic_path
+
 FORMS = ("printed", "corrected", "reduced")
 FORM_LABELS = {"printed": "printed", "corrected": "corrected", "reduced": "reduced model"}
 
@@ -193,5 +195,6 @@ def write_report(out_dir: str | Path, tables: list[Table], figures: list[Path],
         parts += ["## Figures", ""]
         parts += [f"![{p.stem}]({Path(p).resolve().relative_to(out.resolve())})\n" for p in figures]
     path = out / "report.md"
-    path.write_text("\n".join(parts))
+    with atomic_path(path) as temporary:  # whole or not at all; a full device's error names the report
+        temporary.write_text("\n".join(parts))
     return path
