@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import errno
 import os
 import signal
 import sys
@@ -73,6 +74,19 @@ class _NamedStdout:
             raise
 
 
+_WRITE_ERRORS = (errno.ENOSPC, errno.EDQUOT, errno.EFBIG, errno.EROFS, errno.EPIPE)
+"""The errors of a write that the device, not the input, refuses: full, over quota, too large, read-only, closed."""
+
+
+def _system_failure(error: OSError) -> str:
+    """One line on an OSError: what could not be written (a file, the standard output) and why."""
+    what = ("the standard output" if error.filename == _NamedStdout.NAME
+            else None if error.filename is None else f"'{os.fsdecode(error.filename)}'")
+    if what is None:
+        return str(error)
+    return f"{'could not write ' if error.errno in _WRITE_ERRORS else ''}{what}: {error.strerror or error}"
+
+
 def main(argv: list[str] | None = None) -> int:
     """Run one subcommand; Ctrl-C and SIGTERM stop it with exit code 130 and a line on how to resume."""
     args = build_parser().parse_args(argv)
@@ -82,17 +96,15 @@ def main(argv: list[str] | None = None) -> int:
         code = args.handler(args)
         sys.stdout.flush()  # a full device is found here, not by the interpreter's own flush at exit
         return code
-    except OSError as error:  # the commands refuse bad input with exit 2 before any work: this is the output
-        what = ("the standard output" if error.filename == _NamedStdout.NAME
-                else f"'{os.fsdecode(error.filename)}'" if error.filename is not None else "the output")
-        print(f"bem {args.command}: failed: could not write {what}: {error.strerror or error}", file=sys.stderr)
+    except ProblemTooLarge as error:  # estimated before any work: bad input
+        print(f"bem {args.command}: error: {error}", file=sys.stderr)
+        return 2
+    except MemoryError:
+        print(f"bem {args.command}: failed: ran out of memory: give a smaller problem (fewer elements, samples, "
+              "points or frames)", file=sys.stderr)
         return 1
-    except MemoryError as error:
-        if isinstance(error, ProblemTooLarge):
-            print(f"bem {args.command}: error: {error}", file=sys.stderr)
-            return 2
-        print(f"bem {args.command}: failed: out of memory ({error or 'MemoryError'}): use a smaller problem",
-              file=sys.stderr)
+    except OSError as error:  # the commands refuse bad input with exit 2 before any work: this is the system's
+        print(f"bem {args.command}: failed: {_system_failure(error)}", file=sys.stderr)
         return 1
     except KeyboardInterrupt:
         if args.command == "validate":

@@ -330,3 +330,22 @@ def test_every_command_writes_json_through_one_function() -> None:
     users = [path for path in glob.glob(os.path.join(root, "cli", "*.py"))
              if "json.dumps" in open(path).read() and not path.endswith("records.py")]
     assert users == []
+
+
+def test_system_failures_are_one_line_that_names_the_file(capsys, tmp_path, monkeypatch) -> None:
+    """An OSError or a MemoryError no estimate foresaw: one line, exit 1, no traceback; a read-only device names
+    the file it could not write, an error of another kind is named as it is."""
+    import errno
+    import meshes as generators
+    monkeypatch.chdir(tmp_path)
+    for failure, line in ((OSError(errno.EROFS, os.strerror(errno.EROFS), "s.vtu"),
+                           "bem mesh: failed: could not write 's.vtu': Read-only file system"),
+                          (OSError(errno.EIO, os.strerror(errno.EIO), "s.vtu"), "bem mesh: failed: 's.vtu': "),
+                          (TimeoutError("timed out"), "bem mesh: failed: timed out"),
+                          (MemoryError(), "bem mesh: failed: ran out of memory: give a smaller problem")):
+        def fails(*args, failure=failure, **kwargs):
+            raise failure
+        monkeypatch.setattr(generators, "sphere", fails)
+        assert cli_main.main(["mesh", "sphere", "-o", "s.vtu"]) == 1
+        out, err = capsys.readouterr()
+        assert out == "" and len(err.strip().splitlines()) == 1 and err.startswith(line), err
