@@ -209,11 +209,21 @@ def to_meshio(surface: Surface, flat: bool) -> meshio.Mesh:
     return meshio.Mesh(surface.nodes[used], [("triangle", cells)])
 
 
-def file_size(surface: Surface, path: str | os.PathLike) -> int:
-    """Bytes that :func:`write` would write for ``surface`` at ``path`` at most (by its extension,
-    :data:`bem.formats.BYTES_PER_ELEMENT`)."""
+def file_size(n_elements: int, path: str | os.PathLike) -> int:
+    """Bytes that :func:`write` would write for ``n_elements`` elements at ``path`` at most (by its
+    extension, :data:`bem.formats.BYTES_PER_ELEMENT`)."""
     format_for(path)
-    return BYTES_PER_ELEMENT[Path(path).suffix.lower()] * surface.n_elements
+    return BYTES_PER_ELEMENT[Path(path).suffix.lower()] * n_elements
+
+
+def check_file_fits(n_elements: int, path: str | os.PathLike, values_per_element: int = 0) -> None:
+    """Refuse (:class:`bem.failures.ProblemTooLarge`) a file of :func:`write`, or of :func:`write_vtu`
+    with ``values_per_element`` field values an element (8 bytes each), that would not fit on the
+    disk of ``path``'s folder (:func:`file_size`, :func:`bem.linalg.check_fits`)."""
+    values = f" with {values_per_element} values each" if values_per_element else ""
+    check_fits(f"{n_elements} elements{values} for '{os.fspath(path)}'", 0.0,
+               lambda fraction: f"use a coarser mesh (at most about {int(fraction * n_elements)} elements)",
+               disk=file_size(n_elements, path) + 8 * values_per_element * n_elements, folder=Path(path).parent)
 
 
 def write(surface: Surface, path: str | os.PathLike) -> None:
@@ -234,27 +244,15 @@ def write(surface: Surface, path: str | os.PathLike) -> None:
     ValueError
         For an extension not in :data:`bem.formats.SUPPORTED`.
     ProblemTooLarge
-        If the file would not fit on its disk (:func:`file_size`), before anything is written.
+        If the file would not fit on its disk (:func:`check_file_fits`), before anything is written.
     OSError
         If the folder does not exist or is not writable.
     """
     fmt = format_for(path)
-    check_fits(f"{surface.n_elements} elements for '{os.fspath(path)}'", 0.0,
-               lambda fraction: f"use a coarser mesh (at most about {int(fraction * surface.n_elements)} elements)",
-               disk=file_size(surface, path), folder=Path(path).parent)
+    check_file_fits(surface.n_elements, path)
     mesh = to_meshio(surface, flat=Path(path).suffix.lower() in FLAT_FORMATS)
     with atomic_path(path) as temporary:
         meshio.write(temporary, mesh, file_format=fmt)
-
-
-def check_vtu_fits(surface: Surface, path: str | os.PathLike, values_per_element: int) -> None:
-    """Refuse (:class:`bem.failures.ProblemTooLarge`) a :func:`write_vtu` file of ``surface`` with
-    ``values_per_element`` field values an element (8 bytes each beyond :func:`file_size`) that
-    would not fit on the disk of ``path``'s folder (:func:`bem.linalg.check_fits`)."""
-    check_fits(f"{surface.n_elements} elements with {values_per_element} values each for '{os.fspath(path)}'", 0.0,
-               lambda fraction: "use a coarser mesh",
-               disk=file_size(surface, path) + 8 * values_per_element * surface.n_elements,
-               folder=Path(path).parent)
 
 
 def write_vtu(path: str | os.PathLike, surface: Surface, cell_data: dict[str, np.ndarray]) -> None:
@@ -270,7 +268,7 @@ def write_vtu(path: str | os.PathLike, surface: Surface, cell_data: dict[str, np
         Per-element fields, shape ``(m,)`` or ``(m, 3)``, e.g. the traction
         per unit generalised velocity.  The body index is added as ``"body"``.
 
-    Raises ProblemTooLarge if the file would not fit on its disk (:func:`check_vtu_fits`), before
+    Raises ProblemTooLarge if the file would not fit on its disk (:func:`check_file_fits`), before
     anything is written.
     """
     if not os.fspath(path).endswith(".vtu"):
@@ -284,6 +282,6 @@ def write_vtu(path: str | os.PathLike, surface: Surface, cell_data: dict[str, np
         if value.shape not in ((m,), (m, 3)):
             raise ValueError(f"cell_data[{key!r}] must have shape ({m},) or ({m}, 3), got {value.shape}")
         mesh.cell_data[key] = [value]
-    check_vtu_fits(surface, path, sum(np.asarray(value).size for value in cell_data.values()) // max(m, 1))
+    check_file_fits(m, path, sum(np.asarray(value).size for value in cell_data.values()) // max(m, 1))
     with atomic_path(path) as temporary:
         meshio.write(temporary, mesh, file_format="vtu")

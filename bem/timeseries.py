@@ -362,7 +362,7 @@ def frame_paths(swimmer: Swimmer, samples: int, pattern: str) -> list[str]:
     surface = swimmer.configuration(0.0).surface
     check_fits(f"{samples} frames of {surface.n_elements} elements", 0.0,
                lambda fraction: f"write at most about {int(fraction * samples)} frames",
-               disk=samples * file_size(surface, name(0)), folder=Path(name(0)).parent)
+               disk=samples * file_size(surface.n_elements, name(0)), folder=Path(name(0)).parent)
     return [name(k) for k in range(samples)]
 
 

@@ -136,9 +136,24 @@ def _build(shape: str, o: dict) -> Surface:
     return meshes.two_spheres_circle(a, b, curved=curved, **kw)
 
 
+def _elements(shape: str, o: dict) -> int:
+    """The element count ``_build`` gives for ``shape`` with the set options ``o``, known before meshing
+    (the generators' defaults for the rest): ``20 * 4**subdivisions`` a sphere, ``elements`` a body
+    (per arm of the scallop's two)."""
+    parameters = inspect.signature(_GENERATORS[shape]).parameters
+
+    def value(option: str) -> int:
+        if o.get(option) is not None:
+            return int(o[option])
+        return int(parameters[next(k for k in _KEYWORDS[option] if k in parameters)].default)
+    if "subdivisions" in _OPTIONS[shape]:
+        return (2 if shape.startswith("two-spheres") else 1) * 20 * 4 ** value("subdivisions")
+    return (2 if shape == "scallop" else 1) * value("elements")
+
+
 def run(args: argparse.Namespace) -> int:
     """Generate ``args.shape`` and write it to ``args.output``; 0 on success, 2 on bad input."""
-    from bem.mesh_io import write  # meshio loads here, not with the options (`bem mesh --help`)
+    from bem.mesh_io import check_file_fits, write  # meshio loads here, not with the options (`bem mesh --help`)
 
     given = {k for k in ("radius", "subdivisions", "semi_axes", "elements", "length", "beta",
                          "distance", "orbit_radius", "theta", "gap", "coefficients")
@@ -155,6 +170,7 @@ def run(args: argparse.Namespace) -> int:
         checks.output_file("-o", args.output, SUPPORTED)
         format_for(args.output)
         options = {k: getattr(args, k) for k in allowed}
+        check_file_fits(_elements(args.shape, options), args.output)  # before meshing
         options["flat"] = args.flat
         surface = _build(args.shape, options)
         write(surface, args.output)

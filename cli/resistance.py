@@ -50,7 +50,7 @@ def run(args: argparse.Namespace) -> int:
     # the solver loads here, not with the options: `bem resistance --help` answers at once
     from bem.arguments import reference_point
     from bem.linalg import check_memory
-    from bem.mesh_io import check_vtu_fits, load_surface, write_vtu
+    from bem.mesh_io import check_file_fits, load_surface, write_vtu
     from bem.towed import solve_towed
 
     try:
@@ -66,7 +66,7 @@ def run(args: argparse.Namespace) -> int:
         if args.center is not None:
             reference_point("--center", args.center, surface.nodes)
         if args.out is not None:
-            check_vtu_fits(surface, args.out, 3 * len(_LABELS))
+            check_file_fits(surface.n_elements, args.out, 3 * len(_LABELS))
         method = check_memory(surface.n_elements, args.method)
         for note in notes:
             print(f"bem resistance: {name}: {note}", file=sys.stderr)

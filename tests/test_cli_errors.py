@@ -349,3 +349,14 @@ def test_system_failures_are_one_line_that_names_the_file(capsys, tmp_path, monk
         assert cli_main.main(["mesh", "sphere", "-o", "s.vtu"]) == 1
         out, err = capsys.readouterr()
         assert out == "" and len(err.strip().splitlines()) == 1 and err.startswith(line), err
+
+
+@pytest.mark.parametrize("shape, options", [
+    ("sphere", {"subdivisions": 1}), ("ellipsoid", {"elements": 100}), ("capsule", {"elements": 100}),
+    ("two-spheres", {"subdivisions": 1}), ("two-spheres-circle", {"subdivisions": 1}),
+    ("scallop", {"elements": 100}), ("legendre-sphere", {"subdivisions": 1}), ("sphere", {})])
+def test_mesh_size_known_before_meshing(shape, options) -> None:
+    """``bem mesh`` checks its file against the disk before it meshes, from the count the mesh will have."""
+    from cli.mesh import _OPTIONS, _build, _elements
+    given = {k: options.get(k) for k in _OPTIONS[shape]}
+    assert _elements(shape, given) == _build(shape, {**given, "flat": True}).n_elements
