@@ -342,7 +342,8 @@ def test_factors_are_cached_once_for_every_viscosity_and_opening_angle(tmp_path)
 
 
 def test_a_stroke_too_large_for_memory_is_refused_before_any_work(monkeypatch) -> None:
-    from bem import failures, linalg
+    from bem import failures, linalg, sampling
+    monkeypatch.setattr(sampling, "check_memory", lambda *a: None)  # the samples' own limit: test_cli_errors.py
     swimmer = paper_swimmers.scallop(**COARSE["scallop"]).swimmer
     stroke = RigidStroke.of(swimmer.parts)
     # one 450-unknown float64 factor and two 450 x 450 float64 cross blocks
@@ -355,7 +356,8 @@ def test_a_stroke_too_large_for_memory_is_refused_before_any_work(monkeypatch) -
 
 
 def test_a_deforming_stroke_too_large_for_memory_is_refused_before_any_work(monkeypatch, tmp_path) -> None:
-    from bem import failures, linalg
+    from bem import failures, linalg, sampling
+    monkeypatch.setattr(sampling, "check_memory", lambda *a: None)  # the samples' own limit: test_cli_errors.py
     swimmer = _turned_deforming_sphere()
     n = 3 * swimmer.configuration(0.0).surface.n_elements
     need = 8 * n * n + 2 * 12 * n * n  # the shared float64 factor; two processes' matrix and float32 copy
