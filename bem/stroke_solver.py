@@ -97,7 +97,7 @@ import numpy as np
 
 from bem import linalg
 from bem.batch import ShapeSolution, shape_key, shape_solution
-from bem.failures import NotConvergedWarning, ProblemTooLarge
+from bem.failures import NotConvergedWarning
 from bem.geometry import Surface
 from bem.low_rank import LowRankBlock, cross_block
 from bem.operator import Discretisation, QuadratureOptions, assemble, assemble_block, discretise, placed
@@ -531,11 +531,8 @@ class RigidStroke:
         sizes = [3 * len(p.elements) for p in parts]
         need = (8 * sum((3 * r.n_elements) ** 2 for r in self.references)
                 + 8 * (sum(sizes) ** 2 - sum(m * m for m in sizes)))
-        have = linalg.available_memory()
-        if need > 0.9 * have:
-            raise ProblemTooLarge(
-                f"{sum(sizes) // 3} elements in {len(parts)} rigid parts need {need / 2**30:.1f} GiB for the "
-                f"recycled solve but {have / 2**30:.1f} GiB are available: use coarser part meshes")
+        linalg.check_fits(f"{sum(sizes) // 3} elements in {len(parts)} rigid parts", need,
+                          lambda fraction: "use coarser part meshes (for the recycled solve)", memory_share=0.9)
 
     def blocks(self, parts: Sequence[RigidPart], t: float) -> tuple[RigidBlock, ...]:
         """The parts' blocks at time t: the pose rotation after the map onto the reference."""
@@ -606,12 +603,9 @@ def check_deforming_memory(n_elements: int, processes: int, preconditioner: bool
     :class:`bem.failures.ProblemTooLarge` with a one-line reason and the fix."""
     n = 3 * n_elements
     need = (np.dtype(DEFORMING_PRECISION).itemsize * n * n if preconditioner else 0) + processes * 12 * n * n
-    have = linalg.available_memory()
-    if need > 0.9 * have:
-        raise ProblemTooLarge(
-            f"{n_elements} elements of a deforming swimmer need {need / 2**30:.1f} GiB for the recycled solve "
-            f"on {processes} process(es) side by side but {have / 2**30:.1f} GiB are available: use a coarser "
-            "mesh or fewer workers")
+    linalg.check_fits(f"{n_elements} elements of a deforming swimmer", need,
+                      lambda fraction: f"use a coarser mesh or fewer workers (the recycled solve on {processes} "
+                                       "process(es) side by side)", memory_share=0.9)
 
 
 DEFORMING_ITERATIONS = 40
