@@ -62,7 +62,7 @@ def run(args: argparse.Namespace) -> int:
     from bem.arguments import reference_point
     from bem.linalg import check_memory
     from bem.geometry import curved_fit
-    from bem.mesh_io import load_surface, write_vtu
+    from bem.mesh_io import check_file_fits, load_surface, write_vtu
     from bem.towed import solve_towed
 
     try:
@@ -83,6 +83,8 @@ def run(args: argparse.Namespace) -> int:
                                  "elements (edge nodes on the PN triangles of the vertex normals)")
         if args.center is not None:
             reference_point("--center", args.center, surface.nodes)
+        if args.out is not None:
+            check_file_fits(surface.n_elements, args.out, 3 * len(_LABELS))
         method = check_memory(surface.n_elements, args.method)
         for note in notes:
             print(f"bem resistance: {name}: {note}", file=sys.stderr)

@@ -228,6 +228,14 @@ def test_sweep_csv_too_large_for_the_disk(capsys, tmp_path, eight_gib) -> None:
                                "eps=0.1:0.2:1000", "--out", "s.csv"], "1000 points of 160 elements would write about")
 
 
+def test_resistance_tractions_too_large_for_the_disk_refused_before_the_solve(capsys, tmp_path, eight_gib) -> None:
+    from bem import linalg
+    eight_gib.setattr(linalg, "available_disk", lambda folder: 100_000)  # 1280 x (120 + 18 x 8) B = 338 kB
+    eight_gib.setattr("bem.towed.solve_towed", lambda *a, **k: pytest.fail("solved despite a full disk"))
+    refused(capsys, tmp_path, ["resistance", "--out", "t.vtu"],
+            "1280 elements with 18 values each for 't.vtu' would write about 0.000315 GiB")
+
+
 def test_flow_grid_too_large_for_the_disk(capsys, tmp_path, eight_gib) -> None:
     from bem import linalg
     eight_gib.setattr(linalg, "available_disk", lambda folder: 1_000_000)  # 100^3 points x 160 B = 160 MB
@@ -375,3 +383,33 @@ def test_a_port_that_is_not_a_dask_scheduler_is_refused_in_seconds(capsys, tmp_p
         server.close()
     assert seconds < HANDSHAKE_SECONDS + 1.5, seconds
     assert ("no Dask handshake" if kind == "http" else "its reply is not a Dask message") in line
+
+
+def test_system_failures_are_one_line_that_names_the_file(capsys, tmp_path, monkeypatch) -> None:
+    """An OSError or a MemoryError no estimate foresaw: one line, exit 1, no traceback; a read-only device names
+    the file it could not write, an error of another kind is named as it is."""
+    import errno
+    import meshes as generators
+    monkeypatch.chdir(tmp_path)
+    for failure, line in ((OSError(errno.EROFS, os.strerror(errno.EROFS), "s.vtu"),
+                           "bem mesh: failed: could not write 's.vtu': Read-only file system"),
+                          (OSError(errno.EIO, os.strerror(errno.EIO), "s.vtu"), "bem mesh: failed: 's.vtu': "),
+                          (TimeoutError("timed out"), "bem mesh: failed: timed out"),
+                          (MemoryError(), "bem mesh: failed: ran out of memory: give a smaller problem")):
+        def fails(*args, failure=failure, **kwargs):
+            raise failure
+        monkeypatch.setattr(generators, "sphere", fails)
+        assert cli_main.main(["mesh", "sphere", "-o", "s.vtu"]) == 1
+        out, err = capsys.readouterr()
+        assert out == "" and len(err.strip().splitlines()) == 1 and err.startswith(line), err
+
+
+@pytest.mark.parametrize("shape, options", [
+    ("sphere", {"subdivisions": 1}), ("ellipsoid", {"elements": 100}), ("capsule", {"elements": 100}),
+    ("two-spheres", {"subdivisions": 1}), ("two-spheres-circle", {"subdivisions": 1}),
+    ("scallop", {"elements": 100}), ("legendre-sphere", {"subdivisions": 1}), ("sphere", {})])
+def test_mesh_size_known_before_meshing(shape, options) -> None:
+    """``bem mesh`` checks its file against the disk before it meshes, from the count the mesh will have."""
+    from cli.mesh import _OPTIONS, _build, _elements
+    given = {k: options.get(k) for k in _OPTIONS[shape]}
+    assert _elements(shape, given) == _build(shape, {**given, "flat": True}).n_elements
