@@ -167,6 +167,11 @@ def sample_period(swimmer: Swimmer, samples: int = 32, workers: int | None = Non
     with one_blas_thread():  # small products in loops: a threaded BLAS would stall them on a busy machine
         configurations = [swimmer.configuration(float(t)) for t in times]
         resolution = stroke_interpolation_error(swimmer, configurations)
+        closing = stroke_closing_error(swimmer, configurations)
+    if not closing <= STROKE_CLOSING:
+        raise ValueError(f"the stroke does not close over the period T = {swimmer.period:.10g}: from t = 0 to "
+                         f"t = T the shape or its velocity changes by {closing:.2g} of its largest change over the "
+                         "period (a periodic stroke closes to round-off): give the stroke's own period")
     if resolution > STROKE_ALIASING:
         raise ValueError(f"{samples} samples do not resolve the stroke: between them the shape velocity "
                          f"differs from its interpolant by {resolution:.0%} of its largest value; use more "
@@ -281,6 +286,38 @@ def stroke_interpolation_error(swimmer: Swimmer, configurations: list[Configurat
     if scale == 0:
         return 0.0
     return float(np.abs(between - TrigSeries.from_samples(sampled, swimmer.period)(midpoints)).max() / scale)
+
+
+STROKE_CLOSING = 1e-8
+"""Largest :func:`stroke_closing_error` of a stroke that is solved.  A periodic stroke closes to
+round-off: measured 0 to 1e-12 on the built-ins (the fourth-order differences of the poses) and
+5e-16 to 5e-13 on time series of them (their interpolant is periodic).  A period 5e-4 short of the
+stroke's (6.28 for 2 pi) reads 3e-3 to 6e-3 (it turned the two-sphere slope's sign), 1e-7 short
+(2 pi to seven digits) 6e-7 to 1.2e-6: a reciprocal stroke that misses closing by that much of its
+range drifts by it every period, as much as the slope moves it at Re_p = 0.01."""
+
+
+def stroke_closing_error(swimmer: Swimmer, configurations: list[Configuration]) -> float:
+    """How far the stroke is from closing over ``swimmer.period``: the largest node displacement
+    from t = 0 to t = T over the largest one from t = 0 to a sample, and the largest change of the
+    deformational velocity (shape velocity plus slip, at the thrust's quadrature points) from t = 0
+    to t = T over its largest value at the samples, whichever is larger (0 when nothing moves).
+    ``configurations`` are those of :func:`sample_times` (the first at t = 0)."""
+    first, last = configurations[0], swimmer.configuration(swimmer.period)
+    if last.surface.nodes.shape != first.surface.nodes.shape:
+        return float("inf")
+    reach = max(np.abs(c.surface.nodes - first.surface.nodes).max() for c in configurations)
+    error = np.abs(last.surface.nodes - first.surface.nodes).max() / reach if reach > 0 else 0.0
+    if any(part.slip is not None for part in swimmer.parts):
+        velocities = [deformation_velocity(swimmer, c, float(t)) for c, t in
+                      zip(configurations, sample_times(swimmer.period, len(configurations)))]
+        end = deformation_velocity(swimmer, last, swimmer.period)
+    else:
+        velocities, end = [c.node_velocity for c in configurations], last.node_velocity
+    scale = max(np.abs(v).max() for v in velocities)
+    if scale > 0:
+        error = max(error, np.abs(end - velocities[0]).max() / scale)
+    return float(error)
 
 
 SAME_SHAPE = 1e-10

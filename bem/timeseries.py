@@ -262,13 +262,28 @@ step of a periodic series: a smooth stroke sampled at K >= 4 equispaced times ha
 like any other (ratio <= 1 for a sinusoid); frames that drift have one about K - 1 times larger."""
 
 
+DRIFT_RATIO = 3.0
+"""Largest ratio of the closing step's kink to the largest kink of the steps away from it (a step's
+kink: its difference from the mean of its two neighbours, the largest over the nodes; the steps
+next to the closing one are left out, as they share its kink).  A smooth periodic stroke has no
+preferred step: measured at most 1.61 on the built-ins' frames (two spheres, rotator, scallop,
+deforming sphere at K = 4, 5, 6, 8, 16, 32; 1.0 for most).  A drift of d per frame (d in body
+sizes, added to every node) makes the closing step ``(K - 1) d`` shorter and its kink ``K d``:
+measured 1.2 to 1.7 at d = 1e-3 and 5.8 to 11 at d = 1e-2 for K = 8, 5.2 to 16 at d = 1e-3 for
+K = 16, 72 to 242 at K = 32 (below about K = 6 a drift of 1e-2 hides in the stroke's own steps:
+1.3 to 4)."""
+
+
 def _check_closes_the_period(frames: Frames, positions: np.ndarray) -> None:
     """The frames are one period: the last frame leads back to the first as the others lead on.
 
     Refuses a series whose closing step (largest node displacement from the
     last frame to the first) exceeds :data:`CLOSING_STEP_RATIO` times its
     largest frame-to-frame step (the stroke drifts, or the frames span more
-    or less than one period), and one whose last frame repeats the first.
+    or less than one period), one whose closing step breaks the smoothness
+    of the steps (:data:`DRIFT_RATIO`: a drift smaller than the stroke's
+    steps, which the periodic interpolant would fold into a sawtooth), and
+    one whose last frame repeats the first.
     """
     steps = np.linalg.norm(np.diff(positions, axis=0), axis=2).max(axis=1)  # (K - 1,)
     closing = float(np.linalg.norm(positions[0] - positions[-1], axis=1).max())
@@ -282,6 +297,15 @@ def _check_closes_the_period(frames: Frames, positions: np.ndarray) -> None:
         raise MeshError(f"{frames[-1][0]}: does not lead back to the first frame {frames[0][0]} (step "
                         f"{closing:.3g} against at most {steps.max():.3g} between the other frames): the frames "
                         "must cover exactly one period of a periodic stroke; remove any drift of the whole body")
+    cyclic = np.roll(positions, -1, axis=0) - positions  # step k: frame k to k + 1; the last one closes
+    kink = np.linalg.norm(cyclic - 0.5 * (np.roll(cyclic, 1, axis=0) + np.roll(cyclic, -1, axis=0)), axis=2).max(axis=1)
+    k = len(frames)
+    away = kink[1:k - 2].max()  # not the closing step's neighbours, which share its kink
+    if kink[-1] > DRIFT_RATIO * away and kink[-1] > 1e-9 * size:
+        raise MeshError(f"{frames[-1][0]}: the step back to the first frame {frames[0][0]} bends the stroke "
+                        f"{kink[-1] / away:.3g} times more than any step away from it (a drift of about "
+                        f"{kink[-1] / k:.2g} per frame): the frames must cover exactly one period of a periodic "
+                        "stroke; remove any drift of the whole body")
 
 
 def swimmer_from_frames(frames: Sequence[tuple[str, Surface]], period: float, density: float,

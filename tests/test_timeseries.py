@@ -257,3 +257,36 @@ def test_bad_xdmf_series_name_the_file(pair, tmp_path, monkeypatch) -> None:
         read_frames("uneven.xdmf")
     with pytest.raises(MeshError, match=r"^nofield\.xdmf \(step 0, t = 0\): no point data 'displacement'"):
         read_frames("nofield.xdmf")
+
+
+@pytest.mark.parametrize("frames, drift", [(8, 1e-2), (16, 1e-3)])
+def test_frames_that_drift_are_refused(pair, frames: int, drift: float) -> None:
+    """Issue 23 point 3: a stroke drifting by ``drift`` body sizes a frame, less than the closing-step
+    rule sees, was solved (the interpolant folds the drift into a sawtooth: Stokes-limit velocity
+    -5.4e-8 where the clean stroke gives 1e-18, no warning); its kink at the closing step is refused
+    (measured 5.8 to 11 x the others' at K = 8, d = 1e-2; 5.2 to 16 x at K = 16, d = 1e-3)."""
+    from bem import timeseries
+    builtin, _ = pair
+    clean = [(f"frame {k}", builtin.configuration(builtin.period * k / frames).surface) for k in range(frames)]
+    size = np.linalg.norm(np.ptp(clean[0][1].nodes, axis=0))
+    swimmer_from_frames(clean, builtin.period, builtin.density)  # the clean stroke passes
+    drifting = [(name, s.translated(np.array([drift * size * k, 0.0, 0.0]))) for k, (name, s) in enumerate(clean)]
+    steps = [np.abs(b[1].nodes - a[1].nodes).max() for a, b in zip(drifting, drifting[1:])]
+    closing = np.abs(drifting[0][1].nodes - drifting[-1][1].nodes).max()
+    assert closing < timeseries.CLOSING_STEP_RATIO * max(steps)  # below the closing-step rule
+    with pytest.raises(MeshError, match=f"frame {frames - 1}: the step back to the first frame frame 0 bends"):
+        swimmer_from_frames(drifting, builtin.period, builtin.density)
+
+
+def test_a_swimmer_whose_stroke_does_not_close_over_its_period_is_refused(pair) -> None:
+    """Issue 23 point 3: the two-sphere stroke (period 2 pi) given the period 6.28 gave the net
+    velocity -9.4e-5 instead of +1.05e-5, reported as success; refused before any solve."""
+    from dataclasses import replace
+    from bem import sampling
+    builtin, _ = pair
+    with pytest.raises(ValueError, match="does not close over the period T = 6.28: .* 0.003"):
+        sample_period(replace(builtin, period=6.28), K, workers=1)
+    with pytest.raises(ValueError, match="does not close"):  # 2 pi to seven digits: 6e-7 of the stroke
+        sample_period(replace(builtin, period=6.283185), K, workers=1)
+    configurations = [builtin.configuration(float(t)) for t in sampling.sample_times(builtin.period, K)]
+    assert sampling.stroke_closing_error(builtin, configurations) < 1e-12
