@@ -208,15 +208,15 @@ def to_meshio(surface: Surface, flat: bool) -> meshio.Mesh:
     return meshio.Mesh(surface.nodes[used], [("triangle", cells)])
 
 
-def write(surface: Surface, path: str | os.PathLike) -> None:
+def write(surface: Surface, path: str | os.PathLike, point_data: dict[str, np.ndarray] | None = None) -> None:
     """Write ``surface`` to ``path``, the format chosen by the extension.
 
     * ``.msh`` (Gmsh 4.1, meshio's default), ``.vtu``, ``.vtk``: the 6-node
-      ``triangle6`` elements with every node, and the body index as the cell
-      data array ``"body"``.
+      ``triangle6`` elements with every node, the body index as the cell
+      data array ``"body"``, and ``point_data`` (name -> (n_nodes, ...) per node).
     * ``.stl``, ``.obj``, ``.ply``, ``.off``: these hold flat triangles
       only, so each element is written as its three corners: the curvature
-      (edge nodes) and the body index are lost.
+      (edge nodes), the body index and ``point_data`` are lost.
 
     Atomic (:func:`bem.atomic.atomic_path`): a failed write leaves no
     partial file and an existing file is either kept or replaced whole.
@@ -229,7 +229,10 @@ def write(surface: Surface, path: str | os.PathLike) -> None:
         If the folder does not exist or is not writable.
     """
     fmt = format_for(path)
-    mesh = to_meshio(surface, flat=Path(path).suffix.lower() in FLAT_FORMATS)
+    flat = Path(path).suffix.lower() in FLAT_FORMATS
+    mesh = to_meshio(surface, flat=flat)
+    if point_data and not flat:
+        mesh.point_data = {name: np.asarray(value, float) for name, value in point_data.items()}
     with atomic_path(path) as temporary:
         meshio.write(temporary, mesh, file_format=fmt)
 

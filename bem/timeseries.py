@@ -19,6 +19,7 @@ from __future__ import annotations
 import glob
 import os
 import re
+import warnings
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -30,7 +31,7 @@ from bem.dynamics import TrigSeries
 from bem.geometry import Surface
 from bem.formats import SUPPORTED
 from bem.mesh_io import MeshError, load_surface, write
-from bem.rotations import nearest_rotation
+from bem.rotations import nearest_rotation, skew
 from bem.swimmer import DeformingPart, RigidPart, Swimmer, pose_rates
 
 MIN_FRAMES = 4
@@ -38,6 +39,11 @@ MIN_FRAMES = 4
 
 XDMF_DISPLACEMENT = "displacement"
 """Point-data name of an XDMF time series' node displacement: frame positions are ``points + displacement``."""
+
+FRAME_VELOCITY = "velocity"
+"""Point-data name of a frame's node velocities (body frame, length/time), written by
+:func:`write_frames` and read by :func:`read_velocities`: with them a time series of K frames gives
+what its swimmer gives at K samples, however much of the stroke lies above K/2 harmonics."""
 
 Frames = list[tuple[str, Surface]]
 
@@ -191,6 +197,44 @@ def read_frames(source: str | os.PathLike | Sequence[str | os.PathLike]) -> Fram
     return _check_frames(frames, name)
 
 
+def read_velocities(frames: Sequence[tuple[str, Surface]]) -> np.ndarray | None:
+    """(K, n, 3) the node velocities stored with the frames of :func:`read_frames` (point data
+    :data:`FRAME_VELOCITY`, matched to each frame's nodes by their coordinates), or None when no
+    frame file holds them (or the frames are an XDMF series).
+
+    Raises
+    ------
+    MeshError
+        One line naming the frame: some frames hold velocities and this one does not, or they are
+        not finite three-vectors on its nodes.
+    """
+    found = []
+    for name, surface in frames:
+        if not os.path.isfile(name):
+            return None
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            mesh = meshio.read(name)
+        velocity = mesh.point_data.get(FRAME_VELOCITY)
+        if velocity is not None:
+            velocity = np.asarray(velocity, float)
+            row = {p.tobytes(): i for i, p in enumerate(np.asarray(mesh.points, float))}
+            index = [row.get(x.tobytes()) for x in surface.nodes]
+            if (velocity.shape != (len(mesh.points), 3) or None in index
+                    or not np.isfinite(velocity[[i for i in index if i is not None]]).all()):
+                raise MeshError(f"{name}: point data '{FRAME_VELOCITY}' is not a finite (nodes, 3) array on the "
+                                f"frame's nodes: write each node's velocity, or leave '{FRAME_VELOCITY}' out")
+            velocity = velocity[index]
+        found.append(velocity)
+    missing = [name for (name, _), v in zip(frames, found) if v is None]
+    if len(missing) == len(frames):
+        return None
+    if missing:
+        raise MeshError(f"{missing[0]}: no point data '{FRAME_VELOCITY}' while other frames have it: give every "
+                        "frame its node velocities, or none")
+    return np.array(found)
+
+
 # ---------------------------------------------------------------------------
 # Rigid-motion detection and interpolation
 
@@ -223,13 +267,19 @@ class _InterpolatedMotion:
     derivative is exact however far the body is from P (:meth:`rates`).
     """
 
-    def __init__(self, rotations: np.ndarray, offsets: np.ndarray, centroid: np.ndarray, period: float) -> None:
+    def __init__(self, rotations: np.ndarray, offsets: np.ndarray, centroid: np.ndarray, period: float,
+                 rates: np.ndarray | None = None) -> None:
         self.centroid = centroid
         self.period = period
         paths = np.einsum("kij,j->ki", rotations, centroid) + offsets
         self.start = paths[0]
         self.series = TrigSeries.from_samples(np.concatenate([rotations.reshape(-1, 9), paths - paths[0]], axis=1),
                                               period)
+        self.correction = None
+        if rates is not None:  # (K, 6): omega and the path's velocity at the samples, from the frames
+            times = period * np.arange(len(rates)) / len(rates)
+            derived = np.array([self._interpolated_rates(t) for t in times])
+            self.correction = TrigSeries.from_samples(rates - derived, period)
 
     def _rotation(self, t: float) -> np.ndarray:
         return nearest_rotation(self.series(float(t))[:9].reshape(3, 3))
@@ -239,11 +289,20 @@ class _InterpolatedMotion:
         rot = nearest_rotation(values[:9].reshape(3, 3))
         return rot, (self.start + values[9:]) - rot @ self.centroid
 
-    def rates(self, t: float) -> tuple[np.ndarray, np.ndarray]:
-        """``(omega, d_dot)``: ``omega`` from the differences of the rotation (entries of order 1),
-        ``d_dot = c_dot - omega x Rot c_0`` with ``c_dot`` the path's spectral derivative."""
+    def _interpolated_rates(self, t: float) -> np.ndarray:
+        """(6,) ``omega`` (differences of the rotation, entries of order 1) and ``c_dot`` (the path's
+        spectral derivative) of the interpolated pose."""
         omega, _ = pose_rates(lambda s: (self._rotation(s), np.zeros(3)), float(t), self.period)
-        path_rate = self.series(float(t), derivative=1)[9:]
+        return np.concatenate([omega, self.series(float(t), derivative=1)[9:]])
+
+    def rates(self, t: float) -> tuple[np.ndarray, np.ndarray]:
+        """``(omega, d_dot)`` with ``d_dot = c_dot - omega x Rot c_0``: those of the interpolated pose,
+        or, with the frames' velocities, those plus the interpolant of the difference at the samples
+        (so at the samples they are the frames')."""
+        rates = self._interpolated_rates(t)
+        if self.correction is not None:
+            rates = rates + self.correction(float(t))
+        omega, path_rate = rates[:3], rates[3:]
         return omega, path_rate - np.cross(omega, self._rotation(t) @ self.centroid)
 
 
@@ -308,11 +367,22 @@ def _check_closes_the_period(frames: Frames, positions: np.ndarray) -> None:
                         "stroke; remove any drift of the whole body")
 
 
+def _rigid_rates(nodes: np.ndarray, velocity: np.ndarray) -> np.ndarray:
+    """(6,) ``omega`` and the node centroid's velocity of the rigid motion closest (least squares)
+    to the node velocities ``velocity`` (n, 3) at ``nodes`` (n, 3): ``v_i ~ u + omega x (x_i - c)``."""
+    arm = nodes - nodes.mean(axis=0)
+    design = np.zeros((len(nodes), 3, 6))
+    design[:, :, :3] = np.eye(3)
+    design[:, :, 3:] = -skew(arm)  # omega x r = -[r]x omega
+    u_omega, *_ = np.linalg.lstsq(design.reshape(-1, 6), velocity.reshape(-1), rcond=None)
+    return np.concatenate([u_omega[3:], u_omega[:3]])
+
+
 def swimmer_from_frames(frames: Sequence[tuple[str, Surface]], period: float, density: float,
                         viscosity: float = 1.0, free: np.ndarray | None = None,
                         gravity: np.ndarray | None = None, length: float | None = None,
                         reference_point: Sequence[float] = (0.0, 0.0, 0.0),
-                        rigid_tolerance: float = 1e-9) -> Swimmer:
+                        rigid_tolerance: float = 1e-9, velocities: np.ndarray | None = None) -> Swimmer:
     """A swimmer whose stroke passes through the K given shapes.
 
     Parameters
@@ -336,6 +406,14 @@ def swimmer_from_frames(frames: Sequence[tuple[str, Surface]], period: float, de
         times its size (the diagonal of its bounding box at t = 0).  The
         default suits double-precision files; single-precision ones (STL)
         need about 1e-6.
+    velocities : (K, n, 3), optional
+        The node velocities at the frames (body frame; :func:`read_velocities`).  Given, the
+        swimmer's velocities at the frame times are these (a rigid part's the least-squares
+        rigid motion of its nodes'), and between them the interpolated motion's plus the
+        interpolant of the difference: K frames then give what the swimmer that wrote them gives
+        at K samples.  Without them the velocities are the interpolant's, whose K points alias
+        any stroke content above K/2 harmonics (the deforming sphere's slope 3.4e-4 off at K = 5,
+        1.8e-3 at K = 6, against 1e-12 with velocities).
 
     Returns
     -------
@@ -352,6 +430,12 @@ def swimmer_from_frames(frames: Sequence[tuple[str, Surface]], period: float, de
     first = frames[0][1]
     positions = np.array([surface.nodes for _, surface in frames]) - origin  # (K, n, 3)
     _check_closes_the_period(frames, positions)
+    if velocities is not None:
+        velocities = np.asarray(velocities, float)
+        if velocities.shape != positions.shape or not np.isfinite(velocities).all():
+            raise ValueError(f"velocities must be finite, {positions.shape} (frames, nodes, 3), got shape "
+                             f"{velocities.shape}")
+    times = period * np.arange(len(frames)) / len(frames)
     parts, deforming = [], []
     for b in range(first.n_bodies):
         reference, used = _body_surface(first, positions[0], np.array([b]))
@@ -362,15 +446,24 @@ def swimmer_from_frames(frames: Sequence[tuple[str, Surface]], period: float, de
             continue
         rotations = np.array([rot for rot, _, _ in poses])
         offsets = np.array([d for _, d, _ in poses])
-        motion = _InterpolatedMotion(rotations, offsets, reference.nodes.mean(axis=0), period)
+        rates = None if velocities is None else np.array([_rigid_rates(x[used], v[used])
+                                                          for x, v in zip(positions, velocities)])
+        motion = _InterpolatedMotion(rotations, offsets, reference.nodes.mean(axis=0), period, rates)
         parts.append(RigidPart(reference, motion, rates=motion.rates))
     if deforming:
         surface, used = _body_surface(first, positions[0], np.array(deforming))
         start = positions[0, used]
         # the displacement from frame 0, so that the velocities are exact however far the body is from P
         trajectory = TrigSeries.from_samples(positions[:, used] - start, period)
+        correction = None if velocities is None else \
+            TrigSeries.from_samples(velocities[:, used] - trajectory(times, derivative=1), period)
+
+        def velocity(t: float) -> np.ndarray:
+            rate = trajectory(float(t), derivative=1)
+            return rate if correction is None else rate + correction(float(t))
+
         parts.append(DeformingPart(surface.elements, lambda t: start + trajectory(float(t)), bodies=surface.body,
-                                   velocity=lambda t: trajectory(float(t), derivative=1)))
+                                   velocity=velocity))
     defaults_replaced = {}
     if free is not None:
         defaults_replaced["free"] = free
@@ -393,8 +486,8 @@ def write_frames(swimmer: Swimmer, samples: int, pattern: str) -> list[str]:
     pattern : str
         File name with a ``{k}`` field, e.g. ``"out/frame_{k:03d}.vtu"``; the
         extension picks the format (:func:`bem.mesh_io.write`, atomic; ``.vtu``,
-        ``.msh``, ``.vtk`` keep the curved elements).  Body-frame coordinates
-        (P at the origin).
+        ``.msh``, ``.vtk`` keep the curved elements and the node velocities, point data
+        :data:`FRAME_VELOCITY`).  Body-frame coordinates (P at the origin).
 
     Returns
     -------
@@ -412,5 +505,6 @@ def write_frames(swimmer: Swimmer, samples: int, pattern: str) -> list[str]:
         raise ValueError(f"pattern {pattern!r} gives the same name to different frames: put a {{k}} field in "
                          "it, e.g. 'out/frame_{k:03d}.vtu'")
     for k, path in enumerate(paths):
-        write(swimmer.configuration(swimmer.period * k / samples).surface, path)
+        configuration = swimmer.configuration(swimmer.period * k / samples)
+        write(configuration.surface, path, point_data={FRAME_VELOCITY: configuration.node_velocity})
     return paths

@@ -345,7 +345,8 @@ def build_swimmer(spec: SwimSpec) -> tuple[Swimmer, Builtin | None]:
         swimmer = timeseries.swimmer_from_frames(
             frames, 2.0 * math.pi / spec.frequency, 0.0 if spec.density is None else spec.density,
             viscosity=spec.viscosity, free=np.array(spec.free), gravity=np.array(spec.gravity),
-            length=spec.length, reference_point=spec.reference_point)
+            length=spec.length, reference_point=spec.reference_point,
+            velocities=timeseries.read_velocities(frames))
     except (ValueError, OSError) as error:
         raise SpecError(f"{spec.source}: time_series {spec.time_series}: {error}") from None
     if spec.re_p is not None:

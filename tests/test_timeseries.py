@@ -290,3 +290,38 @@ def test_a_swimmer_whose_stroke_does_not_close_over_its_period_is_refused(pair) 
         sample_period(replace(builtin, period=6.283185), K, workers=1)
     configurations = [builtin.configuration(float(t)) for t in sampling.sample_times(builtin.period, K)]
     assert sampling.stroke_closing_error(builtin, configurations) < 1e-12
+
+
+@pytest.mark.parametrize("name, samples", [("deforming-sphere", 5), ("deforming-sphere", 6), ("scallop", 5)])
+def test_k_frames_with_their_velocities_give_the_builtin_at_k_samples(tmp_path, name: str, samples: int) -> None:
+    """Issue 23 point 3: the deforming sphere as 5 frames was 3.4e-4 off the built-in at 5 samples
+    (1.8e-3 at 6; 1e-6 only from 9 on): the frames' velocities came from the K-point interpolant,
+    which aliases the stroke's content above K/2 harmonics (the volume-conserving radius's 4th
+    harmonic).  Written with the frames and read back, the node velocities make the swimmer's
+    configurations at the samples the built-in's: measured 0 to 4e-12 (deforming sphere), 1e-14
+    (scallop, rigid arms fitted by least squares)."""
+    from bem import timeseries
+    from validation import paper_swimmers
+    builtin = (deforming_sphere(subdivisions=1) if name == "deforming-sphere"
+               else paper_swimmers.scallop(lam=6.0, elements_per_arm=150)).swimmer
+    frames = read_frames(write_frames(builtin, samples, str(tmp_path / "frame_{k}.vtu")))
+    velocities = timeseries.read_velocities(frames)
+    assert velocities.shape == (samples, builtin.configuration(0.0).surface.nodes.shape[0], 3)
+    swimmer = swimmer_from_frames(frames, builtin.period, builtin.density, builtin.viscosity, free=builtin.free,
+                                  length=builtin.length, velocities=velocities)
+    expected, got = (sample_period(s, samples, workers=1).samples for s in (builtin, swimmer))
+    assert _relative(got.thrust, expected.thrust) < 1e-10
+    slope, slope0 = (dynamics.first_order(d, builtin.re_p).net_velocity_per_re_p for d in (got, expected))
+    assert _relative(slope, slope0) < 1e-10
+
+
+def test_velocities_in_some_frames_only_are_refused(pair, tmp_path) -> None:
+    from bem import timeseries
+    builtin, _ = pair
+    paths = write_frames(builtin, 4, str(tmp_path / "frame_{k}.vtu"))
+    write(builtin.configuration(builtin.period / 4).surface, paths[1])  # frame 1 without velocities
+    with pytest.raises(MeshError, match=r"frame_1.vtu: no point data 'velocity' while other frames have it"):
+        timeseries.read_velocities(read_frames(paths))
+    for k, path in enumerate(paths):  # none with velocities: the interpolant's
+        write(builtin.configuration(builtin.period * k / 4).surface, path)
+    assert timeseries.read_velocities(read_frames(paths)) is None
