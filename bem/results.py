@@ -213,7 +213,8 @@ def swim_dict(result: SwimResult) -> dict:
     net_angular_velocity, stokes_net_velocity, stokes_net_angular_velocity,
     first_order (None with gravity, else net_velocity_per_Re_p and
     net_angular_velocity_per_Re_p), samples, elements, distinct_shapes,
-    volume_change, centroid_rate_mismatch, stroke_interpolation_error, finite (None at Re_p = 0, else
+    volume_change, centroid_rate_mismatch, stroke_interpolation_error, slope_sampling_error (None
+    with gravity or below 6 samples), finite (None at Re_p = 0, else
     periods, success, change, relaxation_time), success, message, seconds,
     towed_seconds (wall time of the towed solves summed over processes).
     """
@@ -234,6 +235,7 @@ def swim_dict(result: SwimResult) -> dict:
         "volume_change": sampled.volume_change,
         "centroid_rate_mismatch": sampled.centroid_rate_mismatch,
         "stroke_interpolation_error": sampled.stroke_interpolation_error,
+        "slope_sampling_error": result.slope_sampling_error,
         "finite": None if result.finite is None else {
             "periods": result.finite.periods, "success": result.finite.success,
             "change": result.finite.change, "relaxation_time": result.finite.relaxation_time},

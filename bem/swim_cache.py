@@ -58,9 +58,9 @@ from bem.stroke_solver import DEFORMING_ITERATIONS
 from bem.swimming import PERIODS, SOLVER, SwimResult
 from bem.swimmer import RigidPart, Swimmer
 
-SWIM_FORMAT = 4
+SWIM_FORMAT = 5
 """Version of the swim entries' key, layout and numbers; entries of other versions are never read
-(4: the kernels' tie margin, :data:`bem.kernels.TIE`)."""
+(4: the kernels' tie margin, :data:`bem.kernels.TIE`; 5: the result's ``slope_sampling_error``)."""
 
 _TYPES = {cls.__name__: cls for cls in (SwimResult, SampledSwimmer, SampleRecord, PeriodSamples,
                                         MotionResult, FirstOrderResult)}

@@ -19,6 +19,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from bem import dynamics, results
+from bem.failures import NumericalFailure
 from bem.sampling import SampledSwimmer, sample_period
 from bem.swimmer import Swimmer
 
@@ -38,6 +39,9 @@ class SwimResult:
     net_velocity_per_re_p, net_angular_velocity_per_re_p : (3,) first-order slopes
         (None with gravity: the weight tilts the body at the same order).
     sampled : the sampled period; stokes, first_order, finite : the dynamics results.
+    slope_sampling_error : how far K samples leave the first-order slope from a converged K
+        (:func:`slope_sampling_error`); None with gravity (no slope) or below
+        :data:`SLOPE_CHECK_SAMPLES` samples.
     seconds : wall time.
     success : every towed solve reached its tolerance and the finite-Re_p run its periodic state.
     message : one sentence: what fell short, or that nothing did.
@@ -58,6 +62,7 @@ class SwimResult:
     seconds: float
     success: bool
     message: str
+    slope_sampling_error: float | None = None
 
     def __repr__(self) -> str:
         """A few lines: sampling, net motions with units, success, seconds (no arrays)."""
@@ -84,6 +89,58 @@ class SwimResult:
     def to_dataframe(self) -> pandas.DataFrame:
         """:meth:`time_series` as a pandas table (needs the extra ``dataframe``)."""
         return results.swim_frame(self)
+
+
+SLOPE_SAMPLING = 1e-2
+"""Largest :func:`slope_sampling_error` of a successful swim.  Passing it, every built-in's slope
+was within 5.4e-3 of the converged one (K = 48), a K it refuses up to 24 % off (see the function)."""
+
+SLOPE_CHECK_SAMPLES = 6
+"""Fewest samples :func:`slope_sampling_error` can judge: below, the two highest harmonics are the
+stroke itself."""
+
+
+def slope_sampling_error(samples: dynamics.PeriodSamples, first: dynamics.FirstOrderResult,
+                         length: float) -> float | None:
+    """How much the first-order slope depends on the highest harmonics K samples hold: the slope
+    again from the sampled data without their two highest harmonics (floor(K/2) and the next;
+    R and F_d about the mean of the samples' reference points, then every field low-passed),
+    and the largest change of ``(d<U>/dRe_p, a d<Omega>/dRe_p)`` over the largest of them.
+
+    A stroke whose data have content above K/2 harmonics is aliased onto the lower ones; the two
+    highest held show how much the slope rests on the edge of the spectrum (one is not enough: a
+    stroke of period T/2, as the deforming sphere's, has nothing at odd harmonics).  Measured
+    against K = 48 (errors beyond the solver's noise, 1e-10 of the stroke's speed over the slope):
+    deforming sphere 1.0 at K = 6 (the slope 24 % off), 4.7e-3 at 8 (5.4e-3 off), 1.5e-3 at 9
+    (3.8e-7), 9.1e-4 at 10 (7.4e-4); two spheres 2.2e-4 at 6 (1.6e-6), 2.1e-6 at 8 (2.7e-8);
+    scallop 9.5e-3 at 6 (2.7e-5), 2.7e-5 at 8 (1.1e-6).  A slope below 1e-6 of the Stokes-limit
+    speed counts as that (a reciprocal stroke's noise is not judged).  None below
+    :data:`SLOPE_CHECK_SAMPLES` samples, or if the low-passed data are not a valid period.
+    """
+    k = samples.n_samples
+    if k < SLOPE_CHECK_SAMPLES:
+        return None
+    centre = np.broadcast_to(samples.reference.mean(axis=0), samples.reference.shape)
+    data = samples.about(centre)
+    keep = k // 2 - 2
+    waves = np.abs(np.fft.fftfreq(k, 1.0 / k))
+
+    def low_passed(values: np.ndarray) -> np.ndarray:
+        c = np.fft.fft(values, axis=0)
+        c[waves > keep] = 0.0
+        return np.fft.ifft(c, axis=0).real
+
+    try:
+        data = replace(data, resistance=low_passed(data.resistance), thrust=low_passed(data.thrust),
+                       centroid=low_passed(data.centroid), inertia=low_passed(data.inertia),
+                       internal_momentum=low_passed(data.internal_momentum))
+        coarse = dynamics.first_order(data, first.re_p)
+    except (ValueError, NumericalFailure):
+        return None
+    slope = np.concatenate([first.net_velocity_per_re_p, length * first.net_angular_velocity_per_re_p])
+    other = np.concatenate([coarse.net_velocity_per_re_p, length * coarse.net_angular_velocity_per_re_p])
+    scale = max(np.abs(slope).max(), 1e-6 * np.abs(first.v0[:, :3]).max())
+    return float(np.abs(other - slope).max() / scale) if scale > 0 else 0.0
 
 
 PERIODS = 200
@@ -114,12 +171,18 @@ def swim(swimmer: Swimmer, samples: int = 32, workers: int | None = None,
         data = replace(data, mass=0.0, inertia=0 * data.inertia, internal_momentum=0 * data.internal_momentum)
     stokes = dynamics.stokes_limit(data)
     first = None if np.any(swimmer.gravity) else dynamics.first_order(sampled.samples, reference.re_p)
+    resolution = None if first is None else slope_sampling_error(sampled.samples, first,
+                                                                 reference.reference_length)
     finite = dynamics.finite_inertia(data, re_p, periods=periods) if re_p > 0 else None
     final = finite if finite is not None else stokes
     failed = [r for r in sampled.records if not r.success]
     problems = [f"{len(failed)} towed solve(s) failed their checks (first at t = {failed[0].time:.4g}: "
                 f"{failed[0].message})"] if failed else []
     problems += [m.message for m in (stokes, finite) if m is not None and not m.success]
+    if resolution is not None and not resolution <= SLOPE_SAMPLING:
+        problems.append(f"{samples} samples do not resolve the slope: without the sampled data's two highest "
+                        f"harmonics it moves by {resolution:.2g} of itself (more than {SLOPE_SAMPLING:g}); use "
+                        f"more samples (at least {2 * samples})")
     return SwimResult(
         re_p=re_p, period=swimmer.period,
         net_velocity=final.net_velocity, net_angular_velocity=final.net_angular_velocity,
@@ -128,4 +191,4 @@ def swim(swimmer: Swimmer, samples: int = 32, workers: int | None = None,
         net_angular_velocity_per_re_p=None if first is None else first.net_angular_velocity_per_re_p,
         sampled=sampled, stokes=stokes, first_order=first, finite=finite,
         seconds=time.perf_counter() - start, success=not problems,
-        message="; ".join(problems) if problems else "all solves converged")
+        message="; ".join(problems) if problems else "all solves converged", slope_sampling_error=resolution)

@@ -356,6 +356,10 @@ def _table(result: SwimResult, spec: SwimSpec, swimmer: Swimmer, builtin: Builti
     lines += ["", f"checks: volume change over the period {sampled.volume_change:.2e}; centroid rate "
                   f"(spectral vs Reynolds transport) mismatch {sampled.centroid_rate_mismatch:.2e}; shape "
                   f"velocity between samples vs interpolant {sampled.stroke_interpolation_error:.2e}"]
+    if result.slope_sampling_error is not None:
+        from bem.swimming import SLOPE_SAMPLING
+        lines.append(f"slope sampling: without the two highest harmonics of the {len(sampled.records)} samples "
+                     f"the slope moves by {result.slope_sampling_error:.2e} of itself (at most {SLOPE_SAMPLING:g} passes)")
     if result.finite is not None:
         f = result.finite
         state = "reached" if f.success else "NOT reached"

@@ -25,7 +25,7 @@ def swim_json(capsys, *argv: str, samples: int = 8) -> dict:
 
 
 @pytest.mark.parametrize("example, shape, frames", [("two-spheres", ("--subdivisions", "1"), 8),
-                                                    ("deforming-sphere", ("--subdivisions", "1", "--eps", "0.2"), 8),
+                                                    ("deforming-sphere", ("--subdivisions", "1", "--eps", "0.2"), 12),
                                                     ("deforming-sphere", ("--subdivisions", "1"), 5)])
 def test_frames_spec_gives_the_builtins_answer(capsys, tmp_path, example, shape, frames) -> None:
     folder = tmp_path / "stroke"

@@ -150,3 +150,18 @@ def test_centroid_rate_check_converges_when_the_volume_changes() -> None:
     mismatch = _centroid_rate_mismatch([_surface_motion(c) for c in configurations],
                                        [mass_properties(c.surface) for c in configurations], swimmer.period)
     assert mismatch < 1e-10
+
+
+def test_a_sample_count_that_does_not_resolve_the_slope_is_not_a_success() -> None:
+    """Issue 23 point 3: the deforming sphere at 6 samples gave a slope 24 % off the converged one
+    while the stroke's check read 3 % and passed it.  The slope check drops the sampled data's two
+    highest harmonics: 1.0 at K = 6 (the stroke's own harmonic 2 is one of them), a failure; at
+    K = 12 it passes, and the slope is within SLOPE_SAMPLING of K = 16's (measured 1.4e-5)."""
+    from bem.swimming import SLOPE_SAMPLING
+    sphere = paper_swimmers.deforming_sphere(subdivisions=1).swimmer
+    coarse, fine, finer = (swim(sphere, samples=k, workers=1) for k in (6, 12, 16))
+    assert not coarse.success and coarse.slope_sampling_error > SLOPE_SAMPLING
+    assert "6 samples do not resolve the slope" in coarse.message and "at least 12" in coarse.message
+    assert fine.success and finer.success and fine.slope_sampling_error < SLOPE_SAMPLING
+    assert abs(fine.net_velocity_per_re_p[2] / finer.net_velocity_per_re_p[2] - 1) < SLOPE_SAMPLING
+    assert abs(coarse.net_velocity_per_re_p[2] / finer.net_velocity_per_re_p[2] - 1) > 0.2  # what it caught
