@@ -257,3 +257,71 @@ def test_bad_xdmf_series_name_the_file(pair, tmp_path, monkeypatch) -> None:
         read_frames("uneven.xdmf")
     with pytest.raises(MeshError, match=r"^nofield\.xdmf \(step 0, t = 0\): no point data 'displacement'"):
         read_frames("nofield.xdmf")
+
+
+@pytest.mark.parametrize("frames, drift", [(8, 1e-2), (16, 1e-3)])
+def test_frames_that_drift_are_refused(pair, frames: int, drift: float) -> None:
+    """Issue 23 point 3: a stroke drifting by ``drift`` body sizes a frame, less than the closing-step
+    rule sees, was solved (the interpolant folds the drift into a sawtooth: Stokes-limit velocity
+    -5.4e-8 where the clean stroke gives 1e-18, no warning); its kink at the closing step is refused
+    (measured 5.8 to 11 x the others' at K = 8, d = 1e-2; 5.2 to 16 x at K = 16, d = 1e-3)."""
+    from bem import timeseries
+    builtin, _ = pair
+    clean = [(f"frame {k}", builtin.configuration(builtin.period * k / frames).surface) for k in range(frames)]
+    size = np.linalg.norm(np.ptp(clean[0][1].nodes, axis=0))
+    swimmer_from_frames(clean, builtin.period, builtin.density)  # the clean stroke passes
+    drifting = [(name, s.translated(np.array([drift * size * k, 0.0, 0.0]))) for k, (name, s) in enumerate(clean)]
+    steps = [np.abs(b[1].nodes - a[1].nodes).max() for a, b in zip(drifting, drifting[1:])]
+    closing = np.abs(drifting[0][1].nodes - drifting[-1][1].nodes).max()
+    assert closing < timeseries.CLOSING_STEP_RATIO * max(steps)  # below the closing-step rule
+    with pytest.raises(MeshError, match=f"frame {frames - 1}: the step back to the first frame frame 0 bends"):
+        swimmer_from_frames(drifting, builtin.period, builtin.density)
+
+
+def test_a_swimmer_whose_stroke_does_not_close_over_its_period_is_refused(pair) -> None:
+    """Issue 23 point 3: the two-sphere stroke (period 2 pi) given the period 6.28 gave the net
+    velocity -9.4e-5 instead of +1.05e-5, reported as success; refused before any solve."""
+    from dataclasses import replace
+    from bem import sampling
+    builtin, _ = pair
+    with pytest.raises(ValueError, match="does not close over the period T = 6.28: .* 0.003"):
+        sample_period(replace(builtin, period=6.28), K, workers=1)
+    with pytest.raises(ValueError, match="does not close"):  # 2 pi to seven digits: 6e-7 of the stroke
+        sample_period(replace(builtin, period=6.283185), K, workers=1)
+    configurations = [builtin.configuration(float(t)) for t in sampling.sample_times(builtin.period, K)]
+    assert sampling.stroke_closing_error(builtin, configurations) < 1e-12
+
+
+@pytest.mark.parametrize("name, samples", [("deforming-sphere", 5), ("deforming-sphere", 6), ("scallop", 5)])
+def test_k_frames_with_their_velocities_give_the_builtin_at_k_samples(tmp_path, name: str, samples: int) -> None:
+    """Issue 23 point 3: the deforming sphere as 5 frames was 3.4e-4 off the built-in at 5 samples
+    (1.8e-3 at 6; 1e-6 only from 9 on): the frames' velocities came from the K-point interpolant,
+    which aliases the stroke's content above K/2 harmonics (the volume-conserving radius's 4th
+    harmonic).  Written with the frames and read back, the node velocities make the swimmer's
+    configurations at the samples the built-in's: measured 0 to 4e-12 (deforming sphere), 1e-14
+    (scallop, rigid arms fitted by least squares)."""
+    from bem import timeseries
+    from validation import paper_swimmers
+    builtin = (deforming_sphere(subdivisions=1) if name == "deforming-sphere"
+               else paper_swimmers.scallop(lam=6.0, elements_per_arm=150)).swimmer
+    frames = read_frames(write_frames(builtin, samples, str(tmp_path / "frame_{k}.vtu")))
+    velocities = timeseries.read_velocities(frames)
+    assert velocities.shape == (samples, builtin.configuration(0.0).surface.nodes.shape[0], 3)
+    swimmer = swimmer_from_frames(frames, builtin.period, builtin.density, builtin.viscosity, free=builtin.free,
+                                  length=builtin.length, velocities=velocities)
+    expected, got = (sample_period(s, samples, workers=1).samples for s in (builtin, swimmer))
+    assert _relative(got.thrust, expected.thrust) < 1e-10
+    slope, slope0 = (dynamics.first_order(d, builtin.re_p).net_velocity_per_re_p for d in (got, expected))
+    assert _relative(slope, slope0) < 1e-10
+
+
+def test_velocities_in_some_frames_only_are_refused(pair, tmp_path) -> None:
+    from bem import timeseries
+    builtin, _ = pair
+    paths = write_frames(builtin, 4, str(tmp_path / "frame_{k}.vtu"))
+    write(builtin.configuration(builtin.period / 4).surface, paths[1])  # frame 1 without velocities
+    with pytest.raises(MeshError, match=r"frame_1.vtu: no point data 'velocity' while other frames have it"):
+        timeseries.read_velocities(read_frames(paths))
+    for k, path in enumerate(paths):  # none with velocities: the interpolant's
+        write(builtin.configuration(builtin.period * k / 4).surface, path)
+    assert timeseries.read_velocities(read_frames(paths)) is None
