@@ -108,6 +108,9 @@ def towed_summary(sol: TowedSolution) -> str:
         f"  hydrodynamic (F, L about center) = -R V; Stokes radius {sol.stokes_radius:.6g} (length)",
         f"  solver {d.method}: {d.iterations} iterations, residual {d.residual:.2e}, "
         f"asymmetry {d.asymmetry:.2e}, interior velocity error {d.interior_velocity_error:.2e}",
+        *([f"  flat facets: volume {d.facet_error:.2e} off a smooth fit through the vertices: the facets, not "
+           "the solver, bound the error (bem.resistance(..., curve=True) solves on the fit)"] if d.geometry_bound
+          else []),
         f"  success {d.success}: {d.message}",
         f"  seconds {sol.seconds:.3g} (assembly {d.assembly_seconds:.3g}, solve {d.solve_seconds:.3g})",
         f"  arrays: resistance {_shape(sol.resistance)}, grand_resistance {_shape(sol.grand_resistance)}, "
@@ -122,7 +125,7 @@ def towed_dict(sol: TowedSolution) -> dict:
     Keys as in ``bem resistance --json``: resistance, mobility, center,
     viscosity, elements, bodies, body_centers, stokes_radius,
     grand_resistance (here for one body too), diagnostics (the fields of
-    :class:`bem.towed.Diagnostics`), seconds.
+    :class:`bem.towed.Diagnostics` and its ``geometry_bound``), seconds.
     """
     return json_safe({
         "resistance": sol.resistance,
@@ -134,7 +137,7 @@ def towed_dict(sol: TowedSolution) -> dict:
         "body_centers": sol.body_centers,
         "stokes_radius": sol.stokes_radius,
         "grand_resistance": sol.grand_resistance,
-        "diagnostics": dataclasses.asdict(sol.diagnostics),
+        "diagnostics": {**dataclasses.asdict(sol.diagnostics), "geometry_bound": sol.diagnostics.geometry_bound},
         "seconds": sol.seconds,
     })
 

@@ -562,6 +562,8 @@ def test_facet_error_says_the_geometry_bounds_a_flat_mesh(tmp_path):
         assert 0.35 < abs(error[0]) / diagnostics.facet_error < 0.45
         assert 1.1 < abs(error[3]) / diagnostics.facet_error < 1.3
         assert diagnostics.facet_error > 5 * diagnostics.interior_velocity_error
+    import bem
+    assert "the facets, not the solver, bound the error" in repr(bem.resistance(str(path)))
 
 
 def test_curved_fit_refuses_curved_input_and_sharp_edges():
