@@ -47,3 +47,15 @@ def test_frames_refuses_a_folder_in_use_and_the_squirmer(capsys, tmp_path) -> No
     assert "the folder is not empty" in capsys.readouterr().err
     assert cli_main.main(["frames", "--example", "squirmer", "-o", str(tmp_path / "s")]) == 2
     assert "no frames" in capsys.readouterr().err and not (tmp_path / "s").exists()
+
+
+def test_frames_spec_keeps_gravity_and_fluid_density(capsys, tmp_path) -> None:
+    """The written swimmer.toml carries --gravity and --fluid-density: read back, the same weight
+    less buoyancy (no solve: the spec alone)."""
+    from cli.spec import load_spec
+    folder = tmp_path / "stroke"
+    code = cli_main.main(["frames", "--example", "two-spheres", "--subdivisions", "0", "--frames", "4", "-o",
+                          str(folder), "--quiet", "--gravity", "0", "0", "-9.81", "--fluid-density", "1.5"])
+    assert code == 0, capsys.readouterr().err
+    spec = load_spec(folder / "swimmer.toml")
+    assert spec.gravity == (0.0, 0.0, -9.81) and spec.fluid_density == 1.5
