@@ -53,9 +53,11 @@ def test_key_changes_with_every_input_and_not_on_rebuild() -> None:
     key = swim_key(base, SAMPLES)
     assert swim_key(build({}), SAMPLES) == key  # built again: new closures, same swimmer
     assert swim_key(replace(base), SAMPLES) == key
+    assert swim_key(replace(base, fluid_density=0.0), SAMPLES) == key  # the default leaves keys as they were
     changed = {
         "density": replace(base, density=base.density * (1 + 1e-12)),
         "gravity": replace(base, gravity=np.array([0.0, 0.0, -1e-3])),
+        "fluid density": replace(base, fluid_density=1e-12),
         "Re_p": base.with_re_p(0.02),
         "length": replace(base, length=1.1),
         "viscosity": replace(base, viscosity=1.1),
