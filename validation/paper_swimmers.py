@@ -140,9 +140,10 @@ def scallop(eps: float = 0.1, theta0: float = np.radians(28.52), lam: float = 10
     if not (np.isfinite(gap) and gap > 0):
         raise ValueError(f"scallop: gap must be a positive number (units of a), got {gap}")
     if meshes.scallop_clearance(1.0, smallest, gap) <= 0:
+        touching = 2 * (1 / np.sin(smallest) - 1)  # clearance 0 (meshes.scallop_clearance)
         raise ValueError(f"scallop: gap {gap:.4g} a lets the arms touch at theta0 - eps = "
-                         f"{np.degrees(smallest):.4g} deg: give a gap above {2 * (1 / np.sin(smallest) - 1):.4g} (a clearance of a/2 needs "
-                         f"{meshes.scallop_gap(smallest, clearance=0.5):.4g}, of one radius "
+                         f"{np.degrees(smallest):.4g} deg: give a gap above {touching:.4g} (a clearance of a/2 "
+                         f"needs {meshes.scallop_gap(smallest, clearance=0.5):.4g}, of one radius "
                          f"{meshes.scallop_gap(smallest):.4g})")
     arm = meshes.scallop_arm(a, length, gap * a, elements_per_arm)
     mirror = meshes.mirrored_x(arm)
