@@ -94,6 +94,7 @@ def run(args: argparse.Namespace) -> int:
         print(json.dumps({"level": level, "seconds": seconds, "disagreements": bad,
                           "report": None if path is None else str(path),
                           "cases": [{"name": t.name, "title": t.title, "quantity": t.quantity,
+                                     "truncation": t.truncation(),
                                      "verdicts": [{"agrees": ok, "verdict": text} for ok, text in verdicts(t)]}
                                     for t in tables]}))
     elif path is not None:

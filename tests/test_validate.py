@@ -54,6 +54,7 @@ def test_two_spheres_table_structure_and_convergence(two_spheres_table: Table) -
     assert 0 < t.tolerance < 0.05
     # the report says what the form's own truncation is at the sweep's ends
     assert "own relative error is O(eps^2) = 0.01 at eps = 0.1 to 0.0025 at eps = 0.05" in markdown(t)
+    assert t.truncation() in markdown(t)
 
 
 def test_verdict_flags_a_deliberately_wrong_formula(two_spheres_table: Table) -> None:

@@ -121,6 +121,13 @@ class Table:
         pairs = [(r.eps, self.difference(r, form)) for r in self.rows if r.value(form) is not None]
         return sorted(pairs, key=lambda p: -p[0])
 
+    def truncation(self) -> str | None:
+        """The corrected form's own truncation over the sweep (:func:`truncation_sentence`); None
+        without an eps sweep."""
+        if self.expected_order is None:
+            return None
+        return truncation_sentence(self.expected_order, [r.eps for r in self.rows])
+
     def rates(self, form: str) -> list[float]:
         """Observed rates of the difference between consecutive eps (decreasing eps)."""
         return observed_rates(self.sweep(form))
@@ -182,7 +189,7 @@ def markdown(table: Table) -> str:
         lines.append("| " + " | ".join(cells) + " |")
     lines.append("")
     if table.expected_order is not None:
-        lines.append(f"- {truncation_sentence(table.expected_order, [r.eps for r in table.rows])}")
+        lines.append(f"- {table.truncation()}")
         for f in forms:
             rates = ", ".join(f"{x:.2f}" for x in table.rates(f))
             lines.append(f"- observed rate of the {FORM_LABELS[f]} difference with eps: {rates or 'n/a'}")
