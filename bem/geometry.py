@@ -377,7 +377,8 @@ CREASE_ANGLE = 60.0
 """Largest angle (degrees) between the normals of two facets that share an edge for
 :func:`curved_fit` to take them as samples of one smooth surface.  An icosphere's facets meet at
 22 deg at 80 facets and 11 deg at 320; a cube's at 90 deg: its edges are the geometry, not a
-sampling artefact, and are not rounded off."""
+sampling artefact, and are not rounded off.  The tips of a 600-element 1:2:4 ellipsoid
+(meshes.ellipsoid) meet at 43 deg."""
 
 
 def flat_elements(surface: Surface) -> np.ndarray:
