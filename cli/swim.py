@@ -375,8 +375,7 @@ def _table(result: SwimResult, spec: SwimSpec, swimmer: Swimmer, builtin: Builti
             lines.append(f"  {builtin.asymptotic_name}: slope {builtin.asymptotic_slope:.6g}; "
                          f"BEM slope / asymptotic - 1 = {rel_text}")
             if builtin.asymptotic_slope != 0:
-                lines.append(f"    (the closed form's own error: {builtin.truncation()}; a difference of "
-                             "that order is the form's, not the BEM's)")
+                lines.append(f"    (the closed form's own error is {builtin.truncation()})")
     head = "                   " + "".join(f"{lab:>13s}" for lab in DOF_NAMES)
     lines += ["", "net motion vectors (lab frame; U in length/time, Omega in rad/time)", head,
               "  Stokes limit     " + "".join(_shown(v, n, 13, 4) for v, n in zip(stokes, noise))]

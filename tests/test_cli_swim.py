@@ -99,8 +99,8 @@ def test_default_example_table(capsys, cache) -> None:
     line = next(l for l in lines if "ERRATA" in l)
     assert float(line.split("slope ")[1].split(";")[0]) == pytest.approx(expected, rel=1e-5)
     # the comparison says the form's own truncation: relative O(eps^2) (ERRATA, two-term form) at eps 0.1
-    assert ("(the closed form's own error: relative O(eps^2) = 0.01 at eps = 0.1, times a coefficient the "
-            "form does not give; a difference of that order is the form's, not the BEM's)") in text
+    assert ("(the closed form's own error is relative O(eps^2): eps^2 = 0.01 at eps = 0.1, times a "
+            "coefficient the form does not give (a difference that shrinks so as eps -> 0))") in text
 
 
 def test_reciprocal_squirmer_does_not_move(capsys) -> None:

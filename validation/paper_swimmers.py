@@ -53,14 +53,15 @@ class Builtin:
     model_error: str = ""
 
     def truncation(self) -> str:
-        """The form's own error in words, e.g. ``relative O(eps^2) = 0.01 at eps = 0.1`` (the order from
-        validation/ERRATA.md; the coefficient is not known, so the size is eps^order, an order of
-        magnitude); ``exact`` when the form has no truncation."""
+        """The form's own error in words, e.g. ``relative O(eps^2): eps^2 = 0.01 at eps = 0.1, ...``
+        (the order from validation/ERRATA.md; its coefficient is not known, so eps^order gives the
+        trend, not the size); ``exact`` when the form has no truncation."""
         if self.truncation_order is None:
             return "exact" + (f" ({self.model_error})" if self.model_error else "")
         power = "" if self.truncation_order == 1 else f"^{self.truncation_order}"
-        text = (f"relative O(eps{power}) = {self.eps ** self.truncation_order:.2g} at eps = {self.eps:g}, "
-                "times a coefficient the form does not give")
+        text = (f"relative O(eps{power}): eps{power} = {self.eps ** self.truncation_order:.2g} at eps = "
+                f"{self.eps:g}, times a coefficient the form does not give (a difference that shrinks so as "
+                "eps -> 0)")
         return text + (f"; plus {self.model_error}" if self.model_error else "")
 
 
