@@ -53,14 +53,15 @@ class Builtin:
     model_error: str = ""
 
     def truncation(self) -> str:
-        """The form's own error in words, e.g. ``relative O(eps^2) = 0.01 at eps = 0.1`` (the order from
-        validation/ERRATA.md; the coefficient is not known, so the size is eps^order, an order of
-        magnitude); ``exact`` when the form has no truncation."""
+        """The form's own error in words, e.g. ``relative O(eps^2): eps^2 = 0.01 at eps = 0.1, ...``
+        (the order from validation/ERRATA.md; its coefficient is not known, so eps^order gives the
+        trend, not the size); ``exact`` when the form has no truncation."""
         if self.truncation_order is None:
             return "exact" + (f" ({self.model_error})" if self.model_error else "")
         power = "" if self.truncation_order == 1 else f"^{self.truncation_order}"
-        text = (f"relative O(eps{power}) = {self.eps ** self.truncation_order:.2g} at eps = {self.eps:g}, "
-                "times a coefficient the form does not give")
+        text = (f"relative O(eps{power}): eps{power} = {self.eps ** self.truncation_order:.2g} at eps = "
+                f"{self.eps:g}, times a coefficient the form does not give (a difference that shrinks so as "
+                "eps -> 0)")
         return text + (f"; plus {self.model_error}" if self.model_error else "")
 
 
@@ -140,9 +141,10 @@ def scallop(eps: float = 0.1, theta0: float = np.radians(28.52), lam: float = 10
     if not (np.isfinite(gap) and gap > 0):
         raise ValueError(f"scallop: gap must be a positive number (units of a), got {gap}")
     if meshes.scallop_clearance(1.0, smallest, gap) <= 0:
+        touching = 2 * (1 / np.sin(smallest) - 1)  # clearance 0 (meshes.scallop_clearance)
         raise ValueError(f"scallop: gap {gap:.4g} a lets the arms touch at theta0 - eps = "
-                         f"{np.degrees(smallest):.4g} deg: give a gap above {2 * (1 / np.sin(smallest) - 1):.4g} (a clearance of a/2 needs "
-                         f"{meshes.scallop_gap(smallest, clearance=0.5):.4g}, of one radius "
+                         f"{np.degrees(smallest):.4g} deg: give a gap above {touching:.4g} (a clearance of a/2 "
+                         f"needs {meshes.scallop_gap(smallest, clearance=0.5):.4g}, of one radius "
                          f"{meshes.scallop_gap(smallest):.4g})")
     arm = meshes.scallop_arm(a, length, gap * a, elements_per_arm)
     mirror = meshes.mirrored_x(arm)
