@@ -43,6 +43,7 @@ would take this project's quadrature as its entry oracle.
 from __future__ import annotations
 
 import time
+import warnings
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -51,7 +52,7 @@ import scipy.linalg as sla
 from numba import njit, prange
 
 from bem import kernels, linalg
-from bem.failures import ProblemTooLarge
+from bem.failures import NotConvergedWarning, ProblemTooLarge
 from bem.operator import Discretisation
 
 
@@ -68,7 +69,7 @@ class HMatrixOptions:
     max_rank : largest rank (columns of U) an ACA may reach before its block is stored dense.
     """
 
-    tolerance: float = 1e-8
+    tolerance: float = 1e-7
     leaf_size: int = 64
     admissibility: float = 1.0
     factor_dtype: str = "float64"
@@ -341,10 +342,7 @@ def assemble(disc: Discretisation, options: HMatrixOptions | None = None,
     _near_blocks(near, near_offset, coll, nodes, far_pts, far_w, perm(disc.singular.points),
                  perm(disc.singular.weights), centers, radii, *rule, near_data)
     far, rank = far[low], rank[low]
-    u_data = np.concatenate(us) if us else np.empty(0, dtype=factor)
-    del us
-    v_data = np.concatenate(vs) if vs else np.empty(0, dtype=factor)
-    del vs
+    u_data, v_data = _packed(us, factor), _packed(vs, factor)
     u_offset = np.concatenate([[0], np.cumsum(3 * (far[:, 1] - far[:, 0]) * rank)[:-1]]).astype(np.int64)
     v_offset = np.concatenate([[0], np.cumsum(3 * (far[:, 3] - far[:, 2]) * rank)[:-1]]).astype(np.int64)
     leaf_ranges = ranges[tree.leaves]
@@ -354,6 +352,18 @@ def assemble(disc: Discretisation, options: HMatrixOptions | None = None,
         defl = (perm(deflation[0]), perm(deflation[1]), perm(disc.surface.body))
     return HMatrix(tree, near, near_offset, near_data, far, rank, u_offset, v_offset, u_data, v_data, leaf_ranges,
                    pair_start, pair_block, defl, int((~low).sum()), time.perf_counter() - begin)
+
+
+def _packed(parts: list[np.ndarray], dtype: type) -> np.ndarray:
+    """The arrays ``parts`` end to end in one array, each dropped from the list once copied (the
+    memory holds the pieces and the whole once only at the piece being copied)."""
+    out = np.empty(sum(p.size for p in parts), dtype=dtype)
+    at = 0
+    for k in range(len(parts)):
+        out[at:at + parts[k].size] = parts[k]
+        at += parts[k].size
+        parts[k] = None
+    return out
 
 
 def _leaf_pairs(leaf_ranges: np.ndarray, targets: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -377,8 +387,33 @@ def _aca_batch(blocks, max_rank, u_off, v_off, coll, nodes, far_pts, far_w, cent
         cap = max_rank[b] + 3
         u = u_work[u_off[b]:u_off[b + 1]].reshape((3 * (t1 - t0), cap))
         v = v_work[v_off[b]:v_off[b + 1]].reshape((cap, 3 * (s1 - s0)))
-        rank[b] = kernels.aca_block(coll[t0:t1], s0, s1, nodes, far_pts, far_w, centers, radii, leaf_s, leaf_t,
-                                    leaf_w, eta, max_depth, tol, max_rank[b], 4, check_factor, u, v)
+        r = kernels.aca_block(coll[t0:t1], s0, s1, nodes, far_pts, far_w, centers, radii, leaf_s, leaf_t,
+                              leaf_w, eta, max_depth, tol, max_rank[b], 4, check_factor, u, v)
+        rank[b] = _recompressed(u, v, r, tol) if r > 0 else r
+
+
+@njit(cache=True)
+def _recompressed(u, v, rank, tol):
+    """Truncate ``u[:, :rank] v[:rank]`` to its smallest rank within ``tol`` of it (relative,
+    Frobenius; the SVD through QRs of both factors), in place; returns the new rank.  ACA's rank-3
+    steps and partial pivoting overshoot the numerical rank; the truncation error is the exact
+    tail of singular values, so the block's error grows by at most ``tol``."""
+    qu, ru = np.linalg.qr(np.ascontiguousarray(u[:, :rank]))
+    qv, rv = np.linalg.qr(np.ascontiguousarray(v[:rank].T))
+    w, sigma, zt = np.linalg.svd(ru @ rv.T)
+    total = 0.0
+    for k in range(rank):
+        total += sigma[k] ** 2
+    keep = rank
+    tail = 0.0
+    while keep > 1 and tail + sigma[keep - 1] ** 2 <= tol * tol * total:
+        tail += sigma[keep - 1] ** 2
+        keep -= 1
+    left = qu @ (w[:, :keep] * sigma[:keep])
+    right = qv @ np.ascontiguousarray(zt[:keep].T)
+    u[:, :keep] = left
+    v[:keep] = right.T
+    return keep
 
 
 @njit(cache=True, parallel=True, fastmath=True)
@@ -544,5 +579,93 @@ def solve(hmatrix: HMatrix, rhs: np.ndarray, options: HMatrixOptions | None = No
                                 max_iterations)
     x = np.empty_like(x_tree)
     x[index] = x_tree
-    return x, linalg.SolveInfo("hmatrix", info.iterations, info.residual, float("nan"), info.success,
-                               info.message.replace("GMRES", "H-matrix GMRES"))
+    info = linalg.SolveInfo("hmatrix", info.iterations, info.residual, float("nan"), info.success,
+                            f"hierarchical matrix ({hmatrix.compression:.3g} of the dense entries, {hmatrix.rejected} far "
+                            f"block(s) stored dense), {info.message}", hmatrix.compression, hmatrix.nbytes)
+    if not info.success:
+        warnings.warn(info.message, NotConvergedWarning, stacklevel=2)
+    return x, info
+
+
+CROSSOVER_ELEMENTS = 8000
+"""``method="auto"`` solves with the dense matrix up to this many elements, the hierarchical matrix
+above (benchmarks/hmatrix.py times both)."""
+
+NEAR_ENTRIES_PER_ELEMENT = 15_000
+"""Dense-block entries per element per 64 elements of leaf size: the near field's entries grow as
+N times the leaf size (each leaf has a fixed number of near neighbours on a surface).  Counted from
+the block partitions of spheres of 5120 to 81920 elements (14 200 to 14 600) and an ellipsoid of
+20480 (14 700)."""
+
+FAR_SPAN = (160.0, -1690.0, 1.15)
+"""Sum over far blocks of 3 (m + n) (rows plus columns) per element: ``a log2 N + b``, times a
+margin, from the same partitions (sphere 281, 601, 921 at 5120, 20480, 81920; the ellipsoid of
+20480 elements 12 % above the sphere)."""
+
+
+def far_rank(tolerance: float) -> float:
+    """Mean rank (columns of U) of the far blocks at an ACA ``tolerance``: measured 34 at 1e-6 and
+    48 at 1e-8 on a sphere of 5120 elements (bem/DESIGN.md), log-linear between and beyond."""
+    return 34.0 + 7.0 * np.log10(1e-6 / tolerance)
+
+
+DISCRETISATION_BYTES = 30_000
+"""Bytes per element of the discretisation (18.8 kB, mostly the singular rule's points) and of its
+copy in the tree's order that the assembly works on."""
+
+
+def required_memory(n_elements: int, options: HMatrixOptions | None = None, n_rhs: int = 6) -> int:
+    """Bytes a hierarchical solve of ``n_elements`` needs (the memory model of bem/DESIGN.md),
+    from N alone, before any work: the dense blocks (float64), the far factors (their dtype), the
+    preconditioner's diagonal blocks, the ACA work space, GMRES's Krylov basis for ``n_rhs``
+    right-hand sides, and the discretisation."""
+    options = options or HMatrixOptions()
+    n = float(n_elements)
+    a, b, margin = FAR_SPAN
+    near = min(NEAR_ENTRIES_PER_ELEMENT * options.leaf_size / 64 * n, 9 * n * n)
+    span = max(a * np.log2(max(n, 2.0)) + b, 0.0) * margin * n
+    far = min(far_rank(options.tolerance) * span, 9 * n * n - near)
+    factor = 4 if options.factor_dtype == "float32" else 8
+    preconditioner = 8 * 9 * min(options.preconditioner_size, n) * n
+    krylov = 8 * 3 * n * n_rhs * (80 + 1 + 6)  # linalg.gmres's restart 80, plus its work vectors
+    return int(8 * near + factor * far + preconditioner + 8 * ACA_WORKSPACE + krylov + DISCRETISATION_BYTES * n)
+
+
+METHODS = ("auto", "dense", "lu", "gmres", "hmatrix")
+"""Solve methods of the towed problem: the hierarchical matrix, the dense matrix (``"dense"``:
+LU or GMRES as :func:`bem.linalg.choose_method` picks; ``"lu"``, ``"gmres"`` forced), or
+``"auto"``: dense up to :data:`CROSSOVER_ELEMENTS`, hierarchical above."""
+
+
+def check_memory(n_elements: int, method: str = "auto", options: HMatrixOptions | None = None,
+                 n_rhs: int = 6) -> str:
+    """Pick the method for ``n_elements`` (:data:`METHODS`) and refuse a problem that cannot fit.
+
+    Returns "hmatrix" or the dense :mod:`bem.linalg` method; raises :class:`ProblemTooLarge` with
+    the estimate and the fix, before any work."""
+    if method not in METHODS:
+        raise ValueError(f"method must be one of {', '.join(METHODS)}, not {method!r}")
+    if method == "auto":
+        method = "hmatrix" if n_elements > CROSSOVER_ELEMENTS else "dense"
+    if method != "hmatrix":
+        return linalg.check_memory(n_elements, "auto" if method == "dense" else method)
+    need, have = required_memory(n_elements, options, n_rhs), linalg.available_memory()
+    if need > 0.9 * have:
+        raise ProblemTooLarge(
+            f"{n_elements} elements need about {need / 2**30:.1f} GiB for the hierarchical-matrix solve but "
+            f"{have / 2**30:.1f} GiB are available: use a coarser mesh, or float32 far factors")
+    return "hmatrix"
+
+
+def solver(disc: Discretisation, deflation: tuple[np.ndarray, np.ndarray] | None,
+           options: HMatrixOptions | None = None) -> Callable[[np.ndarray], tuple[np.ndarray, linalg.SolveInfo, float]]:
+    """The linear solve ``rhs (3N, C) -> (x, info, assembly seconds)`` of :mod:`bem.towed` through the
+    hierarchical matrix of ``disc`` with ``deflation`` (:func:`assemble`, :func:`solve`)."""
+    options = options or HMatrixOptions()
+
+    def hierarchical(rhs: np.ndarray) -> tuple[np.ndarray, linalg.SolveInfo, float]:
+        matrix = assemble(disc, options, deflation)
+        x, info = solve(matrix, rhs, options)
+        return x, info, matrix.assembly_seconds
+
+    return hierarchical

@@ -22,7 +22,7 @@ import threading
 import warnings
 from collections.abc import Callable
 from contextlib import AbstractContextManager
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 import psutil
@@ -44,14 +44,18 @@ TOLERANCE = 1e-10
 class SolveInfo:
     """What a solve did and how well.
 
-    method : "lu", "lu64" (double-precision fallback), "gmres", or "mirror-lu" (LUs of the
-        mirror-symmetry blocks, :func:`bem.symmetry.mirrored_solve`).
+    method : "lu", "lu64" (double-precision fallback), "gmres", "mirror-lu" (LUs of the
+        mirror-symmetry blocks, :func:`bem.symmetry.mirrored_solve`), or "hmatrix"
+        (:func:`bem.hmatrix.solve`).
     iterations : refinement steps (LU; mirror-lu: the most of any block) or GMRES iterations.
     residual : ``max_k ||A x_k - b_k|| / ||b_k||`` over right-hand sides.
     condition : LAPACK 1-norm condition estimate (LU of the whole matrix with the estimate asked
         for, else ``nan``).
     success : the residual reached the requested tolerance.
     message : one sentence on how the solve ended.
+    compression : entries the operator stores / (3N)^2 (1 for a dense matrix).
+    operator_bytes : bytes of the stored operator (the dense matrix, or the hierarchical
+        matrix's blocks; 0 where the solver did not say).
     """
 
     method: str
@@ -60,6 +64,8 @@ class SolveInfo:
     condition: float
     success: bool
     message: str
+    compression: float = 1.0
+    operator_bytes: int = 0
 
 
 class _OneBlasThread(AbstractContextManager):
@@ -175,7 +181,7 @@ def solve(matrix: np.ndarray, rhs: np.ndarray, method: str = "auto",
         x, info = _solve_gmres(matrix, rhs, tol, max_iterations)
     if not info.success:
         warnings.warn(info.message, NotConvergedWarning, stacklevel=2)
-    return x, info
+    return x, replace(info, operator_bytes=int(matrix.nbytes))
 
 
 def _info(method: str, iterations: int, residual: float, condition: float, tol: float) -> SolveInfo:

@@ -32,7 +32,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from bem import linalg, results
+from bem import hmatrix, linalg, results
 from bem.failures import NotConvergedWarning
 from bem.geometry import Surface, outward_volumes
 from bem.operator import Discretisation, QuadratureOptions, assemble, discretise, single_layer_field
@@ -76,6 +76,8 @@ class Diagnostics:
         ``|u(c_k) - u_rigid(c_k)| / |u_rigid|`` with ``u`` the single layer
         evaluated inside the body (it must reproduce the rigid motion there).
     method, iterations : what the linear solver did.
+    compression, operator_bytes : entries stored / (3N)^2 and bytes of the operator
+        (:class:`bem.linalg.SolveInfo`).
     assembly_seconds, solve_seconds : wall time of the two stages.
     success, message : the linear solve reached its tolerance (:class:`bem.linalg.SolveInfo`)
         and the interior velocity error and the asymmetry are within
@@ -93,6 +95,8 @@ class Diagnostics:
     solve_seconds: float
     success: bool
     message: str
+    compression: float = 1.0
+    operator_bytes: int = 0
 
 
 @dataclass(frozen=True)
@@ -185,7 +189,9 @@ def solve_towed(surface: Surface, viscosity: float = 1.0, center: np.ndarray | N
     """Tractions and resistance of the rigid bodies of ``surface``.
 
     ``center`` defaults to the volume centroid of all bodies together.
-    ``method`` is "auto", "lu" or "gmres" (:mod:`bem.linalg`).  Tractions
+    ``method`` is "hmatrix" (:mod:`bem.hmatrix`), "dense" (the dense matrix, LU or GMRES as
+    :mod:`bem.linalg` picks), "lu" or "gmres" (dense, forced), or "auto": dense up to
+    :data:`bem.hmatrix.CROSSOVER_ELEMENTS` elements, the hierarchical matrix above.  Tractions
     come back in the element order of ``surface``.
 
     The solve runs on the surface moved so that the mean of its element
@@ -213,9 +219,10 @@ def _solve_local(surface: Surface, viscosity: float, center: np.ndarray | None, 
                  quadrature: QuadratureOptions | None) -> TowedSolution:
     """:func:`solve_towed` on a surface whose bodies are contiguous and near the origin."""
     start = time.perf_counter()
-    method = linalg.check_memory(surface.n_elements, method)
+    method = hmatrix.check_memory(surface.n_elements, method)
     disc = discretise(surface, quadrature)
-    return towed_solution(disc, viscosity, center, _dense_solve(disc, method), start)
+    solve = hmatrix.solver(disc, deflation(disc)) if method == "hmatrix" else _dense_solve(disc, method)
+    return towed_solution(disc, viscosity, center, solve, start)
 
 
 def _dense_solve(disc: Discretisation, method: str) -> LinearSolve:
@@ -326,7 +333,8 @@ def towed_solution(disc: Discretisation, viscosity: float, center: np.ndarray | 
     if info.success and not success:
         warnings.warn(message, NotConvergedWarning, stacklevel=3)
     diag = Diagnostics(asym, info.residual, info.condition, interior, info.method, info.iterations,
-                       (begin - start) + assembly_seconds, solved - begin - assembly_seconds, success, message)
+                       (begin - start) + assembly_seconds, solved - begin - assembly_seconds, success, message,
+                       info.compression, info.operator_bytes)
     return TowedSolution(surface, resistance, center, grand, vols.centroid, traction, traction_grand,
                          float(viscosity), diag, time.perf_counter() - start)
 
