@@ -63,7 +63,9 @@ def resistance(mesh: MeshLike, viscosity: float = 1.0, center: np.ndarray | None
         closed components are several bodies.
     viscosity : dynamic viscosity mu (user's units).
     center : (3,) reference point for torques; default the volume centroid.
-    method : "auto", "lu" or "gmres".
+    method : "auto" (dense up to :data:`bem.hmatrix.CROSSOVER_ELEMENTS` elements, the
+        hierarchical matrix above), "dense", "hmatrix", "lu" or "gmres"
+        (:func:`bem.towed.solve_towed`).
 
     Returns
     -------

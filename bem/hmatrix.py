@@ -53,6 +53,7 @@ from numba import njit, prange
 
 from bem import kernels, linalg
 from bem.failures import NotConvergedWarning, ProblemTooLarge
+from bem.low_rank import CHECK_ROWS
 from bem.operator import Discretisation
 
 
@@ -204,6 +205,9 @@ def _max_rank(m: np.ndarray, n: np.ndarray, cap: int) -> np.ndarray:
     return np.minimum((9 * m * n / (3 * m + 3 * n)).astype(np.int64), cap)
 
 
+NEAR_BATCH = 256
+"""Near blocks per parallel call (a fraction of a second each)."""
+
 ACA_WORKSPACE = 16_000_000
 """Float64 entries of ACA work space per parallel batch of far blocks (128 MB)."""
 
@@ -325,7 +329,7 @@ def assemble(disc: Discretisation, options: HMatrixOptions | None = None,
         v_off = np.concatenate([[0], np.cumsum(3 * n[batch] * cap[batch])])
         u_work, v_work = np.empty(u_off[-1]), np.empty(v_off[-1])
         _aca_batch(far[first:last], cap[first:last] - 3, u_off, v_off, coll, nodes, far_pts, far_w, centers, radii,
-                   *rule, options.tolerance, options.check_factor, u_work, v_work, rank[first:last])
+                   *rule, options.tolerance, CHECK_ROWS, options.check_factor, u_work, v_work, rank[first:last])
         for k, b in enumerate(batch):
             r = rank[b]
             if r >= 0:
@@ -339,8 +343,10 @@ def assemble(disc: Discretisation, options: HMatrixOptions | None = None,
     near_size = 9 * (near[:, 1] - near[:, 0]) * (near[:, 3] - near[:, 2])
     near_offset = np.concatenate([[0], np.cumsum(near_size)[:-1]]).astype(np.int64)
     near_data = np.empty(int(near_size.sum()))
-    _near_blocks(near, near_offset, coll, nodes, far_pts, far_w, perm(disc.singular.points),
-                 perm(disc.singular.weights), centers, radii, *rule, near_data)
+    self_pts, self_w = perm(disc.singular.points), perm(disc.singular.weights)
+    for a in range(0, near.shape[0], NEAR_BATCH):  # batches: Ctrl-C is seen between them
+        _near_blocks(near[a:a + NEAR_BATCH], near_offset[a:a + NEAR_BATCH], coll, nodes, far_pts, far_w, self_pts,
+                     self_w, centers, radii, *rule, near_data)
     far, rank = far[low], rank[low]
     u_data, v_data = _packed(us, factor), _packed(vs, factor)
     u_offset = np.concatenate([[0], np.cumsum(3 * (far[:, 1] - far[:, 0]) * rank)[:-1]]).astype(np.int64)
@@ -380,7 +386,7 @@ def _leaf_pairs(leaf_ranges: np.ndarray, targets: np.ndarray) -> tuple[np.ndarra
 
 @njit(cache=True, parallel=True)
 def _aca_batch(blocks, max_rank, u_off, v_off, coll, nodes, far_pts, far_w, centers, radii, leaf_s, leaf_t, leaf_w,
-               eta, max_depth, tol, check_factor, u_work, v_work, rank):
+               eta, max_depth, tol, checks, check_factor, u_work, v_work, rank):
     """:func:`bem.kernels.aca_block` of each block (t0, t1, s0, s1) into its own work space."""
     for b in prange(blocks.shape[0]):
         t0, t1, s0, s1 = blocks[b, 0], blocks[b, 1], blocks[b, 2], blocks[b, 3]
@@ -388,7 +394,7 @@ def _aca_batch(blocks, max_rank, u_off, v_off, coll, nodes, far_pts, far_w, cent
         u = u_work[u_off[b]:u_off[b + 1]].reshape((3 * (t1 - t0), cap))
         v = v_work[v_off[b]:v_off[b + 1]].reshape((cap, 3 * (s1 - s0)))
         r = kernels.aca_block(coll[t0:t1], s0, s1, nodes, far_pts, far_w, centers, radii, leaf_s, leaf_t,
-                              leaf_w, eta, max_depth, tol, max_rank[b], 4, check_factor, u, v)
+                              leaf_w, eta, max_depth, tol, max_rank[b], checks, check_factor, u, v)
         rank[b] = _recompressed(u, v, r, tol) if r > 0 else r
 
 
@@ -409,7 +415,7 @@ def _recompressed(u, v, rank, tol):
     while keep > 1 and tail + sigma[keep - 1] ** 2 <= tol * tol * total:
         tail += sigma[keep - 1] ** 2
         keep -= 1
-    left = qu @ (w[:, :keep] * sigma[:keep])
+    left = qu @ np.ascontiguousarray(w[:, :keep] * sigma[:keep])
     right = qv @ np.ascontiguousarray(zt[:keep].T)
     u[:, :keep] = left
     v[:keep] = right.T

@@ -8,28 +8,31 @@ apart) need rank 195 of 3840 at 2 x 1280 elements and rank 192 of 960 at
 2 x 320, at :data:`TOLERANCE`.
 :func:`cross_block` builds ``C ~ U V`` from a few of its block rows (one
 target element against every source) and block columns (every target against
-one source element), each computed by :func:`bem.operator.assemble_block`
-with the same quadrature as the whole matrix, so the entries it does use are
-those of the dense block: ACA with partial pivoting (M. Bebendorf, Numer.
-Math. 86 (2000) 565-589; S. Rjasanow and O. Steinbach, *The fast solution of
-boundary integral equations*, Springer 2007, algorithm 3.15), in its block form
-for the 3 x 3 Stokeslet: each step takes the three rows of the target element
-whose residual column is largest, the source element whose residual is
-largest in those rows, and adds the rank-3 cross ``C[:, J] C[I, J]^+ C[I, :]``.
-It stops when the step's Frobenius norm falls below :data:`TOLERANCE` times
-the approximation's (estimated as the root of the sum of the steps' squares:
-the crosses' inner products would double the work of a step).
+one source element), each computed with the same quadrature as the whole
+matrix, so the entries it does use are those of the dense block: ACA with
+partial pivoting (M. Bebendorf, Numer. Math. 86 (2000) 565-589; S. Rjasanow
+and O. Steinbach, *The fast solution of boundary integral equations*,
+Springer 2007, algorithm 3.15), in its block form for the 3 x 3 Stokeslet:
+each step takes the three rows of the target element whose residual column
+is largest, the source element whose residual is largest in those rows, and
+adds the rank-3 cross ``C[:, J] C[I, J]^+ C[I, :]``.  It stops when the
+step's Frobenius norm falls below :data:`TOLERANCE` times the
+approximation's (estimated as the root of the sum of the steps' squares: the
+crosses' inner products would double the work of a step).  The loop is
+:func:`bem.kernels.aca_block` (numba), the same ACA as the far blocks of the
+hierarchical matrix (:mod:`bem.hmatrix`).
 
 It pays only for large blocks (:data:`MIN_PAIRS`).  Below that, and between parts that are not well separated (the
 scallop's arms meet at the hinge), the block is assembled dense.
 
 Partial pivoting sees only the rows and columns it visits, so the result is
-checked against :data:`CHECK_ROWS` exact block rows it never visited (spread
-over the targets); if they differ by more than :data:`CHECK_FACTOR` times
-:data:`TOLERANCE`, or the rank would not save memory, the dense block is
-assembled instead: an approximation is only ever used where it was seen to
-hold.  The towed solve's R and thrust with these blocks agree with the dense
-path's to 1e-8 (tests/test_low_rank.py measures the difference).
+checked against :data:`CHECK_ROWS` exact block rows and as many block columns
+it never pivoted on (spread over the block); if they differ by more than
+:data:`CHECK_FACTOR` times :data:`TOLERANCE`, or the rank would not save
+memory, the dense block is assembled instead: an approximation is only ever
+used where it was seen to hold.  The towed solve's R and thrust with these
+blocks agree with the dense path's to 1e-8 (tests/test_low_rank.py measures
+the difference).
 
 Written by hand: no maintained Python package offers ACA on a block oracle
 of a vector kernel (the hierarchical-matrix libraries, H2Lib or HLIBpro, are
@@ -57,7 +60,8 @@ TOLERANCE = 1e-12
 """ACA stops when a step's Frobenius norm is below this times the approximation's."""
 
 CHECK_ROWS = 4
-"""Exact block rows (target elements the ACA never pivoted on) compared with the approximation."""
+"""Exact block rows (target elements the ACA never pivoted on), and as many block columns, compared
+with the approximation."""
 
 CHECK_FACTOR = 100.0
 """The checked rows may differ from the approximation by this times :data:`TOLERANCE` (relative, Frobenius)."""
@@ -100,7 +104,7 @@ def well_separated(disc: Discretisation, targets: slice, sources: slice) -> bool
 def aca(disc: Discretisation, targets: slice, sources: slice, tol: float = TOLERANCE) -> LowRankBlock | None:
     """Block ACA of ``assemble_block(disc, targets, sources)`` (module doc), or None where it does
     not pay (the rank reaches half the one at which ``U`` and ``V`` would outweigh the dense block) or
-    does not hold (the check rows differ by more than ``CHECK_FACTOR * tol``)."""
+    does not hold (the check rows and columns differ by more than ``CHECK_FACTOR * tol``)."""
     m = targets.stop - targets.start
     n = sources.stop - sources.start
     max_rank = int(0.5 * 9 * m * n / (3 * m + 3 * n))

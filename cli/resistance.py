@@ -37,8 +37,10 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
     p.add_argument("--viscosity", type=float, default=1.0, metavar="MU", help="dynamic viscosity (default 1)")
     p.add_argument("--center", type=float, nargs=3, metavar=("X", "Y", "Z"),
                    help="reference point for torques (default: volume centroid)")
-    p.add_argument("--method", choices=("auto", "lu", "gmres"), default="auto",
-                   help="linear solver (default: auto, LU below 7000 elements)")
+    p.add_argument("--method", choices=("auto", "dense", "hmatrix", "lu", "gmres"), default="auto",
+                   help="operator and solver: dense (LU, or GMRES on the dense matrix above 7000 elements), "
+                        "hmatrix (hierarchical matrix, GMRES), lu or gmres (dense, forced); default auto: dense "
+                        "up to the measured crossover, hmatrix above")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.add_argument("--quiet", action="store_true", help="no status line on stderr")
     p.add_argument("--out", metavar="FILE.vtu", help="write the six traction fields per unit velocity")
@@ -48,7 +50,7 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
 
 def run(args: argparse.Namespace) -> int:
     # the solver loads here, not with the options: `bem resistance --help` answers at once
-    from bem.linalg import check_memory
+    from bem.hmatrix import check_memory
     from bem.mesh_io import load_surface, write_vtu
     from bem.towed import solve_towed
 
@@ -111,7 +113,8 @@ def _record(sol: TowedSolution, name: str, notes: tuple[str, ...], exact: np.nda
         "stokes_radius": sol.stokes_radius,
         "diagnostics": {"asymmetry": d.asymmetry, "residual": d.residual, "condition": d.condition,
                         "interior_velocity_error": d.interior_velocity_error, "method": d.method,
-                        "iterations": d.iterations, "assembly_seconds": d.assembly_seconds,
+                        "iterations": d.iterations, "compression": d.compression,
+                        "operator_bytes": d.operator_bytes, "assembly_seconds": d.assembly_seconds,
                         "solve_seconds": d.solve_seconds, "success": d.success, "message": d.message},
         "seconds": sol.seconds,
         "notes": list(notes),
@@ -161,7 +164,8 @@ def _table(sol: TowedSolution, name: str, exact: np.ndarray | None) -> str:
     lines += ["",
               f"diagnostics: asymmetry |R-R^T|/|R| = {d.asymmetry:.2e}, residual = {d.residual:.2e}, "
               f"condition = {cond}, interior velocity error = {d.interior_velocity_error:.2e}",
-              f"solver: {d.method} ({d.iterations} iterations); assembly {d.assembly_seconds:.2f} s, "
+              f"solver: {d.method} ({d.iterations} iterations; operator {d.operator_bytes / 2**20:.0f} MiB, "
+              f"{d.compression:.3g} of the dense entries); assembly {d.assembly_seconds:.2f} s, "
               f"solve {d.solve_seconds:.2f} s, total {sol.seconds:.2f} s"]
     if exact is not None:
         err = np.diag(sol.resistance) / np.diag(exact) - 1
