@@ -32,7 +32,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from bem import linalg, results
+from bem import hmatrix, linalg, results
 from bem.arguments import reference_point
 from bem.failures import NotConvergedWarning
 from bem.geometry import Surface, facet_error, outward_volumes
@@ -77,6 +77,8 @@ class Diagnostics:
         ``|u(c_k) - u_rigid(c_k)| / |u_rigid|`` with ``u`` the single layer
         evaluated inside the body (it must reproduce the rigid motion there).
     method, iterations : what the linear solver did.
+    compression, operator_bytes : entries stored / (3N)^2 and bytes of the operator
+        (:class:`bem.linalg.SolveInfo`).
     assembly_seconds, solve_seconds : wall time of the two stages.
     success, message : the linear solve reached its tolerance (:class:`bem.linalg.SolveInfo`)
         and the interior velocity error and the asymmetry are within
@@ -98,6 +100,8 @@ class Diagnostics:
     solve_seconds: float
     success: bool
     message: str
+    compression: float = 1.0
+    operator_bytes: int = 0
     facet_error: float | None = None
 
     @property
@@ -212,7 +216,9 @@ def solve_towed(surface: Surface, viscosity: float = 1.0, center: np.ndarray | N
 
     ``center`` defaults to the volume centroid of all bodies together; a centre farther than
     :data:`bem.arguments.FARTHEST_CENTER` body sizes is refused (ValueError).
-    ``method`` is "auto", "lu" or "gmres" (:mod:`bem.linalg`).  Tractions
+    ``method`` is "hmatrix" (:mod:`bem.hmatrix`), "dense" (the dense matrix, LU or GMRES as
+    :mod:`bem.linalg` picks), "lu" or "gmres" (dense, forced), or "auto": dense up to
+    :data:`bem.hmatrix.CROSSOVER_ELEMENTS` elements, the hierarchical matrix above.  Tractions
     come back in the element order of ``surface``.
 
     The solve runs on the surface moved so that the mean of its element
@@ -242,9 +248,10 @@ def _solve_local(surface: Surface, viscosity: float, center: np.ndarray | None, 
                  quadrature: QuadratureOptions | None) -> TowedSolution:
     """:func:`solve_towed` on a surface whose bodies are contiguous and near the origin."""
     start = time.perf_counter()
-    method = linalg.check_memory(surface.n_elements, method)
+    method = hmatrix.check_memory(surface.n_elements, method)
     disc = discretise(surface, quadrature)
-    return towed_solution(disc, viscosity, center, _dense_solve(disc, method), start)
+    solve = hmatrix.solver(disc, deflation(disc)) if method == "hmatrix" else _dense_solve(disc, method)
+    return towed_solution(disc, viscosity, center, solve, start)
 
 
 def _dense_solve(disc: Discretisation, method: str) -> LinearSolve:
@@ -356,7 +363,8 @@ def towed_solution(disc: Discretisation, viscosity: float, center: np.ndarray | 
         warnings.warn(message, NotConvergedWarning, stacklevel=3)
     diag = Diagnostics(asym, info.residual, info.condition, interior, info.method, info.iterations,
                        (begin - start) + assembly_seconds, solved - begin - assembly_seconds, success, message,
-                       facet_error(surface))
+                       compression=info.compression, operator_bytes=info.operator_bytes,
+                       facet_error=facet_error(surface))
     return TowedSolution(surface, resistance, center, grand, vols.centroid, traction, traction_grand,
                          float(viscosity), diag, time.perf_counter() - start)
 
