@@ -14,6 +14,7 @@ import numpy as np
 import trimesh
 from matplotlib.figure import Figure
 from scipy.interpolate import CubicSpline
+from scipy.ndimage import distance_transform_edt
 from scipy.spatial.transform import Rotation
 
 from bem.atomic import atomic_path
@@ -24,10 +25,14 @@ from bem.swimming import SwimResult
 
 _CURVE_POINTS = 241
 _NEGLIGIBLE = 1e-9  # components below this fraction of the velocity scale are round-off: not drawn
+_FONT, _SMALL = 8, 6.5  # points: labels, then ticks and legends
+
+COLUMN = 3.4
+"""Width of the figures, inches: one journal column (8.6 cm)."""
 
 
 def plot_motion(result: SwimResult, component_labels: Sequence[str], path: str | Path) -> None:
-    """Three panels: U(t) and Omega(t) over one period, and the trajectory of P.
+    """A column of panels: U(t) and Omega(t) over one period, the path of P, and its net drift.
 
     The velocities are those of the finite-Re_p periodic state (the Stokes
     limit when there is none), body-frame components, drawn as their
@@ -35,34 +40,71 @@ def plot_motion(result: SwimResult, component_labels: Sequence[str], path: str |
     K samples marked; components below 1e-9 of the velocity scale
     ``max(|U|, l |Omega|)`` are round-off and left out, with
     ``l = sqrt(tr R_OO / tr R_UU)`` the body's hydrodynamic length (``2a/sqrt3``
-    for a sphere).  The trajectory is the lab path of P over all
-    integrated periods: in the plane of its two largest ranges, or against
-    time when P moves along one axis only; when P does not move (held
-    fixed), the accumulated lab rotation angle against time instead.
+    for a sphere), and a panel with nothing above it is not drawn.  The path
+    of P in the lab over all integrated periods is drawn when it spans a
+    plane.  The last panel is stroboscopic: P's lab position at ``t = nT``
+    along the axis it drifts most (when P is held fixed, the accumulated lab
+    rotation angle), with the net drift per period as a line through the
+    last period's end (the first periods may still relax towards the
+    periodic state).  The title
+    gives the net motion per period in the lab, its round-off components
+    left out.  One journal column wide (:data:`COLUMN` inches).
 
     Parameters
     ----------
     result : SwimResult
-    component_labels : six legend names of ``(Ux, Uy, Uz, Ox, Oy, Oz)``.
-    path : PNG file to write (replaced atomically).
+    component_labels : six names of ``(Ux, Uy, Uz, Ox, Oy, Oz)``, such as ``"Uz"`` (drawn
+        as ``U_z``; ``"Oz"`` as ``Omega_z``).
+    path : image file to write, in the format of its suffix (replaced atomically).
     """
     if len(component_labels) != 6:
         raise ValueError(f"component_labels must name the six components, got {len(component_labels)}")
     motion = result.finite if result.finite is not None else result.stokes
-    regime = f"Re_p = {result.re_p:.3g}" if result.finite is not None else "Stokes limit"
-    fig = Figure(figsize=(15.0, 4.6), layout="constrained")
-    ax_u, ax_o, ax_p = fig.subplots(1, 3)
+    regime = rf"$Re_p = {_number(result.re_p)}$" if result.finite is not None else "Stokes limit"
     arm = _body_length(result.sampled.samples.resistance[0])
     scale = max(np.abs(motion.v[:, :3]).max(), arm * np.abs(motion.v[:, 3:]).max())
-    _velocity_panel(ax_u, motion, result.period, slice(0, 3), component_labels[:3], _NEGLIGIBLE * scale,
-                    f"translational velocity of P, {regime}", "velocity (length/time)")
-    _velocity_panel(ax_o, motion, result.period, slice(3, 6), component_labels[3:], _NEGLIGIBLE * scale / arm,
-                    f"angular velocity, {regime}", "angular velocity (rad/time)")
-    _trajectory_panel(ax_p, motion, result.period, _NEGLIGIBLE * scale * result.period)
-    net = ", ".join(f"{v:.3g}" for v in result.net_velocity)
-    spin = ", ".join(f"{v:.3g}" for v in result.net_angular_velocity)
-    fig.suptitle(f"{regime}: net velocity <U> = ({net}) length/time, <Omega> = ({spin}) rad/time (lab)")
+    floors = (_NEGLIGIBLE * scale, _NEGLIGIBLE * scale / arm)
+    blocks = [(slice(0, 3), floors[0], "velocity of P (length/time)"),
+              (slice(3, 6), floors[1], r"$\Omega$ (rad/time)")]
+    shown = [b for b in blocks if np.abs(motion.v[:, b[0]]).max() > b[1]]
+    ranges = np.ptp(motion.positions, axis=0)
+    planar = np.sort(ranges)[-2] > 1e-6 * ranges.max() and ranges.max() > floors[0] * result.period
+    panels = len(shown) + planar + 1
+    fig = Figure(figsize=(COLUMN, 1.75 * panels + 0.35), layout="constrained")
+    axes = list(np.atleast_1d(fig.subplots(panels, 1)))
+    for ax, (block, negligible, ylabel) in zip(axes, shown):
+        _velocity_panel(ax, motion, result.period, block, component_labels[block], negligible, ylabel)
+    if planar:
+        _trajectory_panel(axes[len(shown)], motion)
+    _stroboscopic_panel(axes[-1], motion, result.period, floors)
+    fig.suptitle(f"{regime}: {_net_motion(result, component_labels, floors)}", fontsize=_FONT)
     _save_atomically(fig, Path(path))
+
+
+def _number(value: float) -> str:
+    """``value`` to three digits in mathtext: ``1.05 \\times 10^{-5}``."""
+    text = f"{value:.3g}"
+    if "e" not in text:
+        return text
+    mantissa, exponent = text.split("e")
+    return rf"{mantissa} \times 10^{{{int(exponent)}}}"
+
+
+def _symbol(label: str) -> str:
+    """``Uz`` as ``U_z`` and ``Oz`` as ``\\Omega_z`` (mathtext, without the dollars); other labels as given."""
+    if len(label) == 2 and label[0] in "UO" and label[1] in "xyz":
+        return ("U" if label[0] == "U" else r"\Omega") + "_" + label[1]
+    return label
+
+
+def _net_motion(result: SwimResult, labels: Sequence[str], floors: tuple[float, float]) -> str:
+    """The net velocity and angular velocity per period (lab), only their components above round-off."""
+    parts = []
+    for values, floor, names, unit in ((result.net_velocity, floors[0], labels[:3], "length/time"),
+                                       (result.net_angular_velocity, floors[1], labels[3:], "rad/time")):
+        parts += [rf"$\langle {_symbol(name)} \rangle = {_number(v)}$ {unit}"
+                  for v, name in zip(values, names) if abs(v) > floor]
+    return ", ".join(parts) if parts else "no net motion (below round-off)"
 
 
 def _body_length(resistance: np.ndarray) -> float:
@@ -71,77 +113,65 @@ def _body_length(resistance: np.ndarray) -> float:
 
 
 def _velocity_panel(ax, motion: MotionResult, period: float, block: slice, labels: Sequence[str],
-                    negligible: float, title: str, ylabel: str) -> None:
+                    negligible: float, ylabel: str) -> None:
+    """The components of ``motion.v[:, block]`` above ``negligible`` over one period, body frame."""
     values = motion.v[:, block]
     t = np.linspace(0.0, period, _CURVE_POINTS)
     curve = TrigSeries.from_samples(values, period)(t)
-    drawn = 0
     for c, label in enumerate(labels):
         if not np.abs(values[:, c]).max() > negligible:
             continue
-        line, = ax.plot(t / period, curve[:, c], label=label)
-        ax.plot(motion.times / period, values[:, c], "o", color=line.get_color(), markersize=4)
-        drawn += 1
-    if drawn == 0:
-        ax.text(0.5, 0.5, "zero (below 1e-9 of the velocity scale)", ha="center", va="center",
-                transform=ax.transAxes)
-    else:
-        ax.legend(title="body frame (dots: samples)", fontsize="small")
+        line, = ax.plot(t / period, curve[:, c], linewidth=1.0, label=f"${_symbol(label)}$")
+        ax.plot(motion.times / period, values[:, c], "o", color=line.get_color(), markersize=2.5)
+    ax.legend(title="body frame; dots: samples", fontsize=_SMALL, title_fontsize=_SMALL)
     ax.axhline(0.0, color="0.6", linewidth=0.6)
     ax.set_xlim(0.0, 1.0)
-    ax.set_xlabel("t / T")
-    ax.set_ylabel(ylabel)
-    ax.set_title(title, fontsize="medium")
-    ax.grid(alpha=0.3)
+    _label(ax, "$t / T$", ylabel)
 
 
-def _trajectory_panel(ax, motion: MotionResult, period: float, negligible: float) -> None:
-    """Path of P (a cubic spline through the samples, for display), or the rotation when P stays put."""
-    positions, times = motion.positions, motion.trajectory_times / period
+def _trajectory_panel(ax, motion: MotionResult) -> None:
+    """The lab path of P in the plane of its two largest ranges (a cubic spline through the samples)."""
+    positions, times = motion.positions, motion.trajectory_times
     fine = np.linspace(times[0], times[-1], _CURVE_POINTS * motion.periods)
-    ranges = np.ptp(positions, axis=0)
-    order = np.argsort(ranges)[::-1]
+    i, j = sorted(np.argsort(np.ptp(positions, axis=0))[::-1][:2])
+    path = CubicSpline(times, positions[:, [i, j]])(fine)
+    ax.plot(path[:, 0], path[:, 1], linewidth=0.8)
+    ax.plot(positions[0, i], positions[0, j], "o", markersize=3, label="start")
+    ax.plot(positions[-1, i], positions[-1, j], "s", markersize=3, label=f"after {motion.periods} periods")
+    ax.set_aspect("equal", adjustable="datalim")
+    _label(ax, f"${'xyz'[i]}_P$ (length)", f"${'xyz'[j]}_P$ (length)")
+    ax.legend(title="path of P (lab)", fontsize=_SMALL, title_fontsize=_SMALL)
+
+
+def _stroboscopic_panel(ax, motion: MotionResult, period: float, floors: tuple[float, float]) -> None:
+    """P's lab position at t = nT along the axis of its largest net drift, and the drift per
+    period as a line; when P does not drift, the accumulated lab rotation angle at t = nT."""
+    per_period = len(motion.times)
+    n = np.arange(motion.periods + 1)
     names = "xyz"
-    if not ranges[order[0]] > negligible:
+    if np.abs(motion.net_velocity).max() > floors[0] or not np.abs(motion.net_angular_velocity).max() > floors[1]:
+        axis = int(np.argmax(np.abs(motion.net_velocity)))
+        strobe = motion.positions[::per_period, axis]
+        drift = motion.net_velocity[axis] * period
+        ylabel, unit = f"${names[axis]}_P(nT)$ (length)", "length"
+    else:
         steps = np.einsum("nij,nkj->nik", motion.orientations[1:], motion.orientations[:-1])
         angle = np.vstack([np.zeros(3), np.cumsum(Rotation.from_matrix(steps).as_rotvec(), axis=0)])
-        axis = int(np.argmax(np.ptp(angle, axis=0)))
-        ax.plot(fine, CubicSpline(times, angle[:, axis])(fine))
-        ax.plot(times, angle[:, axis], "o", markersize=3)
-        ax.set_ylabel(f"accumulated rotation about lab {names[axis]} (rad)")
-        net = motion.net_angular_velocity[axis] * period
-        ax.plot(times, net * times, "--", label=f"net rotation {net:.4g} rad per period")
-        ax.legend(fontsize="small")
-        ax.set_title(f"P does not move: orientation of the body\nnet rotation per period {net:.4g} rad",
-                     fontsize="medium")
-        ax.set_xlabel("t / T")
-    elif not ranges[order[1]] > 1e-6 * ranges[order[0]]:
-        axis = order[0]
-        ax.plot(fine, CubicSpline(times, positions[:, axis])(fine))
-        ax.plot(times, positions[:, axis], "o", markersize=3)
-        ax.set_ylabel(f"{names[axis]}_P (length)")
-        net = motion.net_velocity[axis] * period
-        ax.plot(times, positions[-1, axis] - net * (times[-1] - times), "--",
-                label=f"net drift {net:.4g} per period")
-        ax.legend(fontsize="small")
-        ax.set_title(f"trajectory of P (lab): along {names[axis]} only\nnet displacement per period "
-                     f"{net:.4g} length", fontsize="medium")
-        ax.set_xlabel("t / T")
-    else:
-        i, j = sorted(order[:2])
-        path = CubicSpline(times, positions[:, [i, j]])(fine)
-        ax.plot(path[:, 0], path[:, 1])
-        ax.plot(positions[0, i], positions[0, j], "o", label="start")
-        ax.plot(positions[-1, i], positions[-1, j], "s", label=f"after {motion.periods} periods")
-        drift = motion.net_velocity[[i, j]] * period
-        ax.annotate("", xy=positions[-1, [i, j]], xytext=positions[-1, [i, j]] - drift,
-                    arrowprops=dict(arrowstyle="->", linestyle="--"))
-        ax.plot([], [], "--", color="k", label=f"net drift per period ({drift[0]:.3g}, {drift[1]:.3g})")
-        ax.set_aspect("equal", adjustable="datalim")
-        ax.set_xlabel(f"{names[i]}_P (length)")
-        ax.set_ylabel(f"{names[j]}_P (length)")
-        ax.set_title("trajectory of P (lab)", fontsize="medium")
-        ax.legend(fontsize="small")
+        axis = int(np.argmax(np.abs(motion.net_angular_velocity)))
+        strobe = angle[::per_period, axis]
+        drift = motion.net_angular_velocity[axis] * period
+        ylabel, unit = rf"lab rotation about ${names[axis]}$ at $t = nT$ (rad)", "rad"
+    ax.plot(n, strobe[-1] + drift * (n - n[-1]), color="0.5", linewidth=0.8,  # through the periodic state
+            label=f"net drift ${_number(drift)}$ {unit} per period")
+    ax.plot(n, strobe, "o", markersize=2.5, label="at $t = nT$")
+    ax.legend(title="stroboscopic (lab)", fontsize=_SMALL, title_fontsize=_SMALL)
+    _label(ax, "periods $n$", ylabel)
+
+
+def _label(ax, xlabel: str, ylabel: str) -> None:
+    ax.set_xlabel(xlabel, fontsize=_FONT)
+    ax.set_ylabel(ylabel, fontsize=_FONT)
+    ax.tick_params(labelsize=_SMALL)
     ax.grid(alpha=0.3)
 
 
@@ -150,9 +180,13 @@ def plot_flow_plane(grid: Grid, field: FlowField, surface: Surface, path: str | 
 
     grid : a plane (:func:`bem.flow.plane_grid`); field : the flow on it.
     The horizontal axis is the lower-numbered in-plane axis (x on y = c).
-    Inside points are masked (grey); the cross-section is the curved
-    surface cut by the plane (each element drawn as 8 x 8 flat pieces).
-    Any format matplotlib writes, from the suffix of ``path``.
+    Inside the bodies the field is undefined: for drawing, each inside grid
+    point takes the speed of the nearest point outside, so that the colour
+    reaches the surface; the bodies are then filled (light grey) along the
+    contour of the inside indicator and outlined by the curved surface cut
+    by the plane (each element drawn as 8 x 8 flat pieces).  Lengths in the
+    mesh's units, speed in length/time.  One journal column wide; any
+    format matplotlib writes, from the suffix of ``path``.
     """
     if grid.normal is None:
         raise ValueError("plot_flow_plane draws a plane grid, not a box")
@@ -162,23 +196,48 @@ def plot_flow_plane(grid: Grid, field: FlowField, surface: Surface, path: str | 
     def on_plane(values: np.ndarray) -> np.ndarray:  # (P,) -> (n_b, n_a), rows along b
         return np.squeeze(values.reshape(grid.shape), axis=grid.normal).T
 
-    fig = Figure(figsize=(7.5, 6.0), layout="constrained")
-    ax = fig.subplots()
-    ax.set_facecolor("0.85")
     x, y = grid.axes[a], grid.axes[b]
-    filled = ax.contourf(x, y, np.ma.masked_invalid(on_plane(field.speed)), levels=32, cmap="viridis")
-    fig.colorbar(filled, ax=ax, label="speed |u| (length/time)")
+    speed = nearest_defined(on_plane(field.speed))
+    fig = Figure(figsize=(COLUMN, 0.85 * COLUMN * (y[-1] - y[0]) / (x[-1] - x[0]) + 0.6), layout="constrained")
+    ax = fig.subplots()
+    filled = ax.contourf(x, y, speed, levels=32, cmap="viridis")
+    for collection in getattr(filled, "collections", ()):  # older matplotlib: no seams between levels
+        collection.set_edgecolor("face")
+    colorbar = fig.colorbar(filled, ax=ax, shrink=0.9)
+    colorbar.set_label(r"speed $|u|$ (length/time)", fontsize=_FONT)
+    colorbar.ax.tick_params(labelsize=_SMALL)
+    inside = on_plane(field.inside.astype(float))
+    if inside.any():
+        ax.contourf(x, y, inside, levels=[0.5, 1.5], colors=["0.85"])
     ax.streamplot(x, y, on_plane(field.velocity[:, a]), on_plane(field.velocity[:, b]), color="white",
-                  linewidth=0.7, density=1.2, arrowsize=0.8)
+                  linewidth=0.5, density=1.0, arrowsize=0.6)
     for segment in _cross_section(surface, grid.normal, float(grid.axes[grid.normal][0])):
-        ax.plot(segment[:, a], segment[:, b], color="black", linewidth=1.2)
+        ax.plot(segment[:, a], segment[:, b], color="black", linewidth=0.9)
     ax.set_xlim(x[0], x[-1])
     ax.set_ylim(y[0], y[-1])
     ax.set_aspect("equal")
-    ax.set_xlabel(names[a])
-    ax.set_ylabel(names[b])
-    ax.set_title(title, fontsize="medium")
+    ax.set_title(title, fontsize=_SMALL)
+    _label(ax, f"${names[a]}$ (length)", f"${names[b]}$ (length)")
+    ax.grid(False)
     _save_atomically(fig, Path(path))
+
+
+def nearest_defined(values: np.ndarray) -> np.ndarray:
+    """``values`` (2-D) with every NaN replaced by the nearest finite value (for drawing only: a
+    filled contour then reaches the bodies' surface instead of stopping a grid cell short of it).
+
+    Raises
+    ------
+    ValueError
+        no value is finite (the plane misses the fluid).
+    """
+    undefined = ~np.isfinite(values)
+    if undefined.all():
+        raise ValueError("no grid point of the plane lies in the fluid")
+    if not undefined.any():
+        return values
+    nearest = distance_transform_edt(undefined, return_distances=False, return_indices=True)
+    return values[tuple(nearest)]
 
 
 def _cross_section(surface: Surface, normal: int, offset: float, pieces: int = 8) -> np.ndarray:
@@ -203,4 +262,4 @@ def _cross_section(surface: Surface, normal: int, offset: float, pieces: int = 8
 def _save_atomically(fig: Figure, path: Path) -> None:
     """Write the figure in the format of ``path``'s extension (PNG, PDF, SVG, ...), whole or not at all."""
     with atomic_path(path) as temporary:
-        fig.savefig(temporary, format=path.suffix[1:].lower(), dpi=110)
+        fig.savefig(temporary, format=path.suffix[1:].lower(), dpi=200)

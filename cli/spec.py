@@ -144,7 +144,7 @@ class SwimSpec:
     @property
     def name(self) -> str:
         if self.example is not None:
-            values = {**_defaults(self.example), **self.parameters}
+            values = example_values(self.example, self.parameters)
             return f"{self.example} ({', '.join(f'{k} = {v:.6g}' for k, v in values.items())})"
         if self.mesh is not None:
             return f"rigid bodies {self.mesh}"
@@ -155,6 +155,12 @@ def example_parameters(example: str) -> tuple[str, ...]:
     """Shape parameters (paper's names, :data:`PARAMETERS` keys) the built-in ``example`` takes."""
     taken = inspect.signature(BUILTINS[example]).parameters
     return tuple(name for name, parameter in PARAMETERS.items() if parameter.keyword in taken)
+
+
+def example_values(example: str, parameters: dict) -> dict:
+    """Every shape parameter of the built-in ``example`` by the paper's names (theta0 in degrees):
+    ``parameters`` where given, the built-in's defaults elsewhere."""
+    return {**_defaults(example), **parameters}
 
 
 def _defaults(example: str) -> dict:

@@ -28,7 +28,9 @@ computed by those workers in an earlier run, its ``seconds`` that run's);
 ``--out`` writes one CSV row per point (parameter columns first, vectors
 split into components); ``--plot`` draws
 the first-order slope of the net motion against the first varied parameter,
-one curve per value of the others (any file type matplotlib writes).
+one curve per value of the others (any file type matplotlib writes), the
+parameters held fixed beneath the title; ``--log x``, ``y`` or ``xy`` draws
+those axes on a log scale (``y``: the magnitude of the slope).
 """
 from __future__ import annotations
 
@@ -69,6 +71,7 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.add_argument("--out", metavar="FILE.csv", help="write one row per point")
     p.add_argument("--plot", metavar="FILE.png", help="plot the net motion's slope against the first varied parameter")
+    p.add_argument("--log", choices=("x", "y", "xy"), help="log scale on these axes of --plot (y: |slope|)")
     p.set_defaults(handler=run)
     return p
 
@@ -87,6 +90,7 @@ def run(args: argparse.Namespace) -> int:
         fixed = (*(name for name in PARAMETERS if getattr(args, name) is not None),
                  *((RE_P,) if args.re_p is not None else ()))
         grid = parse_grid(args.vary, base, fixed)
+        _check_log(args, grid)
         built = {}
         for point in grid_points(grid):
             spec = spec_at(base, point)
@@ -140,6 +144,18 @@ def _check_options(args: argparse.Namespace) -> None:
     check_run_options(args)
     checks.output_file("--out", args.out, (".csv",))
     checks.output_file("--plot", args.plot, checks.plot_suffixes() if args.plot is not None else ())
+
+
+def _check_log(args: argparse.Namespace, grid: dict[str, list]) -> None:
+    """``--log`` needs ``--plot``, and a log x axis positive values of the first varied parameter."""
+    if args.log is None:
+        return
+    if args.plot is None:
+        raise SpecError(f"--log {args.log}: it sets the axes of --plot; give --plot FILE.png too")
+    name, values = next(iter(grid.items()))
+    if "x" in args.log and min(values) <= 0:
+        raise SpecError(f"--log {args.log}: {name} takes the value {min(values):g} <= 0, which a log axis "
+                        f"cannot show; use --log y or positive values")
 
 
 def parse_grid(options: list[str], base: SwimSpec, fixed: tuple[str, ...] = ()) -> dict[str, list]:
@@ -279,7 +295,7 @@ def _write_outputs(records: list[dict], varied: list[str], args: argparse.Namesp
             writer.writerows(rows)
     if args.plot is not None:
         try:
-            _plot(records, varied, args.plot)
+            _plot(records, varied, args.plot, _fixed(records[0], varied, args), args.log or "")
         except BaseException:
             if args.out is not None:
                 os.remove(args.out)
@@ -317,31 +333,70 @@ def _shown(record: dict) -> tuple[str, float]:
     return f"<{DOF_NAMES[component]}>", record[f"net_{kind}"][component % 3]
 
 
-def _plot(records: list[dict], varied: list[str], path: str) -> None:
+_SYMBOLS = {"beta": r"$\beta$", "eps": r"$\epsilon$", "amplitude": r"$A_t$", "theta0": r"$\theta_0$",
+            "lambda": r"$\lambda$", "radius": r"$a$", "slip": r"$B$", RE_P: r"$Re_p$"}
+
+
+def _fixed(record: dict, varied: list[str], args: argparse.Namespace) -> str:
+    """The parameters a sweep holds fixed, as the plot states them: the built-in's other shape
+    parameters, Re_p when not varied, and the samples per period."""
+    from cli.spec import example_values
+    spec = swim_spec(args)
+    parts = []
+    if spec.example is not None:
+        values = example_values(spec.example, spec.parameters)
+        parts += [f"{_SYMBOLS.get(k, k.replace('_', ' '))} = {v:.4g}" + ("$^\\circ$" if k == "theta0" else "")
+                  for k, v in values.items() if k not in varied]
+    else:
+        parts.append(Path(spec.time_series or spec.mesh).name)
+    if RE_P not in varied:
+        parts.append(f"$Re_p = {record['Re_p']:.4g}$")
+    parts.append(f"{spec.samples} samples")
+    return ", ".join(parts)
+
+
+def _plot(records: list[dict], varied: list[str], path: str, fixed: str, log: str) -> None:
+    """The slope (or mean) of :func:`_shown` against the first varied parameter, one curve per value of
+    the others, one journal column wide; ``fixed`` beneath the title, ``log`` the axes on a log scale."""
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    import matplotlib.ticker
     x_name, others = varied[0], varied[1:]
-    fig, ax = plt.subplots(figsize=(6, 4.5))
-    curves: dict[tuple, list] = {}
-    for record in records:
-        p = record["parameters"]
-        curves.setdefault(tuple(p[n] for n in others), []).append((p[x_name], _shown(record)[1]))
-    for values, xy in curves.items():
-        xs, ys = zip(*sorted(xy))
-        label = ", ".join(f"{n} = {v:g}" for n, v in zip(others, values)) or None
-        ax.plot(xs, ys, "o-", label=label)
-    ax.set_xlabel(x_name)
-    ax.set_ylabel(_shown(records[0])[0])
-    ax.grid(True, alpha=0.3)
-    if others:
-        ax.legend()
-    fig.tight_layout()
-    try:
-        with _atomic(path, "wb") as f:
-            fig.savefig(f, format=Path(path).suffix[1:].lower())
-    finally:
-        plt.close(fig)
+    label = _shown(records[0])[0]
+    component = label[label.index("<") + 1:label.index(">")]
+    unit = "length/time" if component.startswith("U") else "rad/time"
+    symbol = f"{component[0].replace('O', chr(92) + 'Omega')}_{component[1]}"
+    ylabel = (rf"$d\langle {symbol} \rangle / dRe_p$" if label.startswith("d") else rf"$\langle {symbol} \rangle$")
+    if "y" in log:
+        ylabel = f"$|${ylabel}$|$"
+    with plt.rc_context({"font.size": 8, "legend.fontsize": 6.5, "xtick.labelsize": 7, "ytick.labelsize": 7}):
+        fig, ax = plt.subplots(figsize=(3.4, 2.7), layout="constrained")
+        curves: dict[tuple, list] = {}
+        for record in records:
+            p = record["parameters"]
+            curves.setdefault(tuple(p[n] for n in others), []).append((p[x_name], _shown(record)[1]))
+        for values, xy in curves.items():
+            xs, ys = zip(*sorted(xy))
+            name = ", ".join(f"{_SYMBOLS.get(n, n)} = {v:g}" for n, v in zip(others, values)) or None
+            ax.plot(xs, np.abs(ys) if "y" in log else ys, "o-", markersize=3, linewidth=1.0, label=name)
+        ax.set_xscale("log" if "x" in log else "linear")
+        if "x" in log:  # ticks at the swept values, as plain numbers
+            ax.set_xticks(sorted({r["parameters"][x_name] for r in records}))
+            ax.xaxis.set_major_formatter(matplotlib.ticker.ScalarFormatter())
+            ax.xaxis.set_minor_formatter(matplotlib.ticker.NullFormatter())
+        ax.set_yscale("log" if "y" in log else "linear")
+        ax.set_xlabel(_SYMBOLS.get(x_name, x_name.replace("_", " ")) + (" (degrees)" if x_name == "theta0" else ""))
+        ax.set_ylabel(f"{ylabel} ({unit})")
+        ax.set_title(fixed, fontsize=6.5)
+        ax.grid(True, alpha=0.3)
+        if others:
+            ax.legend()
+        try:
+            with _atomic(path, "wb") as f:
+                fig.savefig(f, format=Path(path).suffix[1:].lower(), dpi=200)
+        finally:
+            plt.close(fig)
 
 
 def _table(records: list[dict], varied: list[str], scheduler: str, workers: list[str], seconds: float) -> str:
