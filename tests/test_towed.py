@@ -92,12 +92,13 @@ def test_reference_point_transfer_is_exact() -> None:
 @pytest.mark.parametrize("bodies", ["sphere", "two spheres"])
 def test_mobility_does_not_depend_on_the_reference_point(bodies: str) -> None:
     # M about a far centre is the near M moved exactly, M_c = T^-1 M_p T^-T with T = transfer(p - c);
-    # inverting R about c = (1e9, 0, 0) itself gave the diagonal 2.6e14, -2.6e14, -2.6e-4 (issue 23)
+    # inverting R about c itself was 9e-5 off at 1e6 and 1 % at 1e7 (the diagonal 2.6e14, -2.6e14,
+    # -2.6e-4 at 1e9, a centre now refused: bem.arguments.FARTHEST_CENTER)
     surface = meshes.sphere(1.0, 2) if bodies == "sphere" else meshes.two_spheres_line(1.0, 0.5, 4.0, 1)
     near = solve_towed(surface)
     m_near = np.linalg.inv(near.resistance)
     assert np.allclose(near.mobility, m_near, rtol=0, atol=1e-14 * np.abs(m_near).max())
-    for far in (1e3, 1e7, 1e9):
+    for far in (1e3, 1e5, 1e6):
         center = near.center + far * np.array([1.0, 0.0, 0.0])
         sol = solve_towed(surface, center=center)
         back = transfer(center - near.center)
