@@ -16,11 +16,22 @@ nothing, so
 
     A_pp(t) = (I (x) Q) A_ref (I (x) Q)^T
 
-with ``A_ref`` the matrix of the reference surface.  It is assembled and
-LU-factored in double precision (:func:`bem.linalg.factor_lu`) once per
-distinct reference surface: parts whose surfaces differ only by a
-translation and an orthogonal map, element by element (both arms of the
-scallop, equal spheres), share it (:func:`orthogonal_match`).  At each
+with ``A_ref`` the matrix of the reference surface.
+
+Similarity.  A part whose surface is the reference scaled by s > 0 (and
+turned and moved) has ``A_pp = s (I (x) Q) A_ref (I (x) Q)^T``: the
+Stokeslet falls as 1/r and an element's area grows as s^2, and the
+deflation term ``n_i (N_j . q_j) / l_k`` of :func:`bem.towed.deflation`
+scales alike (the normals n_i stay, the element normal integrals N_j grow
+as s^2, the body's equal-area radius l_k as s).  The quadrature is the same
+rule on the scaled elements and every regime test compares a distance with
+``eta`` times an element's size, a ratio that scaling keeps, so the scaled
+block is s times the reference's to rounding (a test compares them entry by
+entry).  ``A_ref`` is assembled and LU-factored in double precision
+(:func:`bem.linalg.factor_lu`) once per distinct reference surface: parts
+whose surfaces differ only by a translation, an orthogonal map and a
+uniform scale, element by element (both arms of the scallop, the two
+spheres of any radii), share it (:func:`similarity_match`).  At each
 sample only the cross blocks ``C_pq`` are assembled: between large parts
 far apart (the default two spheres) as a low-rank product by adaptive cross
 approximation, to 1e-12 of the block's norm and checked against exact rows
@@ -31,8 +42,9 @@ Split ``A = M + U`` with ``M`` the block lower triangle (self blocks and
 solved as ``A M^-1 y = (I + U M^-1) y = b``, ``x = M^-1 y``, by GMRES
 (:func:`bem.linalg.gmres`) to the same 1e-10 relative residual as the
 direct solve; ``M^-1`` is forward block Gauss-Seidel with the self-block
-inverses ``A_pp^-1 = (I (x) Q) A_ref^-1 (I (x) Q)^T`` (the right-hand side
-turned into the reference frame, solved with the factors, turned back).
+inverses ``A_pp^-1 = (I (x) Q) A_ref^-1 (I (x) Q)^T / s`` (the right-hand side
+turned into the reference frame, solved with the factors, turned back and
+divided by the part's scale).
 Because the factors are exact to double-precision rounding, ``M M^-1 y = y``
 to rounding and the residual ``b - A x = b - y - U x`` needs neither the
 self blocks nor their products: an iteration costs one solve with each
@@ -74,9 +86,10 @@ quadrature points of a far body would round away are kept.
 
 The factors live in a folder (:func:`ensure_factor`), keyed by the
 reference surface and the quadrature settings only: the operator does not
-involve the viscosity, so a sweep over viscosities, or over a parameter that
+involve the viscosity, so a sweep over viscosities, over a parameter that
 moves but does not reshape the parts (the scallop's theta0 at a fixed gap),
-factors each part once.
+or over one that only scales a part that is not the first of its kind (the
+two spheres' beta: sphere a is the reference), factors each part once.
 """
 from __future__ import annotations
 
@@ -103,7 +116,7 @@ from bem.geometry import Surface
 from bem.low_rank import LowRankBlock, cross_block
 from bem.operator import Discretisation, QuadratureOptions, assemble, assemble_block, discretise, placed
 from bem.swimmer import RigidPart
-from bem.symmetry import MATCH_TOLERANCE, MirrorGroup, mirrored_solve, orthogonal_match
+from bem.symmetry import MATCH_TOLERANCE, MirrorGroup, mirrored_solve, similarity_match
 from bem.towed import TowedSolution, deflation, local_origin, solved_near_origin, towed_solution
 
 FORMAT = "stroke-factor-5"
@@ -245,10 +258,11 @@ class RigidBlock:
 
     rows : its elements (contiguous) in the configuration's surface.
     key : its reference factor (:func:`factor_key`).
-    rotation : (3, 3) orthogonal Q with ``A_pp = (I (x) Q) A_ref (I (x) Q)^T``.
+    rotation : (3, 3) orthogonal Q with ``A_pp = s (I (x) Q) A_ref (I (x) Q)^T``.
     surface, pose : the part's own surface (body frame, :class:`bem.swimmer.RigidPart`) and its
         pose ``(Rot, d)`` at this configuration, ``x = Rot X + d``: its discretisation is that of
         ``surface``, moved (:func:`bem.operator.placed`).
+    scale : s > 0, the part's size over its reference surface's (module doc, Similarity).
     """
 
     rows: slice
@@ -256,6 +270,7 @@ class RigidBlock:
     rotation: np.ndarray
     surface: Surface
     pose: tuple[np.ndarray, np.ndarray]
+    scale: float = 1.0
 
 
 def _turn(q: np.ndarray, v: np.ndarray) -> np.ndarray:
@@ -265,10 +280,10 @@ def _turn(q: np.ndarray, v: np.ndarray) -> np.ndarray:
     return np.matmul(q, v.reshape(m, 3, -1)).reshape(v.shape)
 
 
-def _self_solve(q: np.ndarray, factor: PartFactor, r: np.ndarray) -> np.ndarray:
-    """``A_pp^-1 r = (I (x) Q) A_ref^-1 (I (x) Q)^T r``: r turned into the reference frame, solved with
-    the reference's factors, turned back."""
-    return _turn(q, linalg.solve_lu(factor.lu, factor.piv, _turn(q.T, r)))
+def _self_solve(q: np.ndarray, scale: float, factor: PartFactor, r: np.ndarray) -> np.ndarray:
+    """``A_pp^-1 r = (I (x) Q) A_ref^-1 (I (x) Q)^T r / s``: r turned into the reference frame, solved
+    with the reference's factors, turned back, divided by the part's scale s (module doc)."""
+    return _turn(q, linalg.solve_lu(factor.lu, factor.piv, _turn(q.T, r))) / scale
 
 
 class _BlockSystem:
@@ -288,7 +303,7 @@ class _BlockSystem:
             rp = y[dofs].copy()
             for s in range(p):
                 rp -= _product(self.cross[p, s], x[self.dofs[s]])
-            x[dofs] = _self_solve(self.blocks[p].rotation, self.factors[p], rp)
+            x[dofs] = _self_solve(self.blocks[p].rotation, self.blocks[p].scale, self.factors[p], rp)
         return x
 
     def upper(self, x: np.ndarray) -> np.ndarray:
@@ -345,14 +360,15 @@ class _MirrorPair:
     """
 
     s: np.ndarray
-    rotation: np.ndarray  # Q_0 of part 0 (A_00 = (I (x) Q_0) A_ref (I (x) Q_0)^T)
+    rotation: np.ndarray  # Q_0 of part 0 (A_00 = s_0 (I (x) Q_0) A_ref (I (x) Q_0)^T)
+    scale: float  # s_0, both parts' (they are each other's images)
     rows: tuple[slice, slice]
     columns: tuple[slice, slice]
 
     @classmethod
     def of(cls, blocks: Sequence[RigidBlock], disc: Discretisation, rhs: np.ndarray) -> "_MirrorPair | None":
         """The pair of ``blocks`` if they are mirror images as the class needs, else None."""
-        if len(blocks) != 2 or blocks[0].key != blocks[1].key:
+        if len(blocks) != 2 or blocks[0].key != blocks[1].key or blocks[0].scale != blocks[1].scale:
             return None
         r0, r1 = blocks[0].rows, blocks[1].rows
         if r1.stop - r1.start != r0.stop - r0.start:
@@ -370,7 +386,7 @@ class _MirrorPair:
         size = max(float(np.abs(c0 - p).max()), np.finfo(float).tiny)
         if max(np.abs((c0 - p) @ s.T + p - c1).max(), np.abs((c1 - p) @ s.T + p - c0).max()) > MATCH_TOLERANCE * size:
             return None
-        pair = cls(s, blocks[0].rotation, (r0, r1), (slice(6 * k0, 6 * k0 + 6), slice(6 * k1, 6 * k1 + 6)))
+        pair = cls(s, blocks[0].rotation, blocks[0].scale, (r0, r1), (slice(6 * k0, 6 * k0 + 6), slice(6 * k1, 6 * k1 + 6)))
         b = rhs[:, pair.columns[0]]
         mirrored = pair._swap(b) @ pair._motions()
         if np.abs(mirrored - rhs[:, pair.columns[1]]).max() > 1e-12 * max(np.abs(rhs).max(), 1.0):
@@ -414,7 +430,7 @@ class _MirrorPair:
         last: dict[str, np.ndarray] = {}
 
         def inverse(w: np.ndarray) -> np.ndarray:  # A_00^-1
-            return _self_solve(self.rotation, factor, w)
+            return _self_solve(self.rotation, self.scale, factor, w)
 
         def apply(w: np.ndarray) -> np.ndarray:
             y = inverse(w)
@@ -560,33 +576,38 @@ class RigidStroke:
 
     references : the distinct reference surfaces (one factor each).
     part_reference : per part, the index of its reference surface.
-    part_map : per part, the orthogonal map M with ``X_part - c_part = M (X_ref - c_ref)``.
+    part_map : per part, the orthogonal map M with ``X_part - c_part = s M (X_ref - c_ref)``.
     keys : :func:`factor_key` of each reference surface.
+    part_scale : per part, the scale s > 0 of that map (1 for the reference itself).
     """
 
     references: tuple[Surface, ...]
     part_reference: tuple[int, ...]
     part_map: tuple[np.ndarray, ...]
     keys: tuple[str, ...]
+    part_scale: tuple[float, ...]
 
     @classmethod
     def of(cls, parts: Sequence[RigidPart], quadrature: QuadratureOptions | None = None) -> "RigidStroke":
-        """Group ``parts`` by :func:`orthogonal_match` of their reference surfaces."""
+        """Group ``parts`` by :func:`similarity_match` of their reference surfaces; the first part of
+        each group is the group's reference surface."""
         references: list[Surface] = []
-        owner, maps = [], []
+        owner, maps, scales = [], [], []
         for part in parts:
             for i, ref in enumerate(references):
-                q = orthogonal_match(ref, part.surface, quadrature)
-                if q is not None:
+                match = similarity_match(ref, part.surface, quadrature)
+                if match is not None:
                     owner.append(i)
-                    maps.append(q)
+                    maps.append(match[0])
+                    scales.append(match[1])
                     break
             else:
                 references.append(part.surface)
                 owner.append(len(references) - 1)
                 maps.append(np.eye(3))
+                scales.append(1.0)
         return cls(tuple(references), tuple(owner), tuple(maps),
-                   tuple(factor_key(r, quadrature) for r in references))
+                   tuple(factor_key(r, quadrature) for r in references), tuple(scales))
 
     def check_memory(self, parts: Sequence[RigidPart]) -> None:
         """Refuse a stroke whose factors (float64 LU of each reference surface) and one sample's
@@ -599,13 +620,14 @@ class RigidStroke:
                           lambda fraction: "use coarser part meshes (for the recycled solve)", memory_share=0.9)
 
     def blocks(self, parts: Sequence[RigidPart], t: float) -> tuple[RigidBlock, ...]:
-        """The parts' blocks at time t: the pose rotation after the map onto the reference."""
+        """The parts' blocks at time t: the pose rotation after the map onto the reference, and the
+        part's scale."""
         out, start = [], 0
-        for part, ref, q in zip(parts, self.part_reference, self.part_map):
+        for part, ref, q, scale in zip(parts, self.part_reference, self.part_map, self.part_scale):
             rotation, shift = part.pose(t)
             m = len(part.elements)
             out.append(RigidBlock(slice(start, start + m), self.keys[ref], rotation @ q, part.surface,
-                                  (rotation, shift)))
+                                  (rotation, shift), scale))
             start += m
         return tuple(out)
 

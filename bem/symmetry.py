@@ -1,9 +1,10 @@
 """Orthogonal maps between surfaces and within one, and the towed solve reduced by mirror symmetry.
 
-Between surfaces (:func:`orthogonal_match`): two parts whose surfaces differ
-by a translation and an orthogonal map element by element have matrices that
-differ by that map (``G(Q r) = Q G(r) Q^T``), so they share one factorization
-(:mod:`bem.stroke_solver`).
+Between surfaces (:func:`similarity_match`): two parts whose surfaces differ
+by a translation, an orthogonal map and a uniform scale s element by element
+have matrices that differ by that map and the factor s (``G(Q r) = Q G(r) Q^T``,
+``G(s r) = G(r) / s`` on an area ``s^2`` times larger), so they share one
+factorization (:mod:`bem.stroke_solver`).
 
 Within a surface (:func:`mirror_group`): a reflection ``x_a -> 2 p_a - x_a``
 in a coordinate plane that maps every element onto an element (nodes onto
@@ -53,8 +54,8 @@ from bem.operator import Discretisation, QuadratureOptions, assemble_rows
 from bem.quadrature import TriangleRule
 
 MATCH_TOLERANCE = 1e-9
-"""Largest node mismatch, relative to the surface's size, for an orthogonal map between two parts
-to be accepted (:func:`orthogonal_match`)."""
+"""Largest node mismatch, relative to the surface's size, for a similarity (an orthogonal map and a
+uniform scale) between two parts to be accepted (:func:`similarity_match`)."""
 
 MIRROR_TOLERANCE = 1e-12
 """Largest node mismatch, relative to the surface's size, for a reflection of a surface onto itself
@@ -96,18 +97,23 @@ def rule_invariant(rule: TriangleRule, corners: np.ndarray) -> bool:
     return bool(np.all(gap[np.arange(len(match)), match] < 1e-12) and np.unique(match).size == match.size)
 
 
-def orthogonal_match(reference: Surface, other: Surface,
-                     quadrature: QuadratureOptions | None = None) -> np.ndarray | None:
-    """Orthogonal Q with ``other = Q (reference - c_ref) + c_other`` element by element, or None.
+def similarity_match(reference: Surface, other: Surface,
+                     quadrature: QuadratureOptions | None = None) -> tuple[np.ndarray, float] | None:
+    """Orthogonal Q and scale s > 0 with ``other = s Q (reference - c_ref) + c_other`` element by
+    element, or None.
 
     Element e of ``other`` must be the image of element e of ``reference``
     (a relabelling of its corners that the quadrature's leaf rule does not
     see, :func:`rule_invariant`: the rules then sample the same points of
     each element, and the matrices are equal to rounding); ``c`` are the
-    mean element nodes.  Q comes from the orthogonal Procrustes problem
+    mean element nodes.  s is the ratio of the root-mean-square distances
+    of the two surfaces' element nodes to ``c``; a ratio within
+    :data:`MATCH_TOLERANCE` of 1 is taken as 1 (the nodes match to that
+    tolerance either way).  Q comes from the orthogonal Procrustes problem
     (SVD) for each corner relabelling, and is accepted when every node
-    matches to :data:`MATCH_TOLERANCE` times the part's size and the outward
-    normals at the collocation points map onto each other (``n_other = Q n_ref``).
+    matches to :data:`MATCH_TOLERANCE` times the size of ``other`` and the
+    outward normals at the collocation points map onto each other
+    (``n_other = Q n_ref``).
     """
     if reference.elements.shape != other.elements.shape or np.any(reference.body != other.body):
         return None
@@ -115,15 +121,21 @@ def orthogonal_match(reference: Surface, other: Surface,
     oth = other.element_nodes()
     ref = ref - ref.reshape(-1, 3).mean(axis=0)
     oth = oth - oth.reshape(-1, 3).mean(axis=0)
-    size = np.linalg.norm(ref, axis=-1).max()
-    if abs(np.linalg.norm(oth, axis=-1).max() - size) > MATCH_TOLERANCE * size:
+    rms_ref, rms_oth = np.sqrt(np.mean(ref ** 2)), np.sqrt(np.mean(oth ** 2))
+    if not rms_ref > 0.0 or not rms_oth > 0.0:
+        return None
+    scale = float(rms_oth / rms_ref)
+    if abs(scale - 1.0) <= MATCH_TOLERANCE:
+        scale = 1.0
+    size = np.linalg.norm(oth, axis=-1).max()
+    if abs(scale * np.linalg.norm(ref, axis=-1).max() - size) > MATCH_TOLERANCE * size:
         return None
     target = oth.reshape(-1, 3)
     leaf = (quadrature or QuadratureOptions()).leaf
     for perm in RELABELLINGS:
         if not rule_invariant(leaf, perm[:3]):
             continue
-        source = ref[:, perm].reshape(-1, 3)
+        source = scale * ref[:, perm].reshape(-1, 3)
         u, _, vt = np.linalg.svd(target.T @ source)
         q = u @ vt
         if np.abs(source @ q.T - target).max() > MATCH_TOLERANCE * size:
@@ -131,8 +143,16 @@ def orthogonal_match(reference: Surface, other: Surface,
         _, n_ref = centroids(reference)
         _, n_oth = centroids(other)
         if np.abs(n_ref @ q.T - n_oth).max() < 1e-6:
-            return q
+            return q, scale
     return None
+
+
+def orthogonal_match(reference: Surface, other: Surface,
+                     quadrature: QuadratureOptions | None = None) -> np.ndarray | None:
+    """Orthogonal Q with ``other = Q (reference - c_ref) + c_other`` element by element, or None:
+    :func:`similarity_match` at scale 1."""
+    match = similarity_match(reference, other, quadrature)
+    return match[0] if match is not None and match[1] == 1.0 else None
 
 
 @dataclass(frozen=True)

@@ -255,8 +255,9 @@ def test_solver_choice_reports_factorizations_iterations_and_residual(capsys) ->
         assert code == 0, err
         records[solver] = json.loads(out)
     recycled, direct = records["recycled"]["linear_solver"], records["direct"]["linear_solver"]
-    # two spheres of radii 1 and 2: one factorization each, reused at the 5 distinct shapes
-    assert (recycled["solver"], recycled["factorizations"]) == ("recycled", 2)
+    # two spheres of radii 1 and 2: one factorization for both (the same mesh scaled), reused at the
+    # 5 distinct shapes
+    assert (recycled["solver"], recycled["factorizations"]) == ("recycled", 1)
     assert (direct["solver"], direct["factorizations"]) == ("direct", 5)
     assert 1 <= recycled["iterations"][0] <= recycled["iterations"][1] < 50
     assert recycled["worst_residual"] <= 1e-10 and direct["worst_residual"] <= 1e-10
@@ -264,4 +265,4 @@ def test_solver_choice_reports_factorizations_iterations_and_residual(capsys) ->
     assert slope[0] == pytest.approx(slope[1], rel=1e-8)
     code, out, err = run(capsys, *COARSE[:-1])
     assert code == 0, err
-    assert "linear solves: recycled, 2 factorization(s), iterations per sample" in out
+    assert "linear solves: recycled, 1 factorization(s), iterations per sample" in out

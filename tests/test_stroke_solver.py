@@ -147,10 +147,11 @@ def test_placed_discretisation_is_that_of_the_moved_surface() -> None:
         assemble_block(direct, slice(0, n), slice(n - 1, 2 * n))
 
 
-def test_scallop_arms_share_one_factor_and_unequal_spheres_do_not() -> None:
+def test_scallop_arms_share_one_factor_and_unequal_spheres_too() -> None:
     scallop = paper_swimmers.scallop(**COARSE["scallop"]).swimmer
     assert len(RigidStroke.of(scallop.parts).references) == 1
-    assert len(RigidStroke.of(paper_swimmers.two_spheres(beta=2.0, subdivisions=1).swimmer.parts).references) == 2
+    unequal = RigidStroke.of(paper_swimmers.two_spheres(beta=2.0, subdivisions=1).swimmer.parts)
+    assert len(unequal.references) == 1 and unequal.part_scale == (1.0, 2.0)  # sphere b is sphere a scaled
     assert len(RigidStroke.of(paper_swimmers.two_spheres(beta=1.0, subdivisions=1).swimmer.parts).references) == 1
 
 
@@ -392,7 +393,7 @@ def test_a_damaged_factor_is_named_rebuilt_and_replaced(tmp_path, damage: str) -
     slope came out 0.3 % off with residual 1.5e-13 and success) is found by its sha256 before use."""
     from bem.stroke_solver import factor_defect
     thrust, first = _slope_and_factor(tmp_path)
-    assert first.factorizations == 2  # the unequal spheres: one factor each
+    assert first.factorizations == 1  # the unequal spheres: one factor for both (sphere b is sphere a scaled)
     folders = sorted(tmp_path.glob("factor-*"))
     lu_file = folders[0] / "lu.npy"
     if damage == "scaled":
@@ -407,7 +408,7 @@ def test_a_damaged_factor_is_named_rebuilt_and_replaced(tmp_path, damage: str) -
         entry.unlink()
     with pytest.warns(UserWarning, match=f"factor {folders[0]} is corrupt"):
         again, second = _slope_and_factor(tmp_path)
-    assert second.factorizations == 1  # the damaged one, rebuilt; the other read
+    assert second.factorizations == 1  # the damaged one, rebuilt
     assert np.abs(again - thrust).max() < 1e-10 * np.abs(thrust).max()
     assert all(factor_defect(tmp_path, f.name.removeprefix("factor-")) is None for f in folders)
     assert sorted(tmp_path.glob("factor-*")) == folders and not list(tmp_path.glob(".factor-*"))
