@@ -101,7 +101,8 @@ class SampledSwimmer:
     seconds : wall time of the whole sampling.
     solver : "recycled" or "direct" (:func:`sample_period`).
     factorizations : LU factorizations made in this run (direct: one per solved shape; recycled:
-        one per distinct rigid part, or the preconditioning shape, not already in the cache
+        one per class of similar rigid parts (:func:`bem.symmetry.similarity_match`: the two
+        spheres of any radii are one), or the preconditioning shape, not already in the cache
         folder, plus the shapes that were factored themselves, whole or in mirror-symmetry
         blocks: one each).
     """
@@ -142,7 +143,7 @@ def sample_period(swimmer: Swimmer, samples: int = 32, workers: int | None = Non
         factors for later runs; an executor, such as a Dask cluster's, runs
         them there).
     solver : "recycled" (:mod:`bem.stroke_solver`): when every part is
-        rigid, each distinct part's self block is factored once and every
+        rigid, the self block of each class of similar parts is factored once and every
         sample solved by GMRES; with a deforming part, a shape that
         coordinate-plane mirrors map onto itself (:func:`bem.symmetry.mirror_group`)
         is solved directly in the mirror group's blocks
@@ -179,13 +180,12 @@ def sample_period(swimmer: Swimmer, samples: int = 32, workers: int | None = Non
     keys = _shape_keys([c.surface for c in configurations])
     distinct = list(dict.fromkeys(keys))
     first_of = {k: keys.index(k) for k in distinct}
-    rigid = all(isinstance(p, RigidPart) and np.all(np.diff(p.body) >= 0) for p in swimmer.parts)
     recycled = solver == "recycled"
+    stroke = rigid_stroke(swimmer) if recycled else None
     factorizations = 0
     engine = workers
     with tempfile.TemporaryDirectory(prefix="bem-factors-") as scratch, unfinished(scratch):
-        if recycled and rigid:
-            stroke = RigidStroke.of(swimmer.parts)
+        if stroke is not None:
             stroke.check_memory(swimmer.parts)
             folder = factor_folder(cache_dir, scratch, stroke.keys)
             factorizations = sum(ensure_factor(ref, folder) for ref in stroke.references)
@@ -244,6 +244,15 @@ def sample_period(swimmer: Swimmer, samples: int = 32, workers: int | None = Non
                                     sol.residual if solved else float("nan")))
     return SampledSwimmer(period_samples, tuple(records), len(distinct), volume_change, mismatch, resolution,
                           time.perf_counter() - start, solver, factorizations)
+
+
+def rigid_stroke(swimmer: Swimmer) -> RigidStroke | None:
+    """How the recycled solver shares the factors of ``swimmer``'s rigid parts
+    (:meth:`bem.stroke_solver.RigidStroke.of`), or None when a part deforms (or numbers its bodies
+    out of order): that swimmer's shapes are solved whole (:func:`sample_period`)."""
+    if all(isinstance(p, RigidPart) and np.all(np.diff(p.body) >= 0) for p in swimmer.parts):
+        return RigidStroke.of(swimmer.parts)
+    return None
 
 
 def sample_times(period: float, samples: int) -> np.ndarray:

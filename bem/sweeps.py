@@ -30,6 +30,16 @@ the cache is the result of the run that computed it (its ``seconds`` and
 per-sample records included), with the address of the worker that computed
 it and ``cached`` True.
 
+Factors shared across points.  With a writable ``cache_dir``, the rigid
+parts' self-block factors (:mod:`bem.stroke_solver`) of the points to run
+are built in the calling process before any point is sent, each once
+(:func:`shared_factors`), and stored there for the workers to read: a
+factor is keyed by its reference surface, with the scale of a similar part
+factored out (:func:`bem.symmetry.similarity_match`), so every beta of a
+two-sphere sweep reads the one factor of sphere a, where two workers
+starting their first points at once would each have built it.  Each
+:class:`SweepPoint` counts the factorizations made for it in this run.
+
 Swimmers are built in the calling process, before any work is sent, so a
 point the builder refuses stops the sweep before it starts.
 """
@@ -49,6 +59,8 @@ import numpy as np
 
 from bem.atomic import writable
 from bem.batch import compile_kernels, free_cores, put_back_environment
+from bem.sampling import rigid_stroke
+from bem.stroke_solver import ensure_factor
 from bem.swim_cache import read_swim, swim_key, write_swim
 from bem.swimming import PERIODS, SOLVER, SwimResult, swim
 from bem.swimmer import DOF_NAMES, Swimmer
@@ -61,6 +73,10 @@ class SweepPoint:
     workers : addresses of the Dask workers that ran it (one: a point is not split); for a point
         read from the cache, the worker of the run that computed it.
     cached : the result was read from the cache folder, not computed in this run.
+    factorizations : LU factorizations made for this point in this run: by its worker
+        (``result.sampled.factorizations``) and, for the factors it shares, in the calling process
+        before the sweep (:func:`shared_factors`: a factor counts at the first point that needs it);
+        0 for a point read from the cache.
     """
 
     parameters: dict
@@ -68,6 +84,7 @@ class SweepPoint:
     result: SwimResult
     workers: tuple[str, ...]
     cached: bool = False
+    factorizations: int = 0
 
 
 def grid_points(grid: Mapping[str, Sequence]) -> list[dict]:
@@ -179,6 +196,26 @@ def _swim_point(swimmer: Swimmer, samples: int, cache_dir: str | None) -> tuple[
             get_worker().address)
 
 
+def shared_factors(swimmers: Sequence[Swimmer], folder: str | Path) -> list[int]:
+    """Build in this process, once each, the rigid parts' factors of ``swimmers`` that the recycled
+    solver reads (:func:`bem.sampling.rigid_stroke`, :func:`bem.stroke_solver.ensure_factor`) into
+    ``folder``, unless they are there already; each swimmer's memory is checked first
+    (:meth:`bem.stroke_solver.RigidStroke.check_memory`).  Returns per swimmer the factorizations
+    made here for it (a factor counts at the first swimmer that needs it)."""
+    made, seen = [], set()
+    for swimmer in swimmers:
+        stroke = rigid_stroke(swimmer) if SOLVER == "recycled" else None
+        count = 0
+        if stroke is not None:
+            stroke.check_memory(swimmer.parts)
+            for key, reference in zip(stroke.keys, stroke.references):
+                if key not in seen:
+                    seen.add(key)
+                    count += ensure_factor(reference, folder)
+        made.append(count)
+    return made
+
+
 def run_points(builder: Callable[[dict], Swimmer], grid: Mapping[str, Sequence], samples: int = 32,
                client=None, workers: int | None = None, cache_dir: str | Path | None = None,
                progress: bool = False) -> list[SweepPoint]:
@@ -191,7 +228,8 @@ def run_points(builder: Callable[[dict], Swimmer], grid: Mapping[str, Sequence],
         ``workers`` processes (see :func:`local_client`) for this call.
     workers : local worker processes (only without ``client``).
     cache_dir : cache of finished points (:mod:`bem.swim_cache`, read and
-        written here) and of towed solutions (:func:`bem.batch.solve_shapes`,
+        written here), of the rigid parts' factors (built here when it is writable,
+        :func:`shared_factors`) and of towed solutions (:func:`bem.batch.solve_shapes`,
         on the workers); on a cluster of several machines a folder all of
         them and this process share.  Points found there are not run.
     progress : a progress bar over points on stderr.
@@ -209,6 +247,10 @@ def run_points(builder: Callable[[dict], Swimmer], grid: Mapping[str, Sequence],
     done = [None if key is None else read_swim(cache, key) for key in keys]
     cached = [d is not None for d in done]
     todo = {i: swimmers[i] for i, d in enumerate(done) if d is None}
+    made = [0] * len(points)
+    if cache is not None and writable(cache):
+        for i, count in zip(todo, shared_factors(list(todo.values()), cache)):
+            made[i] = count
     bar = None
     if progress:
         from tqdm import tqdm
@@ -224,8 +266,9 @@ def run_points(builder: Callable[[dict], Swimmer], grid: Mapping[str, Sequence],
     finally:
         if bar is not None:
             bar.close()
-    return [SweepPoint(point, swimmer, result, (address,), from_cache)
-            for point, swimmer, (result, address), from_cache in zip(points, swimmers, done, cached)]
+    return [SweepPoint(point, swimmer, result, (address,), from_cache,
+                       0 if from_cache else result.sampled.factorizations + before)
+            for point, swimmer, (result, address), from_cache, before in zip(points, swimmers, done, cached, made)]
 
 
 def _run_missing(client, workers: int | None, todo: dict[int, Swimmer], samples: int,

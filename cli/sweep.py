@@ -22,10 +22,13 @@ each towed solve is kept in DIR, and a sweep started again reads its
 finished points from DIR without sending them to a worker (the others read
 their finished towed solves).
 
-``--json`` prints ``{"points": [...], "scheduler", "workers", "seconds"}``,
-each point the ``bem swim --json`` record with its ``parameters``, the
-``workers`` that computed it and ``cached`` (true: read from ``--cache``,
-computed by those workers in an earlier run, its ``seconds`` that run's);
+``--json`` prints ``{"points": [...], "scheduler", "workers", "seconds",
+"factorizations"}``, each point the ``bem swim --json`` record with its
+``parameters``, the ``workers`` that computed it and ``cached`` (true: read
+from ``--cache``, computed by those workers in an earlier run, its
+``seconds`` that run's); ``factorizations`` counts the LU factorizations the
+whole sweep made in this run, summed over points (with ``--cache`` the rigid
+parts' factors are built once for all points: :func:`bem.sweeps.shared_factors`);
 ``--out`` writes one CSV row per point (parameter columns first, vectors
 split into components); ``--plot`` draws
 the first-order slope of the net motion against the first varied parameter,
@@ -128,10 +131,12 @@ def run(args: argparse.Namespace) -> int:
     records = [_point_record(point, *built[_key(point.parameters)], args) for point in points]
     _write_outputs(records, list(grid), args)
     seconds = time.perf_counter() - start
+    factorizations = sum(point.factorizations for point in points)
     if args.json:
-        print(json_text({"points": records, "scheduler": scheduler, "workers": workers, "seconds": seconds}))
+        print(json_text({"points": records, "scheduler": scheduler, "workers": workers, "seconds": seconds,
+                         "factorizations": factorizations}))
     else:
-        print(_table(records, list(grid), scheduler, workers, seconds))
+        print(_table(records, list(grid), scheduler, workers, seconds, factorizations))
     failed = [r for r in records if not r["success"]]
     if failed:
         print(f"bem sweep: failed: {len(failed)} of {len(records)} points fell short, first "
@@ -435,7 +440,8 @@ def _plot(records: list[dict], varied: list[str], path: str, fixed: str, log: st
             plt.close(fig)
 
 
-def _table(records: list[dict], varied: list[str], scheduler: str, workers: list[str], seconds: float) -> str:
+def _table(records: list[dict], varied: list[str], scheduler: str, workers: list[str], seconds: float,
+           factorizations: int) -> str:
     label = _shown(records[0])[0]
     head = [*varied, label, "Re_p", "seconds", "worker", "status"]
     rows = [[*(f"{r['parameters'][n]:.6g}" for n in varied), f"{_shown(r)[1]:.6e}", f"{r['Re_p']:.4g}",
@@ -443,5 +449,6 @@ def _table(records: list[dict], varied: list[str], scheduler: str, workers: list
              "ok" if r["success"] else "FAILED"] for r in records]
     widths = [max(len(c) for c in column) for column in zip(head, *rows)]
     lines = ["  ".join(c.rjust(w) for c, w in zip(row, widths)) for row in (head, *rows)]
-    lines.append(f"{len(records)} points on {scheduler} ({len(workers)} workers) in {seconds:.1f} s")
+    lines.append(f"{len(records)} points on {scheduler} ({len(workers)} workers) in {seconds:.1f} s, "
+                 f"{factorizations} factorization(s)")
     return "\n".join(lines)

@@ -196,6 +196,26 @@ def dask_cluster():
                 p.wait()
 
 
+def test_a_beta_sweep_with_a_cache_makes_one_factorization_in_all(client, tmp_path, capsys) -> None:
+    """Issue 26 point 2: sphere b is sphere a scaled, so every beta reads sphere a's factor, built once
+    in this process before the points are sent; without a cache each point factors it in its worker."""
+    grid = {"beta": [1.5, 2.0, 3.0]}
+    alone = run_points(build, grid, SAMPLES, client=client)
+    assert [p.factorizations for p in alone] == [1, 1, 1]
+    code = main(["sweep", "--vary", "beta=1.5,2,3", "--subdivisions", "1", "--samples", str(SAMPLES),
+                 "--workers", "2", "--cache", str(tmp_path), "--json", "--quiet"])
+    out, err = capsys.readouterr()
+    assert code == 0, err
+    report = json.loads(out)
+    assert report["factorizations"] == 1 and len(list(tmp_path.glob("factor-*"))) == 1
+    assert [p["linear_solver"]["factorizations"] for p in report["points"]] == [0, 0, 0]  # the workers read it
+    for point, expected in zip(report["points"], alone):
+        assert point["first_order"]["net_velocity_per_Re_p"][2] == pytest.approx(
+            expected.result.net_velocity_per_re_p[2], rel=SAME)
+    again = run_points(build, grid, SAMPLES, client=client, cache_dir=tmp_path)  # every point from the cache
+    assert all(p.cached for p in again) and sum(p.factorizations for p in again) == 0
+
+
 def test_cli_on_a_dask_scheduler_with_two_workers(dask_cluster, reference, tmp_path, capsys) -> None:
     address, workers = dask_cluster
     csv, png = tmp_path / "sweep.csv", tmp_path / "sweep.png"
