@@ -122,7 +122,7 @@ def local_client(workers: int | None = None) -> Iterator:
         listens on 127.0.0.1 only, runs no dashboard and has the settings of
         ``LOCAL_CLUSTER_CONFIG`` (no profiler, monitors once a second, a point
         handed only to a free worker, the solver loaded as a worker starts:
-        :func:`dask_setup`; on a cluster of your own, the README says which go
+        :func:`dask_setup`; on a cluster of your own, docs/guide/sweeps.md says which go
         to the workers and which to the scheduler).  Variables
         this process already sets (``OMP_NUM_THREADS``, ...) pass on to the
         workers as they are.

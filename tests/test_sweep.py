@@ -169,7 +169,7 @@ def dask_cluster():
     scheduler_port, *worker_ports = _free_ports(3)
     address = f"tcp://127.0.0.1:{scheduler_port}"
     env = {**os.environ, "PYTHONPATH": str(ROOT), "OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1",
-           "NUMBA_NUM_THREADS": "1"}  # single-threaded workers, as the README starts them
+           "NUMBA_NUM_THREADS": "1"}  # single-threaded workers, as docs/guide/sweeps.md starts them
     dask = [sys.executable, "-m", "dask"]  # the `dask` command of this Python
     processes = []
     try:
