@@ -57,15 +57,18 @@ def commit() -> str:
 
 
 def towed_rows() -> list[tuple]:
+    """The towed solves of the curved spheres of SPHERE_LEVELS against an LU of their size."""
     rows = []
     for level in SPHERE_LEVELS:
         r = towed_benchmark.sphere_row(level)
         rows.append(("towed solve", f"curved unit sphere, {r['elements']} elements, six right-hand sides",
-                     r["total"], f"LAPACK float64 LU of a random {3 * r['elements']}-square matrix", r["lu"]))
+                     r["total"], f"LAPACK float64 LU of a random {3 * r['elements']}-square matrix", r["lu"],
+                     os.getloadavg()[0]))
     return rows
 
 
 def swim_rows(cases: tuple[str, ...]) -> list[tuple]:
+    """One period of each built-in of ``cases`` between two LUs of its whole matrix."""
     rows = []
     for name in cases:
         builtin = swim_benchmark.CASES[name]()
@@ -76,31 +79,36 @@ def swim_rows(cases: tuple[str, ...]) -> list[tuple]:
             sys.exit(f"benchmarks/report.py: the {name} period did not succeed: {timed['result'].message}")
         lu = 0.5 * (timed["lu_before"] + timed["lu_after"])
         rows.append(("bem swim", f"{name}, {elements} elements: one period of 32 samples", timed["seconds"],
-                     f"float64 LU of its {3 * elements}-unknown matrix (mean of before and after)", lu))
+                     f"float64 LU of its {3 * elements}-unknown matrix (mean of before and after)", lu,
+                     timed["load"]))
     return rows
 
 
 def sweep_rows() -> list[tuple]:
+    """One round of benchmarks/sweep.py: the sweep against the same points in one process."""
     args = argparse.Namespace(subdivisions=2, samples=32, points=8, workers=None, rounds=1, phase=None)
     measured = sweep_benchmark.measure(args)
     serial = 0.5 * (measured["serial"][0] + measured["serial"][1])
     return [("bem sweep", f"{args.points} two-sphere points of {measured['elements']} elements, {args.samples} "
                           f"samples, local cluster of {measured['workers']} workers, start-up included",
              measured["sweeps"][0], "the same points one after another in one process (mean of before and after)",
-             serial)]
+             serial, os.getloadavg()[0])]
 
 
 def help_rows(repeat: int = 5) -> list[tuple]:
+    """``bem --help`` and each ``bem COMMAND --help`` against a bare interpreter start."""
     bare = cli_help.best_of([sys.executable, "-c", "pass"], repeat)
     rows = []
     for command in cli_help.COMMANDS:
         seconds = cli_help.best_of([sys.executable, "-m", "cli.main", *command, "--help"], repeat)
         rows.append(("start-up", f"`bem {' '.join(command + ['--help'])}`, best of {repeat}", seconds,
-                     "`python -c pass`, best of the same number", bare))
+                     "`python -c pass`, best of the same number", bare, os.getloadavg()[0]))
     return rows
 
 
 def page(rows: list[tuple], started: dict) -> str:
+    """The Markdown page: the run's date, machine, load at start and commit, then one table row per
+    figure ``(benchmark, what, seconds, baseline, baseline seconds, load after)`` with its ratio."""
     memory = psutil.virtual_memory().total / 2**30
     lines = [
         "# Speed",
@@ -115,13 +123,17 @@ def page(rows: list[tuple], started: dict) -> str:
         f"| {started['date']} | {os.cpu_count()} CPUs, {cpu_model()}, {memory:.1f} GiB | "
         f"{', '.join(f'{x:.2f}' for x in started['load'])} | `{started['commit']}` |",
         "",
-        "| benchmark | what is timed | seconds | baseline | baseline seconds | ratio |",
-        "|---|---|---|---|---|---|",
+        "| benchmark | what is timed | seconds | baseline | baseline seconds | ratio | load after |",
+        "|---|---|---|---|---|---|---|",
     ]
-    for kind, what, seconds, baseline, base in rows:
-        lines.append(f"| {kind} | {what} | {seconds:.3g} | {baseline} | {base:.3g} | {seconds / base:.2f} |")
-    lines += ["", "A ratio below 1 is faster than its baseline.  Each benchmark's own script prints more",
-              "detail: `python benchmarks/towed.py`, `swim.py`, `sweep.py`, `cli_help.py`.", ""]
+    for kind, what, seconds, baseline, base, load in rows:
+        lines.append(f"| {kind} | {what} | {seconds:.3g} | {baseline} | {base:.3g} | {seconds / base:.2f} "
+                     f"| {load:.1f} |")
+    lines += ["", "A ratio below 1 is faster than its baseline.  *Load after* is the 1-minute load average",
+              f"when the figure was taken, on {os.cpu_count()} CPUs: where it is well above the CPU count, other",
+              "work shared the machine and a figure and its baseline may have met different loads.  Each",
+              "benchmark's own script prints more detail: `python benchmarks/towed.py`, `swim.py`, `sweep.py`,",
+              "`cli_help.py`.", ""]
     return "\n".join(lines)
 
 
