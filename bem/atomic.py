@@ -9,7 +9,7 @@ replaced whole.  The standard library has the pieces
 with the permissions an ordinary ``open(path, "w")`` would give.
 
 A process that must end at once (the command line's second chance on
-Ctrl-C, :mod:`cli.interrupts`, ends it with ``os._exit``, which runs no
+Ctrl-C in ``cli/interrupts.py``, ends it with ``os._exit``, which runs no
 ``finally``) calls :func:`remove_unfinished` first: every temporary of
 :func:`atomic_path`, and every path a writer marks with :func:`unfinished`,
 is removed.

@@ -128,7 +128,7 @@ def scallop(eps: float = 0.1, theta0: float = np.radians(28.52), lam: float = 10
     ``(+-sin theta, 0, -cos theta)``.  The hinge is left open by ``gap a`` (``gap`` in units of
     a, like ``lam``: each near tip at ``gap a / 2`` from P), so the arms never touch; it does not
     follow theta0, so a sweep over theta0 is at one gap.  The default,
-    :data:`validation.presets.SCALLOP_GAP` = 8.14, leaves a/2 between the arms at 20 deg - 0.1 rad
+    ``validation.presets.SCALLOP_GAP`` = 8.14, leaves a/2 between the arms at 20 deg - 0.1 rad
     (``bem validate``'s gap); smaller angles need a larger gap (refused, with the gap they need).
     Only ``U_z`` is free (positive: the hinge leads).  The asymptotic slope is the paper's
     resistive-force result (ERRATA eq 5.5), which neglects arm interactions and the hinge."""
