@@ -28,8 +28,19 @@ def _version() -> str:
         return "(not installed)"
 
 
+class _Parser(argparse.ArgumentParser):
+    """argparse's parser, but a help, version or usage text that cannot be written raises (argparse's
+    own ``_print_message`` drops the OSError, so ``bem --help > /dev/full`` ended with exit 0)."""
+
+    def _print_message(self, message: str, file=None) -> None:
+        if message:
+            stream = file or sys.stderr
+            stream.write(message)
+            stream.flush()
+
+
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    parser = _Parser(
         prog="bem", description="Boundary element Stokes flow: dense swimmers, parameter sweeps, resistance of rigid bodies, "
                                 "flow fields, validation, meshes.")
     parser.add_argument("--version", action="version", version=f"stokes-bem {_version()}")
@@ -99,7 +110,11 @@ def _system_failure(error: OSError) -> str:
 def main(argv: list[str] | None = None) -> int:
     """Run one subcommand; Ctrl-C and SIGTERM stop it within about a second with exit code 130 and a
     line on how to resume (:mod:`cli.interrupts`)."""
-    args = build_parser().parse_args(argv)
+    try:
+        args = build_parser().parse_args(argv)
+    except OSError as error:  # --help or --version to a full device (_Parser)
+        print(f"bem: failed: could not write the standard output: {error.strerror or error}", file=sys.stderr)
+        return 1
     # as the program (no argv), an interrupted run ends the process itself; a caller gets 130
     return interrupts.run(lambda: _run(args), _interrupted_line(args), exit_process=argv is None)
 

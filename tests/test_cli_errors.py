@@ -285,6 +285,16 @@ def test_standard_output_on_a_full_device(tmp_path, json_flag) -> None:
     assert lines == ["bem mesh: failed: could not write the standard output: No space left on device"]
 
 
+@pytest.mark.skipif(not os.path.exists("/dev/full"), reason="no /dev/full")
+@pytest.mark.parametrize("argv", [["--help"], ["resistance", "--help"], ["--version"]])
+def test_help_on_a_full_device(tmp_path, argv) -> None:
+    """argparse drops the OSError of its own help and version text: ``bem --help > /dev/full`` ended with exit 0."""
+    with open("/dev/full", "w") as full:
+        done = bem_command(argv, tmp_path, full)
+    assert done.returncode == 1, done.stderr
+    assert done.stderr.strip().splitlines() == ["bem: failed: could not write the standard output: No space left on device"]
+
+
 def test_output_file_on_a_full_device(capsys, tmp_path, monkeypatch) -> None:
     """A device that fills during the write (ENOSPC, which names no file): one line naming the file, exit 1,
     no partial file and no temporary left."""
