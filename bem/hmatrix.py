@@ -296,10 +296,18 @@ def assemble(disc: Discretisation, options: HMatrixOptions | None = None,
     deflation : optional ``(row, col)``, each (N, 3): the rank-one term per body of
         :func:`bem.operator.assemble`, added in the product.
     """
-    begin = time.perf_counter()
     options = options or HMatrixOptions()
     if disc.singular.weights.shape[1] == 0 and disc.surface.n_elements > 0:
         raise ValueError("this discretisation has no singular rule (discretise with singular=True)")
+    # the truncations' QR and SVD call LAPACK from numba's threads: a threaded BLAS under them made the
+    # assembly of a 5120-element sphere more than eight times slower
+    with linalg.one_blas_thread():
+        return _assemble(disc, options, deflation)
+
+
+def _assemble(disc: Discretisation, options: HMatrixOptions,
+              deflation: tuple[np.ndarray, np.ndarray] | None) -> HMatrix:
+    begin = time.perf_counter()
     tree = cluster_tree(disc.collocation, disc.radii, options.leaf_size)
     near_nodes, far_nodes = block_partition(tree, options.admissibility, disc.options.eta)
     o = disc.options

@@ -70,8 +70,9 @@ def main() -> None:
     if args.one:
         print(json.dumps(one(args.one[0], int(args.one[1]), args.one[2])))
         return
-    for method in ("dense", "hmatrix"):  # compile (or load) the numba kernels once, untimed
-        child("sphere", 1, method)
+    # compile (or load) the numba kernels once, untimed: 1280 elements is the smallest sphere with far blocks
+    child("sphere", 1, "dense")
+    child("sphere", 3, "hmatrix")
     unit = lu_seconds(3 * 1280)
     print(f"float64 LU of 3840 unknowns: {unit:.3f} s (the unit of the ratios)")
     head = (f"{'body':>9} {'N':>6} {'method':>7} {'assembly s':>10} {'solve s':>8} {'total/LU':>9} {'iter':>5} "

@@ -64,20 +64,22 @@ def test_each_far_block_and_the_product_agree_with_the_dense_matrix_to_the_toler
     h = hmatrix.assemble(disc, options, deflation(disc))
     assert h.far.shape[0] > 100
     order = h.tree.order
+    errors = []
     for k, (t0, t1, s0, s1) in enumerate(h.far):
         r = h.far_rank[k]
         u = h.u_data[h.u_offset[k]:h.u_offset[k] + 3 * (t1 - t0) * r].reshape(-1, r)
         v = h.v_data[h.v_offset[k]:h.v_offset[k] + 3 * (s1 - s0) * r].reshape(r, -1)
         rows = (3 * order[t0:t1, None] + np.arange(3)).ravel()
         cols = (3 * order[s0:s1, None] + np.arange(3)).ravel()
-        exact = dense[np.ix_(rows, cols)] - np.kron(  # the deflation is in the product, not the blocks
-            np.ones((1, 1)), deflation_block(disc, order[t0:t1], order[s0:s1]))
-        # ACA's checked sampled rows and columns bound its error by check_factor * tol; measured
-        # on the whole blocks here: at most 2.4e-8 at tol 1e-7
-        assert np.linalg.norm(u @ v - exact) <= options.check_factor * tol * np.linalg.norm(exact)
+        # the deflation is in the product, not in the blocks
+        exact = dense[np.ix_(rows, cols)] - deflation_block(disc, order[t0:t1], order[s0:s1])
+        errors.append(np.linalg.norm(u @ v - exact) / np.linalg.norm(exact))
+    # the sampled rows and columns hold each ACA to check_factor * tol, the truncation adds at most
+    # tol; measured on the whole blocks (389 here): median 9e-8, at most 4.5e-7 at tol 1e-7
+    assert max(errors) <= (options.check_factor + 1) * tol, max(errors)
     x = np.random.default_rng(1).standard_normal((dense.shape[0], 6))
     error = np.linalg.norm(h @ x - dense @ x) / np.linalg.norm(dense @ x)
-    assert error < tol, error  # measured 4e-10 (the near blocks are exact; the far ones are small)
+    assert error < tol, error  # measured 1.4e-8 (the near blocks are exact; the far ones are small)
     assert np.allclose(h @ x[:, 0], (h @ x)[:, 0], rtol=0, atol=1e-12 * np.abs(h @ x).max())
 
 
