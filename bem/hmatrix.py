@@ -618,8 +618,9 @@ margin, from the same partitions (sphere 281, 601, 921 at 5120, 20480, 81920; th
 
 
 def far_rank(tolerance: float) -> float:
-    """Mean rank (columns of U) of the far blocks at an ACA ``tolerance``: measured 34 at 1e-6 and
-    48 at 1e-8 on a sphere of 5120 elements (bem/DESIGN.md), log-linear between and beyond."""
+    """Mean rank (columns of U) of the far blocks at an ACA ``tolerance``, an upper bound: the ACA's
+    own ranks before the truncation, measured 34 at 1e-6 and 48 at 1e-8 on a sphere of 5120
+    elements, log-linear between and beyond (after it: 28 at 1e-7, bem/DESIGN.md)."""
     return 34.0 + 7.0 * np.log10(1e-6 / tolerance)
 
 
