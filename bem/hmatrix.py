@@ -414,7 +414,8 @@ def _recompressed(u, v, rank, tol):
     tail of singular values, so the block's error grows by at most ``tol``."""
     qu, ru = np.linalg.qr(np.ascontiguousarray(u[:, :rank]))
     qv, rv = np.linalg.qr(np.ascontiguousarray(v[:rank].T))
-    w, sigma, zt = np.linalg.svd(ru @ rv.T)
+    qu, qv = np.ascontiguousarray(qu), np.ascontiguousarray(qv)
+    w, sigma, zt = np.linalg.svd(np.ascontiguousarray(ru) @ np.ascontiguousarray(rv.T))
     total = 0.0
     for k in range(rank):
         total += sigma[k] ** 2
