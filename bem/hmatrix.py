@@ -296,10 +296,18 @@ def assemble(disc: Discretisation, options: HMatrixOptions | None = None,
     deflation : optional ``(row, col)``, each (N, 3): the rank-one term per body of
         :func:`bem.operator.assemble`, added in the product.
     """
-    begin = time.perf_counter()
     options = options or HMatrixOptions()
     if disc.singular.weights.shape[1] == 0 and disc.surface.n_elements > 0:
         raise ValueError("this discretisation has no singular rule (discretise with singular=True)")
+    # the truncations' QR and SVD call LAPACK from numba's threads: a threaded BLAS under them made the
+    # assembly of a 5120-element sphere more than eight times slower
+    with linalg.one_blas_thread():
+        return _assemble(disc, options, deflation)
+
+
+def _assemble(disc: Discretisation, options: HMatrixOptions,
+              deflation: tuple[np.ndarray, np.ndarray] | None) -> HMatrix:
+    begin = time.perf_counter()
     tree = cluster_tree(disc.collocation, disc.radii, options.leaf_size)
     near_nodes, far_nodes = block_partition(tree, options.admissibility, disc.options.eta)
     o = disc.options
@@ -406,7 +414,8 @@ def _recompressed(u, v, rank, tol):
     tail of singular values, so the block's error grows by at most ``tol``."""
     qu, ru = np.linalg.qr(np.ascontiguousarray(u[:, :rank]))
     qv, rv = np.linalg.qr(np.ascontiguousarray(v[:rank].T))
-    w, sigma, zt = np.linalg.svd(ru @ rv.T)
+    qu, qv = np.ascontiguousarray(qu), np.ascontiguousarray(qv)
+    w, sigma, zt = np.linalg.svd(np.ascontiguousarray(ru) @ np.ascontiguousarray(rv.T))
     total = 0.0
     for k in range(rank):
         total += sigma[k] ** 2
@@ -610,8 +619,9 @@ margin, from the same partitions (sphere 281, 601, 921 at 5120, 20480, 81920; th
 
 
 def far_rank(tolerance: float) -> float:
-    """Mean rank (columns of U) of the far blocks at an ACA ``tolerance``: measured 34 at 1e-6 and
-    48 at 1e-8 on a sphere of 5120 elements (bem/DESIGN.md), log-linear between and beyond."""
+    """Mean rank (columns of U) of the far blocks at an ACA ``tolerance``, an upper bound: the ACA's
+    own ranks before the truncation, measured 34 at 1e-6 and 48 at 1e-8 on a sphere of 5120
+    elements, log-linear between and beyond (after it: 28 at 1e-7, bem/DESIGN.md)."""
     return 34.0 + 7.0 * np.log10(1e-6 / tolerance)
 
 
