@@ -111,6 +111,7 @@ class ClusterTree:
     radius: np.ndarray
 
     def is_leaf(self, k: int) -> bool:
+        """Whether node ``k`` has no children."""
         return self.left[k] < 0
 
     @property
@@ -239,6 +240,7 @@ class HMatrix:
 
     @property
     def size(self) -> int:
+        """Number of unknowns, 3 N."""
         return 3 * self.tree.order.size
 
     @property
@@ -253,6 +255,7 @@ class HMatrix:
 
     @property
     def nbytes(self) -> int:
+        """Bytes of the stored blocks: dense near blocks and the far blocks' factors."""
         return int(self.near_data.nbytes + self.u_data.nbytes + self.v_data.nbytes)
 
     def product_in_tree_order(self, x: np.ndarray) -> np.ndarray:
