@@ -52,7 +52,7 @@ import scipy.linalg as sla
 from numba import njit, prange
 
 from bem import kernels, linalg
-from bem.failures import NotConvergedWarning, ProblemTooLarge
+from bem.failures import NotConvergedWarning
 from bem.low_rank import CHECK_ROWS
 from bem.operator import Discretisation
 
@@ -660,19 +660,20 @@ def check_memory(n_elements: int, method: str = "auto", options: HMatrixOptions 
                  n_rhs: int = 6) -> str:
     """Pick the method for ``n_elements`` (:data:`METHODS`) and refuse a problem that cannot fit.
 
-    Returns "hmatrix" or the dense :mod:`bem.linalg` method; raises :class:`ProblemTooLarge` with
-    the estimate and the fix, before any work."""
+    n_rhs : right-hand sides solved at once (6 per body), for GMRES's Krylov basis.
+
+    Returns "hmatrix" or the dense :mod:`bem.linalg` method; raises :class:`bem.failures.ProblemTooLarge` with
+    the estimate and the fix (:func:`bem.linalg.check_fits`), before any work."""
     if method not in METHODS:
         raise ValueError(f"method must be one of {', '.join(METHODS)}, not {method!r}")
     if method == "auto":
         method = "hmatrix" if n_elements > CROSSOVER_ELEMENTS else "dense"
     if method != "hmatrix":
         return linalg.check_memory(n_elements, "auto" if method == "dense" else method)
-    need, have = required_memory(n_elements, options, n_rhs), linalg.available_memory()
-    if need > 0.9 * have:
-        raise ProblemTooLarge(
-            f"{n_elements} elements need about {need / 2**30:.1f} GiB for the hierarchical-matrix solve but "
-            f"{have / 2**30:.1f} GiB are available: use a coarser mesh, or float32 far factors")
+    # the model is the measured peak (bem/DESIGN.md): 90 % of the available memory, as the dense solve
+    linalg.check_fits(f"{n_elements} elements for the hierarchical-matrix solve", required_memory(n_elements, options, n_rhs),
+                      lambda fraction: f"use a coarser mesh (at most about {int(n_elements * fraction)} elements)",
+                      memory_share=0.9)
     return "hmatrix"
 
 

@@ -60,7 +60,8 @@ def check_memory(n_elements: int, samples: int) -> None:
     solve's own limit is :func:`bem.linalg.check_memory`.
     """
     check_fits(f"{samples} samples of {n_elements} elements", BYTES_PER_ELEMENT_SAMPLE * n_elements * samples,
-               lambda fraction: f"use at most about {int(fraction * samples)} samples")
+               lambda fraction: (f"use at most about {int(fraction * samples)} samples" if fraction * samples >= 4
+                                 else "not even 4 samples fit: use a coarser mesh"))
 
 
 @dataclass(frozen=True)
@@ -128,6 +129,36 @@ class SampledSwimmer:
                 "worst_residual": max(r.residual for r in solved) if solved else None}
 
 
+def check_stroke(swimmer: Swimmer, samples: int) -> tuple[np.ndarray, list]:
+    """The K = ``samples`` sample times of one period and the swimmer's configurations at them,
+    checked before any solve: the stroke closes over the period (:func:`stroke_closing_error`),
+    K samples resolve it (:func:`stroke_interpolation_error`), and no two bodies come together.
+
+    Raises
+    ------
+    ValueError
+        naming the defect and the fix (a sweep runs this for every point before it sends any).
+    """
+    times = sample_times(swimmer.period, samples)
+    with one_blas_thread():  # small products in loops: a threaded BLAS would stall them on a busy machine
+        configurations = [swimmer.configuration(float(t)) for t in times]
+        resolution = stroke_interpolation_error(swimmer, configurations)
+        closing = stroke_closing_error(swimmer, configurations)
+    if not closing <= STROKE_CLOSING:
+        raise ValueError(f"the stroke does not close over the period T = {swimmer.period:.10g}: from t = 0 to "
+                         f"t = T the shape or its velocity changes by {closing:.2g} of its largest change over the "
+                         "period (a periodic stroke closes to round-off): give the stroke's own period")
+    if resolution > STROKE_ALIASING:
+        raise ValueError(f"{samples} samples do not resolve the stroke: between them the shape velocity "
+                         f"differs from its interpolant by {resolution:.0%} of its largest value; use more "
+                         f"samples (at least {2 * samples})")
+    for t, c in zip(times, configurations):  # an interpolated or prescribed stroke may bring bodies together
+        if c.surface.n_bodies > 1:
+            k = int(round(t / swimmer.period * samples))
+            check_bodies_apart(c.surface, f"the swimmer at t = {t:.6g} (sample {k})")
+    return times, configurations
+
+
 def sample_period(swimmer: Swimmer, samples: int = 32, workers: int | None = None,
                   cache_dir: str | Path | None = None, progress: bool = False,
                   solver: str = "recycled", executor: Executor | None = None) -> SampledSwimmer:
@@ -160,23 +191,7 @@ def sample_period(swimmer: Swimmer, samples: int = 32, workers: int | None = Non
     one_of("solver", solver, SOLVERS)
     check_memory(swimmer.configuration(0.0).surface.n_elements, samples)
     start = time.perf_counter()
-    times = sample_times(swimmer.period, samples)
-    with one_blas_thread():  # small products in loops: a threaded BLAS would stall them on a busy machine
-        configurations = [swimmer.configuration(float(t)) for t in times]
-        resolution = stroke_interpolation_error(swimmer, configurations)
-        closing = stroke_closing_error(swimmer, configurations)
-    if not closing <= STROKE_CLOSING:
-        raise ValueError(f"the stroke does not close over the period T = {swimmer.period:.10g}: from t = 0 to "
-                         f"t = T the shape or its velocity changes by {closing:.2g} of its largest change over the "
-                         "period (a periodic stroke closes to round-off): give the stroke's own period")
-    if resolution > STROKE_ALIASING:
-        raise ValueError(f"{samples} samples do not resolve the stroke: between them the shape velocity "
-                         f"differs from its interpolant by {resolution:.0%} of its largest value; use more "
-                         f"samples (at least {2 * samples})")
-    for t, c in zip(times, configurations):  # an interpolated or prescribed stroke may bring bodies together
-        if c.surface.n_bodies > 1:
-            k = int(round(t / swimmer.period * samples))
-            check_bodies_apart(c.surface, f"the swimmer at t = {t:.6g} (sample {k})")
+    times, configurations = check_stroke(swimmer, samples)
     keys = _shape_keys([c.surface for c in configurations])
     distinct = list(dict.fromkeys(keys))
     first_of = {k: keys.index(k) for k in distinct}

@@ -748,10 +748,9 @@ class MirroredShape:
     (:func:`bem.symmetry.mirrored_solve`: the rows of one element per orbit assembled, m LUs of
     about 3N/m unknowns), without a preconditioner.  Should the assembled rows not commute with
     the group, the whole matrix is assembled and LU-solved (method "lu").  The deforming sphere
-    (1280 elements; four blocks of about 1000 unknowns, eight of about 520 at t = 0), in one
-    process, timed in the session that made this path: its nine shapes in 1.08 to 1.32 s; with the
-    central shape's factor (timed in the session before), 0.32 to 0.57 s a shape after 0.85 s for
-    that factor's assembly and LU."""
+    (1280 elements; four blocks of about 1000 unknowns, eight of about 520 at t = 0) solves its
+    nine shapes in one process in about 0.12 to 0.15 s a shape, against 0.32 to 0.57 s a shape
+    preconditioned by the central shape's factor, after 0.85 s for that factor's assembly and LU."""
 
     surface: Surface
     group: MirrorGroup

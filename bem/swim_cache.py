@@ -79,7 +79,7 @@ def swim_key(swimmer: Swimmer, samples: int, solver: str = SOLVER, periods: int 
 
     for name in ("period", "density", "viscosity", "reference_length", "re_p"):
         add(name, np.float64(getattr(swimmer, name)))
-    if swimmer.fluid_density:  # absent when zero: the keys of runs without one stay as they were
+    if swimmer.fluid_density:  # absent when zero: a key changes only where the fluid density is set
         add("fluid_density", np.float64(swimmer.fluid_density))
     add("free", swimmer.free)
     add("gravity", swimmer.gravity)

@@ -38,7 +38,8 @@ class SwimResult:
     stokes_net_velocity, stokes_net_angular_velocity : (3,) at Re_p = 0 (zero for a
         reciprocal stroke without gravity).
     net_velocity_per_re_p, net_angular_velocity_per_re_p : (3,) first-order slopes
-        (None with gravity, unless neutrally buoyant: the weight tilts the body at the same order).
+        (None with gravity, neutrally buoyant or not: a change of Re_p changes rho_p and so the
+        weight (rho_p - rho_f) V g at the same order, and the weight tilts the body).
     sampled : the sampled period; stokes, first_order, finite : the dynamics results.
     slope_sampling_error : how far K samples leave the first-order slope from a converged K
         (:func:`slope_sampling_error`); None with gravity (no slope) or below
@@ -145,6 +146,8 @@ def slope_sampling_error(samples: dynamics.PeriodSamples, first: dynamics.FirstO
     slope = np.concatenate([first.net_velocity_per_re_p, length * first.net_angular_velocity_per_re_p])
     other = np.concatenate([coarse.net_velocity_per_re_p, length * coarse.net_angular_velocity_per_re_p])
     scale = max(np.abs(slope).max(), 1e-6 * np.abs(first.v0[:, :3]).max())
+    if not np.isfinite(scale):
+        return float("nan")  # a slope that is not a number is not resolved
     return float(np.abs(other - slope).max() / scale) if scale > 0 else 0.0
 
 
@@ -177,13 +180,14 @@ def swim(swimmer: Swimmer, samples: int = 32, workers: int | None = None,
         data = replace(data, mass=0.0, inertia=0 * data.inertia, internal_momentum=0 * data.internal_momentum,
                        buoyant_mass=-swimmer.fluid_density * volume)
     if progress:  # the phase after the towed solves' bar, which can be long at larger Re_p
-        parts = ["the Stokes limit", *(() if data.weighs else ("the first order in Re_p",)),
+        parts = ["the Stokes limit", *(() if np.any(swimmer.gravity) else ("the first order in Re_p",)),
                  *((f"finite Re_p = {re_p:.4g} to its periodic state (at most {periods} periods)",) if re_p > 0
                    else ())]
         print(f"dynamics: {', '.join(parts)} ...", file=sys.stderr, flush=True)
     stokes = dynamics.stokes_limit(data)
-    first = None if data.weighs else dynamics.first_order(replace(sampled.samples, buoyant_mass=data.buoyant_mass),
-                                                          reference.re_p)
+    # with gravity there is no slope, neutrally buoyant or not: Re_p moves rho_p, not rho_f, so the
+    # weight (rho_p - rho_f) V g changes at the first order too
+    first = None if np.any(swimmer.gravity) else dynamics.first_order(sampled.samples, reference.re_p)
     resolution = None if first is None else slope_sampling_error(sampled.samples, first,
                                                                  reference.reference_length)
     finite = dynamics.finite_inertia(data, re_p, periods=periods) if re_p > 0 else None
@@ -196,6 +200,10 @@ def swim(swimmer: Swimmer, samples: int = 32, workers: int | None = None,
         problems.append(f"{samples} samples do not resolve the slope: without the sampled data's two highest "
                         f"harmonics it moves by {resolution:.2g} of itself (more than {SLOPE_SAMPLING:g}); use "
                         f"more samples (at least {2 * samples})")
+    unchecked = "" if first is None or resolution is not None else (
+        "; the slope's sample count not checked (" + (f"fewer than {SLOPE_CHECK_SAMPLES} samples)"
+                                                      if samples < SLOPE_CHECK_SAMPLES
+                                                      else "its low-passed samples are no valid period)"))
     return SwimResult(
         re_p=re_p, period=swimmer.period,
         net_velocity=final.net_velocity, net_angular_velocity=final.net_angular_velocity,
@@ -204,5 +212,5 @@ def swim(swimmer: Swimmer, samples: int = 32, workers: int | None = None,
         net_angular_velocity_per_re_p=None if first is None else first.net_angular_velocity_per_re_p,
         sampled=sampled, stokes=stokes, first_order=first, finite=finite,
         seconds=time.perf_counter() - start, success=not problems,
-        message="; ".join(problems) if problems else "all solves converged", stroke=swimmer.has_stroke,
+        message="; ".join(problems) if problems else "all solves converged" + unchecked, stroke=swimmer.has_stroke,
         slope_sampling_error=resolution)

@@ -380,6 +380,30 @@ def _rigid_rates(nodes: np.ndarray, velocity: np.ndarray) -> np.ndarray:
     return np.concatenate([u_omega[3:], u_omega[:3]])
 
 
+VELOCITY_SCALE = 1e-2
+"""Largest ``|s - 1|`` of the least-squares factor s from the rate of change of the frames'
+positions to their node velocities (:func:`swimmer_from_frames`): velocities written for another
+period are off by the ratio of the periods (1/2 for frames written at omega = 1 read at omega = 2),
+while the frames of ``bem frames`` read at their own period measure at most 1.9e-3 (the deforming
+sphere at K = 6; 2.6e-4 at K = 5, 1e-8 at K = 8; the scallop 1.7e-3 at K = 4, 2e-6 at K = 5 and 6,
+4e-10 at K = 8; the two spheres 1e-12)."""
+
+
+def _check_velocity_scale(positions: np.ndarray, velocities: np.ndarray, period: float, name: str) -> None:
+    """Refuse node velocities (K, n, 3) that are not the rate of change of the positions (K, n, 3)
+    at ``period`` to :data:`VELOCITY_SCALE` (MeshError naming the first frame ``name``)."""
+    times = period * np.arange(len(positions)) / len(positions)
+    derived = TrigSeries.from_samples(positions - positions[0], period)(times, derivative=1)
+    floor = 1e-9 * float(np.ptp(positions, axis=(0, 1)).max()) / period  # a stroke at rest at every frame
+    if max(np.abs(derived).max(), np.abs(velocities).max()) <= floor:
+        return
+    scale = float(np.sum(velocities * derived) / np.sum(derived * derived)) if np.abs(derived).max() > floor else 0.0
+    if not abs(scale - 1) <= VELOCITY_SCALE:
+        raise MeshError(f"{name}: the frames' node velocities ('{FRAME_VELOCITY}' point data) are {scale:.4g} times "
+                        f"the rate of change of their positions over the period {period:.6g}: give the period "
+                        f"(or frequency) they were written for, or leave '{FRAME_VELOCITY}' out of the frames")
+
+
 def swimmer_from_frames(frames: Sequence[tuple[str, Surface]], period: float, density: float,
                         viscosity: float = 1.0, free: np.ndarray | None = None,
                         gravity: np.ndarray | None = None, length: float | None = None,
@@ -438,6 +462,8 @@ def swimmer_from_frames(frames: Sequence[tuple[str, Surface]], period: float, de
             raise ValueError(f"velocities must be finite, {positions.shape} (frames, nodes, 3), got shape "
                              f"{velocities.shape}")
     times = period * np.arange(len(frames)) / len(frames)
+    if velocities is not None:
+        _check_velocity_scale(positions, velocities, period, frames[0][0])
     parts, deforming = [], []
     for b in range(first.n_bodies):
         reference, used = _body_surface(first, positions[0], np.array([b]))
@@ -497,7 +523,8 @@ def frame_paths(swimmer: Swimmer, samples: int, pattern: str) -> list[str]:
 
     surface = swimmer.configuration(0.0).surface
     check_fits(f"{samples} frames of {surface.n_elements} elements", 0.0,
-               lambda fraction: f"write at most about {int(fraction * samples)} frames",
+               lambda fraction: (f"write at most about {int(fraction * samples)} frames" if fraction * samples >= 1
+                                 else "one frame alone does not fit: use a coarser mesh or write elsewhere"),
                disk=samples * file_size(surface.n_elements, name(0)), folder=Path(name(0)).parent)
     return [name(k) for k in range(samples)]
 

@@ -248,7 +248,7 @@ def _solve_local(surface: Surface, viscosity: float, center: np.ndarray | None, 
                  quadrature: QuadratureOptions | None) -> TowedSolution:
     """:func:`solve_towed` on a surface whose bodies are contiguous and near the origin."""
     start = time.perf_counter()
-    method = hmatrix.check_memory(surface.n_elements, method)
+    method = hmatrix.check_memory(surface.n_elements, method, n_rhs=6 * surface.n_bodies)
     disc = discretise(surface, quadrature)
     solve = hmatrix.solver(disc, deflation(disc)) if method == "hmatrix" else _dense_solve(disc, method)
     return towed_solution(disc, viscosity, center, solve, start)

@@ -35,8 +35,13 @@ class _Parser(argparse.ArgumentParser):
     def _print_message(self, message: str, file=None) -> None:
         if message:
             stream = file or sys.stderr
-            stream.write(message)
-            stream.flush()
+            try:
+                stream.write(message)
+                stream.flush()
+            except OSError:
+                if stream is sys.stdout:
+                    raise
+                # a usage error to a standard error that takes nothing: its exit status 2 still says it
 
 
 def build_parser() -> argparse.ArgumentParser:

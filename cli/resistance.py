@@ -12,7 +12,7 @@ is off by about 0.4 to 1.2 times it on a sphere) and says when it, not the
 solver, bounds the error.  ``--curve`` solves on that fit instead: curved
 6-node elements whose edge nodes lie on the curved PN triangles of the
 vertex normals (bem.geometry.curved_fit; a 1280-facet sphere's drag goes
-from 3e-3 to 4e-5 off).
+from 3.3e-3 to 1.9e-5 off, tests/test_mesh_io.py).
 
 Sign convention: the hydrodynamic force and torque (about the center) on the
 body moving with V = (Ux, Uy, Uz, Ox, Oy, Oz) are -R V.
@@ -87,7 +87,7 @@ def run(args: argparse.Namespace) -> int:
             reference_point("--center", args.center, surface.nodes)
         if args.out is not None:
             check_file_fits(surface.n_elements, args.out, 3 * len(_LABELS))
-        method = check_memory(surface.n_elements, args.method)
+        method = check_memory(surface.n_elements, args.method, n_rhs=6 * surface.n_bodies)
         for note in notes:
             print(f"bem resistance: {name}: {note}", file=sys.stderr)
         if not args.quiet:

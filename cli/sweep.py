@@ -86,6 +86,7 @@ def run(args: argparse.Namespace) -> int:
     from distributed import KilledWorker
 
     from bem.failures import NumericalFailure
+    from bem.sampling import check_stroke
     from bem.sweeps import grid_points, run_points
     from cli.spec import build_swimmer
 
@@ -101,6 +102,11 @@ def run(args: argparse.Namespace) -> int:
         for point in grid_points(grid):
             spec = spec_at(base, point)
             built[_key(point)] = (spec, *build_swimmer(spec))
+            try:  # each point's stroke checked here, before any is sent (a worker's refusal was a traceback)
+                check_stroke(built[_key(point)][1], base.samples)
+            except ValueError as error:
+                where = ", ".join(f"{name} = {value:g}" for name, value in point.items())
+                raise SpecError(f"the point {where}: {error}") from None
     except (SpecError, ValueError) as error:
         print(f"bem sweep: error: {error}", file=sys.stderr)
         return 2
@@ -221,7 +227,8 @@ def parse_grid(options: list[str], base: SwimSpec, fixed: tuple[str, ...] = (), 
     elements = _largest_elements(base, parsed)
     check_fits(f"{' '.join(where for *_, where in parsed.values())}: {points} points of {elements} elements",
                points * (SWEEP_BYTES_PER_ELEMENT * elements + SWEEP_BYTES_PER_POINT),
-               lambda fraction: f"vary fewer values (at most about {int(fraction * points)} points)",
+               lambda fraction: (f"vary fewer values (at most about {int(fraction * points)} points)" if fraction * points >= 1
+                                 else "one point alone does not fit: use a coarser mesh"),
                disk=0 if out is None else points * CSV_BYTES_PER_POINT,
                folder=None if out is None else Path(out).parent)
     grid: dict[str, list] = {}

@@ -163,8 +163,10 @@ def test_the_memory_model_bounds_the_operator_and_a_problem_too_large_is_refused
     assert hmatrix.check_memory(20480, "auto") == "hmatrix"
     assert hmatrix.check_memory(1280, "auto") == linalg.check_memory(1280)
     monkeypatch.setattr(linalg, "available_memory", lambda: 2 * 2**30)
-    with pytest.raises(ProblemTooLarge, match="GiB for the hierarchical-matrix solve"):
+    with pytest.raises(ProblemTooLarge, match="20480 elements for the hierarchical-matrix solve need about"):
         hmatrix.check_memory(20480, "hmatrix")
+    one_body = hmatrix.required_memory(20480)  # GMRES keeps a Krylov basis for each of the 6K columns
+    assert hmatrix.required_memory(20480, n_rhs=12) - one_body == pytest.approx(8 * 3 * 20480 * 6 * 87, abs=2)
     with pytest.raises(ValueError, match="method must be one of"):
         hmatrix.check_memory(1280, "fast")
 

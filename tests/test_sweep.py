@@ -274,6 +274,18 @@ def test_bad_input_one_line_exit_2(argv, phrase, capsys) -> None:
     assert err.startswith("bem sweep: error: ") and err.count("\n") == 1 and phrase in err, err
 
 
+def test_a_point_whose_stroke_its_samples_do_not_resolve_is_refused_before_any_is_sent(capsys, monkeypatch) -> None:
+    """Each point's stroke is checked in the calling process: 4 samples of the deforming sphere used to
+    reach a worker, whose refusal came back as a traceback with exit 1."""
+    import bem.sweeps
+    monkeypatch.setattr(bem.sweeps, "run_points", lambda *a, **k: pytest.fail("a point was sent"))
+    code = main(["sweep", "--example", "deforming-sphere", "--subdivisions", "1", "--vary", "eps=0.1,0.2",
+                 "--samples", "4", "--workers", "1"])
+    out, err = capsys.readouterr()
+    assert code == 2 and out == "" and err.count("\n") == 1, err
+    assert err.startswith("bem sweep: error: the point eps = 0.1: 4 samples do not resolve the stroke"), err
+
+
 def test_a_mesh_spec_has_no_re_p_to_vary(tmp_path, capsys) -> None:
     """A mesh of rigid bodies has no stroke: its Re_p is not defined, so a sweep of it is refused
     (it used to set a density from the sampling's omega)."""

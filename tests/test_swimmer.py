@@ -72,7 +72,9 @@ def test_sphere_sediments_at_stokes_velocity() -> None:
 @pytest.mark.parametrize("rho", [3.0, 0.0, 1.0])
 def test_sphere_in_a_dense_fluid_settles_with_its_excess_density(rho) -> None:
     """Buoyancy: U = 2 (rho_p - rho_f) g a^2 / (9 mu) in a fluid of density rho_f = 1 (rho_p = 0: the
-    Stokes-limit path of swim, rising; rho_p = rho_f: at rest, and the first-order slope exists).
+    Stokes-limit path of swim, rising; rho_p = rho_f: at rest).  With gravity there is no slope,
+    neutrally buoyant or not: a change of Re_p changes rho_p and the weight with it (a neutral
+    sphere reported the slope 0, where its settling speed grows with rho_p at the first order).
     320 elements: drag 6.6e-5 and volume 1.4e-4 off (measured 7.8e-5 of the rho_f = 0 speed)."""
     rho_f, g = 1.0, 0.5
     swimmer = Swimmer((RigidPart(meshes.sphere(A, 2)),), 2 * np.pi, density=rho, viscosity=MU,
@@ -84,7 +86,7 @@ def test_sphere_in_a_dense_fluid_settles_with_its_excess_density(rho) -> None:
     scale = 2 * max(rho, rho_f) * A ** 2 * g / (9 * MU)
     for velocity in (result.net_velocity, result.stokes_net_velocity):
         assert abs(velocity[2] - terminal) < 1e-3 * scale and np.abs(velocity[:2]).max() < 1e-10 * scale
-    assert (result.net_velocity_per_re_p is None) == (rho != rho_f)
+    assert result.net_velocity_per_re_p is None
     assert result.to_dict()["Re_p"] is None and "no stroke" in repr(result)
 
 

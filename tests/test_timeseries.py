@@ -325,3 +325,19 @@ def test_velocities_in_some_frames_only_are_refused(pair, tmp_path) -> None:
     for k, path in enumerate(paths):  # none with velocities: the interpolant's
         write(builtin.configuration(builtin.period * k / 4).surface, path)
     assert timeseries.read_velocities(read_frames(paths)) is None
+
+
+@pytest.mark.parametrize("builtin, samples", [("deforming-sphere", 6), ("two-spheres", 8)])
+def test_frame_velocities_written_for_another_period_are_refused(tmp_path, builtin: str, samples: int) -> None:
+    """Frames of ``bem frames`` carry their node velocities at the period they were written for; read
+    at another (a spec's edited ``frequency``) they used to drive the stroke 2 times too fast with no
+    word.  Read at their own period the least-squares factor is 1 to 1.9e-3 (bem.timeseries.VELOCITY_SCALE)."""
+    from bem.timeseries import read_velocities
+    swimmer = (deforming_sphere(subdivisions=1) if builtin == "deforming-sphere" else two_spheres(subdivisions=0)).swimmer
+    frames = read_frames(write_frames(swimmer, samples, str(tmp_path / "frame_{k:03d}.vtu")))
+    velocities = read_velocities(frames)
+    swimmer_from_frames(frames, swimmer.period, 1.0, velocities=velocities)
+    for factor in (2.0, 1.02):
+        with pytest.raises(MeshError, match=f"velocities .* are {factor:.3g}.* times the rate of change"):
+            swimmer_from_frames(frames, factor * swimmer.period, 1.0, velocities=velocities)
+    swimmer_from_frames(frames, 2.0 * swimmer.period, 1.0)  # without velocities: the positions' own rates
