@@ -129,10 +129,11 @@ class SampledSwimmer:
                 "worst_residual": max(r.residual for r in solved) if solved else None}
 
 
-def check_stroke(swimmer: Swimmer, samples: int) -> tuple[np.ndarray, list]:
-    """The K = ``samples`` sample times of one period and the swimmer's configurations at them,
-    checked before any solve: the stroke closes over the period (:func:`stroke_closing_error`),
-    K samples resolve it (:func:`stroke_interpolation_error`), and no two bodies come together.
+def check_stroke(swimmer: Swimmer, samples: int) -> tuple[np.ndarray, list[Configuration], float]:
+    """The K = ``samples`` sample times of one period, the swimmer's configurations at them and
+    their :func:`stroke_interpolation_error`, checked before any solve: the stroke closes over the
+    period (:func:`stroke_closing_error`), K samples resolve it (the interpolation error at most
+    :data:`STROKE_ALIASING`), and no two bodies come together.
 
     Raises
     ------
@@ -156,7 +157,7 @@ def check_stroke(swimmer: Swimmer, samples: int) -> tuple[np.ndarray, list]:
         if c.surface.n_bodies > 1:
             k = int(round(t / swimmer.period * samples))
             check_bodies_apart(c.surface, f"the swimmer at t = {t:.6g} (sample {k})")
-    return times, configurations
+    return times, configurations, resolution
 
 
 def sample_period(swimmer: Swimmer, samples: int = 32, workers: int | None = None,
@@ -191,7 +192,7 @@ def sample_period(swimmer: Swimmer, samples: int = 32, workers: int | None = Non
     one_of("solver", solver, SOLVERS)
     check_memory(swimmer.configuration(0.0).surface.n_elements, samples)
     start = time.perf_counter()
-    times, configurations = check_stroke(swimmer, samples)
+    times, configurations, resolution = check_stroke(swimmer, samples)
     keys = _shape_keys([c.surface for c in configurations])
     distinct = list(dict.fromkeys(keys))
     first_of = {k: keys.index(k) for k in distinct}
