@@ -458,6 +458,18 @@ def _pseudo_inverse3(p):
 
 
 @njit(cache=True)
+def _block_workspace(targets, n):
+    """Work space of one block's rows and columns (:func:`aca_block`, :func:`sampled_error`) for
+    ``targets`` (m, 3) against ``n`` source elements: the targets' coordinates as contiguous
+    columns, the adaptive rule's stack and accumulators, one block row (3, 3n) and one block
+    column (3m, 3)."""
+    m = targets.shape[0]
+    return (np.ascontiguousarray(targets[:, 0]), np.ascontiguousarray(targets[:, 1]),
+            np.ascontiguousarray(targets[:, 2]), new_stack(), np.zeros(6), np.zeros((6, m)),
+            np.zeros((3, 3 * n)), np.zeros((3 * m, 3)))
+
+
+@njit(cache=True)
 def aca_block(targets, s0, s1, elem_nodes, far_pts, far_w, centers, radii, leaf_s, leaf_t, leaf_w, eta, max_depth,
               tol, max_rank, checks, check_factor, u, v):
     """Adaptive cross approximation with partial pivoting of the single-layer block between the
@@ -476,14 +488,7 @@ def aca_block(targets, s0, s1, elem_nodes, far_pts, far_w, centers, radii, leaf_
     """
     m = targets.shape[0]
     n = s1 - s0
-    cx = np.ascontiguousarray(targets[:, 0])
-    cy = np.ascontiguousarray(targets[:, 1])
-    cz = np.ascontiguousarray(targets[:, 2])
-    stack = new_stack()
-    g = np.zeros(6)
-    acc = np.zeros((6, m))
-    row = np.zeros((3, 3 * n))
-    col = np.zeros((3 * m, 3))
+    cx, cy, cz, stack, g, acc, row, col = _block_workspace(targets, n)
     visited = np.zeros(m, dtype=np.bool_)
     pivoted = np.zeros(n, dtype=np.bool_)
     norm2 = 0.0
@@ -580,14 +585,7 @@ def sampled_error(targets, s0, s1, elem_nodes, far_pts, far_w, centers, radii, l
     (spread evenly), and the squared norm of those exact entries: ``(error2, exact2)``."""
     m = targets.shape[0]
     n = s1 - s0
-    cx = np.ascontiguousarray(targets[:, 0])
-    cy = np.ascontiguousarray(targets[:, 1])
-    cz = np.ascontiguousarray(targets[:, 2])
-    stack = new_stack()
-    g = np.zeros(6)
-    acc = np.zeros((6, m))
-    row = np.zeros((3, 3 * n))
-    col = np.zeros((3 * m, 3))
+    cx, cy, cz, stack, g, acc, row, col = _block_workspace(targets, n)
     error2 = 0.0
     exact2 = 0.0
     for i in _spread(~visited, checks):
