@@ -145,10 +145,14 @@ def test_swim_stops_during_the_dynamics_even_if_started_with_sigint_ignored() ->
     assert run.stdout == ""
 
 
-def test_resistance_stops_in_its_assembly_and_solve_and_names_no_cache() -> None:
+def test_resistance_stops_in_its_assembly_and_solve_and_names_no_cache(tmp_path) -> None:
     """SIGTERM to the process alone, while it assembles and factors (calls that do not return to
-    Python for seconds on a large mesh); the line names no --cache, which this command has not."""
-    run = interrupt(["resistance"], r"lu solve \.\.\.", signal.SIGTERM, group=False)
+    Python for seconds on a large mesh); the line names no --cache, which this command has not.
+    5120 elements: the default 1280 could finish before the signal on a quiet machine."""
+    import meshes
+    from bem.mesh_io import write
+    write(meshes.sphere(1.0, 4), str(tmp_path / "ball.vtu"))
+    run = interrupt(["resistance", str(tmp_path / "ball.vtu")], r"lu solve \.\.\.", signal.SIGTERM, group=False)
     assert_stopped(run, "bem resistance: interrupted")
 
 
