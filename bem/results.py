@@ -10,8 +10,13 @@ functions here:
 * a JSON-safe dict (Python lists, floats, ints, bools and strings; NaN and
   infinities become None) whose keys are those of ``bem resistance --json``
   and ``bem swim --json`` for the same quantities;
+* the flat form of such a record (:func:`flatten`), the one naming of the
+  columns of a sweep's CSV (``bem sweep --out``) and of ``bem.sweep`` (its
+  records and DataFrame): ``net_velocity.z`` is the ``net_velocity[2]`` of the
+  JSON record; :data:`SWIM_FIELDS` names every field with its unit;
 * pandas tables and a pyvista mesh, the optional extras ``dataframe`` and
-  ``viz``, imported only when asked for.
+  ``viz``, imported only when asked for; a table carries its units (and the
+  viscosity, Re_p, length) in ``DataFrame.attrs``.
 
 Units are the caller's: lengths, times and the viscosity mu as given, so R
 is in mu x length (force per velocity), mu x length^2 (coupling) and
@@ -24,7 +29,7 @@ import dataclasses
 import importlib
 import math
 from types import ModuleType
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, NamedTuple
 
 import numpy as np
 
@@ -217,23 +222,159 @@ def swim_summary(result: SwimResult) -> str:
     return "\n".join(lines)
 
 
+class Field(NamedTuple):
+    """One field of an output record: its unit and what it is, with its sign convention."""
+
+    unit: str
+    """``length``, ``time``, ``length/time``, ``rad/time``, ``mass/length^3``, ``mass/(length time)``
+    (the caller's units), ``s`` (wall time), ``1`` (a number without unit), or empty (text, a flag, a group)."""
+    meaning: str
+
+
+VECTOR = "lab-frame (x, y, z), a mean over one period that starts with the body frame aligned with the lab frame"
+
+SWIM_FIELDS: dict[str, Field] = {
+    "Re_p": Field("1", "particle Reynolds number rho_p a^2 omega / mu; null without a stroke (not defined), "
+                       "NaN in a DataFrame's column"),
+    "stroke": Field("", "false for a swimmer with no stroke: its period sets only the time sampling, and the "
+                        "finite-inertia motion is its terminal motion"),
+    "period": Field("time", "period T = 2 pi / omega of the stroke"),
+    "length": Field("length", "reference length a of Re_p (a built-in's radius)"),
+    "density": Field("mass/length^3", "body density rho_p (0 in the Stokes limit)"),
+    "viscosity": Field("mass/(length time)", "dynamic viscosity mu"),
+    "net_velocity": Field("length/time", f"net velocity <U> of P at the run's Re_p, {VECTOR}: the finite-Re_p "
+                                         "periodic state (the Stokes limit at Re_p = 0); positive along +axis"),
+    "net_angular_velocity": Field("rad/time", "net angular velocity <Omega> as net_velocity, right-handed"),
+    "stokes_net_velocity": Field("length/time", f"<U> in the Stokes limit, Re_p = 0, {VECTOR} (0 for a "
+                                                "reciprocal stroke without gravity)"),
+    "stokes_net_angular_velocity": Field("rad/time", "<Omega> in the Stokes limit, as stokes_net_velocity"),
+    "first_order": Field("", "null with gravity (the weight tilts the body at the same order: no slope), "
+                             "else the two slopes below"),
+    "first_order.net_velocity_per_Re_p": Field("length/time", f"first-order slope d<U>/dRe_p at Re_p = 0, {VECTOR}"),
+    "first_order.net_angular_velocity_per_Re_p": Field("rad/time", "slope d<Omega>/dRe_p, as the one above"),
+    "samples": Field("1", "K equispaced samples of the period"),
+    "elements": Field("1", "elements of the surface at t = 0"),
+    "distinct_shapes": Field("1", "towed problems solved (samples of one shape share one)"),
+    "volume_change": Field("1", "max over the samples of |V(t) / V(0) - 1|"),
+    "centroid_rate_mismatch": Field("1", "spectral centroid rate against the Reynolds-transport rate, relative"),
+    "stroke_interpolation_error": Field("1", "shape velocity between the samples against their interpolant, "
+                                             "relative to the largest node speed"),
+    "slope_sampling_error": Field("1", "how far the slope moves without the samples' two highest harmonics, "
+                                       "relative; null with gravity or below 6 samples"),
+    "finite": Field("", "null at Re_p = 0, else the finite-Re_p integration:"),
+    "finite.periods": Field("1", "periods integrated"),
+    "finite.success": Field("", "the periodic state was reached"),
+    "finite.change": Field("1", "distance of the last period from the periodic state, relative"),
+    "finite.relaxation_time": Field("time", "slowest relaxation time of the motion"),
+    "success": Field("", "every towed solve met its tolerance, the periodic state was reached and the slope "
+                         "is resolved"),
+    "message": Field("", "what fell short, or that nothing did"),
+    "seconds": Field("s", "wall time of the run"),
+    "towed_seconds": Field("s", "wall time of the towed solves, summed over processes"),
+}
+"""The fields of a swimmer's record (:func:`swim_dict`, ``SwimResult.to_dict()``, ``bem swim --json``),
+by their flat name (:func:`flatten`); docs/guide/outputs.md renders this table."""
+
+_AXES = ("x", "y", "z")
+
+
+def flatten(record: dict) -> dict:
+    """The flat form of a JSON record, one column per number: the CSV row and DataFrame record.
+
+    The ``parameters`` of a sweep point come first, under their own names;
+    then every other field by its path of keys joined by ``.``
+    (``first_order.net_velocity_per_Re_p``), a list of 3 numbers as its
+    components ``.x .y .z`` and of 6 as ``.Ux .. .Oz`` (:data:`DOF_NAMES`),
+    any other list as one text of its items joined by spaces; a null
+    (a group or value that does not apply) stays one column, None.
+
+    Raises
+    ------
+    ValueError
+        a parameter has the name of a field and another value; ``Re_p`` varied is the run's Re_p (to
+        round-off: the column holds the run's).
+    """
+    row = dict(record.get("parameters", {}))
+
+    def add(name: str, value: Any) -> None:
+        if isinstance(value, dict):
+            for key, item in value.items():
+                add(f"{name}.{key}", item)
+            return
+        if isinstance(value, (list, tuple)) and len(value) in (3, 6) and all(
+                isinstance(v, (int, float)) and not isinstance(v, bool) or v is None for v in value):
+            for axis, item in zip(_AXES if len(value) == 3 else DOF_NAMES, value):
+                row[f"{name}.{axis}"] = item
+            return
+        if isinstance(value, (list, tuple)):
+            value = " ".join(map(str, value))
+        if name in row and not _same(row[name], value):
+            raise ValueError(f"the parameter {name!r} = {row[name]!r} has the name of a field of the record, "
+                             f"which is {value!r}: rename the parameter")
+        row[name] = value
+
+    for key, value in json_safe(record).items():
+        if key != "parameters":
+            add(key, value)
+    return row
+
+
+def _same(a: Any, b: Any) -> bool:
+    """Equal, or numbers equal to round-off (a Re_p given, and the Re_p of the density it set)."""
+    numbers = all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in (a, b))
+    return a == b or numbers and math.isclose(a, b, rel_tol=1e-12)
+
+
+def field_of(column: str, fields: dict[str, Field]) -> Field | None:
+    """The field of ``fields`` a flat column belongs to: itself, or the nearest group it is in (the
+    components ``.x`` .. ``.Oz`` are their vector's); None for a sweep's parameter."""
+    parts = column.split(".")
+    for n in range(len(parts), 0, -1):
+        if (field := fields.get(".".join(parts[:n]))) is not None:
+            return field
+    return None
+
+
+def records_frame(rows: list[dict], fields: dict[str, Field]) -> pandas.DataFrame:
+    """Flat records (:func:`flatten`) as a DataFrame, a column per flat name, in the order first met.
+
+    A column of numbers and nulls holds NaN for null (an all-null one too, e.g. ``Re_p`` without a
+    stroke).  ``attrs``: ``units`` (column -> unit of :data:`SWIM_FIELDS` or ``fields``, for the columns
+    it names), and ``Re_p``, ``length``, ``viscosity``: the value every row shares, or None when the
+    rows differ (then read the column).
+    """
+    pd = optional("pandas", "frame=True")
+    columns = list(dict.fromkeys(key for row in rows for key in row))
+    frame = pd.DataFrame.from_records(rows, columns=columns)
+    for column in columns:
+        values = [row.get(column) for row in rows]
+        if all(v is None or isinstance(v, (int, float)) and not isinstance(v, bool) for v in values) and \
+                any(v is None for v in values):
+            frame[column] = np.array([np.nan if v is None else float(v) for v in values])
+    known = {**SWIM_FIELDS, **fields}
+    units = {column: field.unit for column in columns if (field := field_of(column, known)) is not None}
+    frame.attrs["units"] = units
+    for name in ("Re_p", "length", "viscosity"):
+        shared = {row.get(name) for row in rows}
+        frame.attrs[name] = shared.pop() if len(shared) == 1 else None
+    return frame
+
+
 def swim_dict(result: SwimResult) -> dict:
     """JSON-safe summary of a swim (no time series: see :func:`swim_time_series`).
 
-    Keys as in ``bem swim --json``: Re_p (None without a stroke: not defined), stroke, period, net_velocity,
-    net_angular_velocity, stokes_net_velocity, stokes_net_angular_velocity,
-    first_order (None with gravity, else net_velocity_per_Re_p and
-    net_angular_velocity_per_Re_p), samples, elements, distinct_shapes,
-    volume_change, centroid_rate_mismatch, stroke_interpolation_error, slope_sampling_error (None
-    with gravity or below 6 samples), finite (None at Re_p = 0, else
-    periods, success, change, relaxation_time), success, message, seconds,
-    towed_seconds (wall time of the towed solves summed over processes).
+    The fields of :data:`SWIM_FIELDS`, with their units, in that order: the
+    record of ``bem swim --json`` (which adds its own), nested as there;
+    :func:`flatten` gives the flat names of a sweep's CSV and DataFrame.
     """
     sampled = result.sampled
     return json_safe({
         "Re_p": result.re_p if result.stroke else None,
         "stroke": result.stroke,
         "period": result.period,
+        "length": result.length,
+        "density": result.density,
+        "viscosity": result.viscosity,
         "net_velocity": result.net_velocity,
         "net_angular_velocity": result.net_angular_velocity,
         "stokes_net_velocity": result.stokes_net_velocity,

@@ -55,15 +55,14 @@ from contextlib import closing, contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 
-import numpy as np
-
+from bem import results
 from bem.atomic import writable
 from bem.batch import compile_kernels, free_cores, put_back_environment
 from bem.sampling import rigid_stroke
 from bem.stroke_solver import ensure_factor
 from bem.swim_cache import read_swim, swim_key, write_swim
 from bem.swimming import PERIODS, SOLVER, SwimResult, swim
-from bem.swimmer import DOF_NAMES, Swimmer
+from bem.swimmer import Swimmer
 
 
 @dataclass(frozen=True)
@@ -293,19 +292,29 @@ def _run_missing(client, workers: int | None, todo: dict[int, Swimmer], samples:
         client.cancel([f for f in futures if not f.done()])
 
 
+POINT_FIELDS = {
+    "parameters": results.Field("", "the point's parameters, first, each a column under its own name in the "
+                                    "flat form (a varied Re_p is the field Re_p)"),
+    "workers": results.Field("", "addresses of the Dask workers that computed the point (space-separated "
+                                 "in the flat form)"),
+    "cached": results.Field("", "read from the cache folder, computed by those workers in an earlier run "
+                                "(its seconds that run's)"),
+}
+"""The fields a sweep adds to each point's swimmer record (:data:`bem.results.SWIM_FIELDS`)."""
+
+
 def summary(result: SwimResult) -> dict:
-    """The numbers of one swim as a flat record: ``Re_p`` (NaN without a stroke), ``period``, the lab net motion by
-    component (``net_Ux .. net_Oz``: finite Re_p; ``stokes_Ux ..``: Re_p = 0; ``slope_Ux ..``:
-    first-order ``d<.>/dRe_p``, NaN with gravity), ``success``, ``message``, ``seconds``."""
-    net = np.concatenate([result.net_velocity, result.net_angular_velocity])
-    stokes = np.concatenate([result.stokes_net_velocity, result.stokes_net_angular_velocity])
-    slope = (np.full(6, np.nan) if result.net_velocity_per_re_p is None
-             else np.concatenate([result.net_velocity_per_re_p, result.net_angular_velocity_per_re_p]))
-    record: dict = {"Re_p": result.re_p if result.stroke else np.nan, "period": result.period}
-    for prefix, values in (("net", net), ("stokes", stokes), ("slope", slope)):
-        record.update({f"{prefix}_{dof}": float(v) for dof, v in zip(DOF_NAMES, values)})
-    record.update(success=result.success, message=result.message, seconds=result.seconds)
-    return record
+    """The record of one swim in its flat form (:func:`bem.results.flatten` of ``result.to_dict()``):
+    ``net_velocity.x`` .. ``.z``, ``first_order.net_velocity_per_Re_p.z``, ...; ``Re_p`` None without a
+    stroke; the fields and their units are :data:`bem.results.SWIM_FIELDS`."""
+    return results.flatten(result.to_dict())
+
+
+def point_record(point: SweepPoint) -> dict:
+    """The flat record of a sweep point: its parameters, :func:`summary`'s fields, ``workers`` and
+    ``cached`` (:data:`POINT_FIELDS`), the row of ``bem sweep --out`` less the command's own fields."""
+    return results.flatten({"parameters": point.parameters, **point.result.to_dict(),
+                            "workers": list(point.workers), "cached": point.cached})
 
 
 def sweep(builder: Callable[[dict], Swimmer], grid: Mapping[str, Sequence], samples: int = 32, client=None,
@@ -313,18 +322,18 @@ def sweep(builder: Callable[[dict], Swimmer], grid: Mapping[str, Sequence], samp
           frame: bool = False):
     """The net motion over a parameter grid, as a table: one record per point, in grid order.
 
-    Each record has the point's parameters (one column each), the columns of
-    :func:`summary`, ``worker`` (the address of the Dask worker that ran
-    it) and ``cached`` (read from ``cache_dir``, not run in this call: see
-    :class:`SweepPoint`).  ``frame=True`` returns a ``pandas.DataFrame``
-    (pandas must be installed), otherwise a list of dicts.  The other arguments are those of
-    :func:`run_points`.
+    Each record is :func:`point_record`: the point's parameters (one column each), the flat fields of
+    its swim (:func:`summary`: ``net_velocity.z``, ``first_order.net_velocity_per_Re_p.z``, ...; the
+    names of ``bem sweep --out``), ``workers`` (the Dask worker that ran it) and ``cached`` (read from
+    ``cache_dir``, not run in this call: see :class:`SweepPoint`).  ``frame=True`` returns a
+    ``pandas.DataFrame`` (pandas must be installed; :func:`bem.results.records_frame`: NaN for null
+    in its numeric columns, the units and the shared Re_p, length and viscosity in ``attrs``),
+    otherwise a list of dicts.  The other arguments are those of :func:`run_points`.
 
     Example: ``sweep(lambda p: two_spheres(**p).swimmer, {"beta": [1.5, 2, 3]})``.
     """
     if frame:
-        import pandas  # before the work: fails at once if pandas is missing
+        results.optional("pandas", "frame=True")  # before the work: fails at once if pandas is missing
     points = run_points(builder, grid, samples, client, workers, cache_dir, progress)
-    records = [{**p.parameters, **summary(p.result), "worker": p.workers[0], "cached": p.cached}
-               for p in points]
-    return pandas.DataFrame.from_records(records) if frame else records
+    records = [point_record(p) for p in points]
+    return results.records_frame(records, POINT_FIELDS) if frame else records

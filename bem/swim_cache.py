@@ -58,9 +58,10 @@ from bem.stroke_solver import DEFORMING_ITERATIONS
 from bem.swimming import PERIODS, SOLVER, SwimResult
 from bem.swimmer import RigidPart, Swimmer
 
-SWIM_FORMAT = 5
+SWIM_FORMAT = 6
 """Version of the swim entries' key, layout and numbers; entries of other versions are never read
-(4: the kernels' tie margin, :data:`bem.kernels.TIE`; 5: the result's ``slope_sampling_error``)."""
+(4: the kernels' tie margin, :data:`bem.kernels.TIE`; 5: the result's ``slope_sampling_error``; 6: its
+``length``, ``density`` and ``viscosity``)."""
 
 _TYPES = {cls.__name__: cls for cls in (SwimResult, SampledSwimmer, SampleRecord, PeriodSamples,
                                         MotionResult, FirstOrderResult)}

@@ -44,6 +44,8 @@ class SwimResult:
     slope_sampling_error : how far K samples leave the first-order slope from a converged K
         (:func:`slope_sampling_error`); None with gravity (no slope) or below
         :data:`SLOPE_CHECK_SAMPLES` samples.
+    length, density, viscosity : the swimmer's reference length a (of Re_p), body density rho_p and
+        viscosity mu, in the caller's units.
     seconds : wall time.
     success : every towed solve reached its tolerance and the finite-Re_p run its periodic state.
     message : one sentence: what fell short, or that nothing did.
@@ -67,6 +69,9 @@ class SwimResult:
     seconds: float
     success: bool
     message: str
+    length: float
+    density: float
+    viscosity: float
     stroke: bool = True
     slope_sampling_error: float | None = None
 
@@ -212,5 +217,7 @@ def swim(swimmer: Swimmer, samples: int = 32, workers: int | None = None,
         net_angular_velocity_per_re_p=None if first is None else first.net_angular_velocity_per_re_p,
         sampled=sampled, stokes=stokes, first_order=first, finite=finite,
         seconds=time.perf_counter() - start, success=not problems,
-        message="; ".join(problems) if problems else "all solves converged" + unchecked, stroke=swimmer.has_stroke,
+        message="; ".join(problems) if problems else "all solves converged" + unchecked,
+        length=swimmer.reference_length, density=swimmer.density, viscosity=swimmer.viscosity,
+        stroke=swimmer.has_stroke,
         slope_sampling_error=resolution)

@@ -29,8 +29,9 @@ from ``--cache``, computed by those workers in an earlier run, its
 ``seconds`` that run's); ``factorizations`` counts the LU factorizations the
 whole sweep made in this run, summed over points (with ``--cache`` the rigid
 parts' factors are built once for all points: :func:`bem.sweeps.shared_factors`);
-``--out`` writes one CSV row per point (parameter columns first, vectors
-split into components); ``--plot`` draws
+``--out`` writes one CSV row per point, the same fields flat (parameter columns
+first, then ``net_velocity.x`` .. ``.z``, ``first_order.net_velocity_per_Re_p.z``,
+...; docs/guide/outputs.md lists them); ``--plot`` draws
 the first-order slope of the net motion against the first varied parameter,
 one curve per value of the others (any file type matplotlib writes), the
 parameters held fixed beneath the title; ``--log x``, ``y`` or ``xy`` draws
@@ -329,32 +330,11 @@ def _point_record(point, spec: SwimSpec, swimmer, builtin, args: argparse.Namesp
 # outputs
 
 
-def _flat(record: dict) -> dict:
-    """One CSV row: parameters first, nested keys joined by '.', 3-vectors split into _x _y _z."""
-    row = dict(record["parameters"])
-
-    def add(prefix: str, value) -> None:
-        if isinstance(value, dict):
-            for k, v in value.items():
-                add(f"{prefix}.{k}", v)
-        elif isinstance(value, list) and len(value) == 3 and prefix != "workers":
-            for axis, v in zip("xyz", value):
-                row[f"{prefix}_{axis}"] = v
-        elif isinstance(value, list):
-            row[prefix] = " ".join(map(str, value))
-        else:
-            row[prefix] = "" if value is None else value
-
-    for key, value in record.items():
-        if key != "parameters":
-            add(key, value)
-    return row
-
-
 def _write_outputs(records: list[dict], varied: list[str], args: argparse.Namespace) -> None:
     """CSV then plot, each written atomically; if the plot fails the CSV of this run is removed too."""
+    from bem.results import flatten
     if args.out is not None:
-        rows = [_flat(r) for r in records]
+        rows = [flatten(r) for r in records]  # the names of bem.sweep and its DataFrame
         columns = list(dict.fromkeys(k for row in rows for k in row))
         with atomic_path(args.out) as temporary, open(temporary, "w", newline="") as f:
             writer = csv.DictWriter(f, columns, restval="")

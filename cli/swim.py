@@ -47,6 +47,7 @@ import numpy as np
 from bem.arguments import SOLVERS
 from bem.atomic import atomic_path
 from bem.failures import NotConvergedWarning, NumericalFailure, ProblemTooLarge
+from bem.results import Field
 from bem.swimmer import Swimmer
 from cli import checks
 from cli.spec import (DEFAULT_SAMPLES, DOF_NAMES, NO_STROKE, PARAMETERS, SpecError, SwimSpec, build_swimmer,
@@ -357,14 +358,29 @@ def _towed_seconds(result: SwimResult) -> float:
     return float(sum(r.seconds for r in result.sampled.records))
 
 
+RECORD_FIELDS = {
+    "swimmer": Field("", "the built-in with its parameters, or the spec file"),
+    "linear_solver": Field("", "the towed solves: solver (recycled or direct), factorizations (LU "
+                               "factorizations made in this run), iterations (fewest and most per sample, "
+                               "null when every shape came from the cache), worst_residual (relative)"),
+    "round_off": Field("length/time, rad/time", "(Ux .. Oz) size below which a net-motion component is "
+                                                "noise: 1e-8 of the run's velocity scale"),
+    "outputs": Field("", "the files written: csv (--out) and plot (--plot), null when not asked for"),
+    "net_component": Field("", "a built-in's net-motion component (Uz, Oz, ...), the one its table shows"),
+    "asymptotic": Field("", "a built-in's closed form: name, slope (unit of the component), eps, "
+                            "truncation_order, truncation (its own error), relative_difference (BEM slope "
+                            "over it, less 1; null without a slope or for a closed form of 0)"),
+}
+"""The fields ``bem swim --json`` adds to the library's (:data:`bem.results.SWIM_FIELDS`)."""
+
+
 def swim_record(result: SwimResult, spec: SwimSpec, swimmer: Swimmer, builtin: Builtin | None,
-            args: argparse.Namespace) -> dict:
+                args: argparse.Namespace) -> dict:
+    """The ``--json`` record: ``swimmer``, the library's fields (``result.to_dict()``,
+    :data:`bem.results.SWIM_FIELDS`), then the command's own (:data:`RECORD_FIELDS`)."""
     out = {
         "swimmer": spec.name,
         **result.to_dict(),  # the library's summary (bem.results.swim_dict): one definition of its keys
-        "length": swimmer.reference_length,
-        "density": swimmer.density,
-        "viscosity": swimmer.viscosity,
         "linear_solver": result.sampled.solver_summary,
         "round_off": round_off(result, swimmer.reference_length).tolist(),
         "outputs": {"csv": args.out, "plot": args.plot},

@@ -170,3 +170,71 @@ def test_swim_dataframe_is_the_csv_of_bem_swim_out(swim_run, tmp_path) -> None:
     written = pd.read_csv(path, comment="#")  # %.17g round-trips; allow a parser's last-bit rounding
     assert list(written.columns) == list(frame.columns)
     np.testing.assert_allclose(written.to_numpy(), frame.to_numpy(), rtol=1e-15, atol=0)
+
+
+def test_json_to_dict_csv_and_data_frame_name_the_same_quantity_the_same_way(swim_run, tmp_path) -> None:
+    """One schema (docs/guide/outputs.md): ``bem swim --json``, ``SwimResult.to_dict()``, the CSV of
+    ``bem sweep --out`` and ``bem.sweep(frame=True)`` hold each field under one name, with one value."""
+    import csv
+
+    from bem.results import SWIM_FIELDS, field_of, flatten, records_frame
+    from bem.sweeps import POINT_FIELDS, SweepPoint, point_record
+    from cli import sweep as cli_sweep
+    from cli.records import json_text
+    pd = pytest.importorskip("pandas")
+    result, builtin = swim_run
+    record = result.to_dict()
+    assert (record["length"], record["density"], record["viscosity"]) == (
+        builtin.swimmer.reference_length, builtin.swimmer.density, builtin.swimmer.viscosity)
+    # the JSON of bem swim --json holds to_dict's fields as they are
+    spec = SwimSpec(source="test", example="two-spheres", parameters={"subdivisions": 1}, samples=8)
+    args = argparse.Namespace(out=str(tmp_path / "sweep.csv"), plot=None, log=None)
+    cli = cli_swim.swim_record(result, spec, builtin.swimmer, builtin, args)
+    assert {key: value for key, value in json.loads(json_text(cli)).items() if key in record} == record
+    # the sweep CSV, from the CLI's point record, and the library's DataFrame, from its own
+    parameters = {"beta": 2.0}
+    cli_sweep._write_outputs([{"parameters": parameters, **cli, "workers": ["tcp://w:1"], "cached": False}],
+                             ["beta"], args)
+    with open(args.out, newline="") as f:
+        (row,) = list(csv.DictReader(f))
+    point = SweepPoint(parameters, builtin.swimmer, result, ("tcp://w:1",))
+    frame = records_frame([point_record(point)], POINT_FIELDS)
+    flat = flatten(record)
+    assert list(row)[0] == list(frame.columns)[0] == "beta"
+    for name, value in flat.items():  # each field of to_dict, under one name in both tables
+        got = row[name], frame[name].iloc[0]
+        if isinstance(value, bool) or isinstance(value, str):
+            assert got == (str(value), value), name
+        else:
+            assert float(got[0]) == got[1] == value, name  # the CSV's text round-trips the float
+    assert flat["net_velocity.z"] == record["net_velocity"][2] == result.net_velocity[2]
+    assert flat["first_order.net_velocity_per_Re_p.z"] == result.net_velocity_per_re_p[2]
+    assert flat["first_order.net_angular_velocity_per_Re_p.x"] == result.net_angular_velocity_per_re_p[0]
+    assert row["workers"] == frame["workers"].iloc[0] == "tcp://w:1" and row["cached"] == "False"
+    # every column is a documented field with its unit, the frame's in attrs
+    fields = {**SWIM_FIELDS, **cli_swim.RECORD_FIELDS, **POINT_FIELDS}
+    assert [c for c in row if c != "beta" and field_of(c, fields) is None] == []
+    assert frame.attrs["units"]["first_order.net_velocity_per_Re_p.z"] == "length/time"
+    assert frame.attrs["units"]["net_angular_velocity.y"] == "rad/time"
+    assert (frame.attrs["Re_p"], frame.attrs["length"], frame.attrs["viscosity"]) == (result.re_p, 1.0, 1.0)
+    assert isinstance(pd.read_csv(args.out)["net_velocity.z"].iloc[0], float)
+
+
+def test_re_p_without_a_stroke_is_null_in_the_records_and_nan_in_a_frame(swim_run) -> None:
+    pytest.importorskip("pandas")
+    from bem.results import flatten, records_frame
+    result, _ = swim_run
+    still = replace(result, stroke=False)
+    assert still.to_dict()["Re_p"] is None and flatten(still.to_dict())["Re_p"] is None
+    frame = records_frame([flatten(still.to_dict())], {})
+    assert frame["Re_p"].dtype == float and np.isnan(frame["Re_p"].iloc[0]) and frame.attrs["Re_p"] is None
+    mixed = records_frame([flatten(still.to_dict()), flatten(result.to_dict())], {})
+    assert np.isnan(mixed["Re_p"].iloc[0]) and mixed["Re_p"].iloc[1] == result.re_p and mixed.attrs["Re_p"] is None
+
+
+def test_a_parameter_named_like_a_field_with_another_value_is_refused(swim_run) -> None:
+    from bem.results import flatten
+    record = swim_run[0].to_dict()
+    assert flatten({"parameters": {"Re_p": record["Re_p"] * (1 + 1e-15)}, **record})["Re_p"] == record["Re_p"]
+    with pytest.raises(ValueError, match="the parameter 'density' = 3.0 has the name of a field"):
+        flatten({"parameters": {"density": 3.0}, **record})

@@ -59,8 +59,8 @@ def assert_same(record: dict, expected: dict) -> None:
     single-threaded BLAS of a Dask worker against this process's threaded one moves it by 6e-17 of
     SPEED, 3e-12 of itself (measured)."""
     for key, value in expected.items():
-        if isinstance(value, float) and key != "seconds":
-            scale = SPEED / expected["Re_p"] if key.startswith("slope") else SPEED
+        if "net_" in key or key in ("Re_p", "period"):  # the motion (flat names: bem.results.flatten)
+            scale = SPEED / expected["Re_p"] if "per_Re_p" in key else SPEED
             assert record[key] == pytest.approx(value, rel=SAME, abs=SAME * scale), key
 
 
@@ -91,7 +91,9 @@ def test_sweep_table_and_data_frame(client, reference, cache) -> None:
     pandas = pytest.importorskip("pandas")
     sweep(build, GRID, SAMPLES, client=client, cache_dir=cache)  # fills the cache when run alone
     frame = sweep(build, GRID, SAMPLES, client=client, cache_dir=cache, frame=True)  # all from the cache
-    assert isinstance(frame, pandas.DataFrame) and list(frame.columns[:3]) == ["beta", "Re_p", "period"]
+    assert isinstance(frame, pandas.DataFrame) and list(frame.columns[:3]) == ["beta", "Re_p", "stroke"]
+    assert frame.attrs["units"]["net_velocity.z"] == "length/time" and "beta" not in frame.attrs["units"]
+    assert frame.attrs["Re_p"] == reference[2.0]["Re_p"] and frame.attrs["length"] == 1.0  # shared by the points
     records = frame.to_dict("records")
     for record, beta in zip(records, BETAS):
         assert record["beta"] == beta and record["cached"]
@@ -230,14 +232,15 @@ def test_cli_on_a_dask_scheduler_with_two_workers(dask_cluster, reference, tmp_p
     assert sorted(w for p in points for w in p["workers"]) == workers  # one point on each worker
     for point in points:
         expected = reference[point["parameters"]["beta"]]
-        assert point["net_velocity"][2] == pytest.approx(expected["net_Uz"], abs=SAME * SPEED)
+        assert point["net_velocity"][2] == pytest.approx(expected["net_velocity.z"], abs=SAME * SPEED)
         assert point["first_order"]["net_velocity_per_Re_p"][2] == pytest.approx(
-            expected["slope_Uz"], abs=SAME * SPEED / expected["Re_p"])
+            expected["first_order.net_velocity_per_Re_p.z"], abs=SAME * SPEED / expected["Re_p"])
         assert point["net_component"] == "Uz" and point["samples"] == SAMPLES and point["success"]
     pandas = pytest.importorskip("pandas")
     table = pandas.read_csv(csv)
     assert list(table.columns[:2]) == ["beta", "swimmer"] and len(table) == 2
-    assert np.allclose(table["first_order.net_velocity_per_Re_p_z"], [reference[b]["slope_Uz"] for b in BETAS],
+    assert np.allclose(table["first_order.net_velocity_per_Re_p.z"], [reference[b]["first_order.net_velocity_per_Re_p.z"]
+                                                             for b in BETAS],
                        rtol=0, atol=SAME * SPEED / reference[2.0]["Re_p"])
     assert png.read_bytes()[:8] == PNG_SIGNATURE
     assert not list(tmp_path.glob("tmp*"))
@@ -351,6 +354,6 @@ def test_swim_spreads_its_solves_over_a_dask_cluster(dask_cluster, reference, ca
     assert code == 0, err
     record = json.loads(out)
     assert record["distinct_shapes"] == 5
-    assert record["net_velocity"][2] == pytest.approx(reference[2.0]["net_Uz"], abs=SAME * SPEED)
+    assert record["net_velocity"][2] == pytest.approx(reference[2.0]["net_velocity.z"], abs=SAME * SPEED)
     assert record["first_order"]["net_velocity_per_Re_p"][2] == pytest.approx(
-        reference[2.0]["slope_Uz"], abs=SAME * SPEED / reference[2.0]["Re_p"])
+        reference[2.0]["first_order.net_velocity_per_Re_p.z"], abs=SAME * SPEED / reference[2.0]["Re_p"])

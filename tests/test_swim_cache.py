@@ -192,8 +192,8 @@ def test_an_interrupted_sweep_runs_only_the_missing_point(client, cache, first) 
     assert points[2].workers[0] in client.scheduler_info()["workers"]
     expected = summary(swim(build({"beta": 3.0}), SAMPLES, workers=1))
     for key, value in summary(points[2].result).items():
-        if isinstance(value, float) and key != "seconds":
-            scale = SPEED / expected["Re_p"] if key.startswith("slope") else SPEED
+        if "net_" in key or key in ("Re_p", "period"):  # the motion (flat names: bem.results.flatten)
+            scale = SPEED / expected["Re_p"] if "per_Re_p" in key else SPEED
             assert value == pytest.approx(expected[key], rel=SAME, abs=SAME * scale), key
 
 
@@ -206,7 +206,7 @@ def test_a_finished_sweep_sends_no_work(cache, first, monkeypatch, capsys) -> No
     monkeypatch.setattr(SWEEP, "local_client", lambda workers: pytest.fail("a local cluster was started"))
     records = sweep(build, {"beta": list(BETAS)}, SAMPLES, cache_dir=cache)
     assert [r["cached"] for r in records] == [True] * 3
-    assert [r["worker"] for r in records] == [p.workers[0] for p in again]
+    assert [r["workers"] for r in records] == [p.workers[0] for p in again]
 
 
 def test_a_corrupt_point_is_recomputed_and_replaced(client, cache, first) -> None:
@@ -216,8 +216,8 @@ def test_a_corrupt_point_is_recomputed_and_replaced(client, cache, first) -> Non
     with pytest.warns(UserWarning, match=f"cache entry {path} is corrupt"):
         points = run_points(build, {"beta": list(BETAS)}, SAMPLES, client=counting, cache_dir=cache)
     assert counting.submitted == 1 and [p.cached for p in points] == [True, False, True]
-    assert summary(points[1].result)["net_Uz"] == pytest.approx(summary(first[2.0].result)["net_Uz"],
-                                                                 rel=SAME, abs=SAME * SPEED)
+    assert summary(points[1].result)["net_velocity.z"] == pytest.approx(
+        summary(first[2.0].result)["net_velocity.z"], rel=SAME, abs=SAME * SPEED)
     stored, worker = read_swim(cache, swim_key(build({"beta": 2.0}), SAMPLES))  # replaced by a good entry
     assert worker == points[1].workers[0]
     assert_identical(stored, points[1].result)
