@@ -69,9 +69,9 @@ import numpy as np
 
 from bem import linalg
 from bem.arguments import FRAMES, one_of
-from bem.atomic import atomic_path
 from bem.geometry import Surface, centroids, outward_volumes
 from bem.linalg import SolveInfo
+from bem.mesh_io import write_vtu_mesh
 from bem.operator import QuadratureOptions, discretise, single_layer_field_and_winding
 from bem.swimmer import Swimmer, shape_velocity
 from bem.towed import TowedSolution, rigid_velocities, single_layer_density
@@ -476,17 +476,18 @@ def _masked(points: np.ndarray, velocity: np.ndarray, pressure: np.ndarray, wind
     return FlowField(points, velocity, pressure, inside, on_surface, interior)
 
 
-def write_vtu(path: str, grid: Grid, field: FlowField) -> None:
+def write_vtu(path: str, grid: Grid, field: FlowField, field_data: dict[str, object] | None = None) -> None:
     """Write the grid with point data ``velocity`` (P, 3), ``pressure`` (P,), ``inside`` (P,, 0/1).
 
     Quad cells on a plane, hexahedra in a box (VTK XML unstructured grid,
     readable by meshio and ParaView); NaN marks the masked values.  Written
-    atomically (:func:`bem.atomic.atomic_path`).
+    atomically; ``field_data`` (name -> numbers of the whole grid: the bodies'
+    velocity, the viscosity, the centre, as ``bem flow --out`` writes them) as
+    the file's field data (:func:`bem.mesh_io.write_vtu_mesh`).
     """
     if not str(path).endswith(".vtu"):
         raise ValueError(f"{path}: the flow file must end in .vtu")
     mesh = meshio.Mesh(grid.points, [grid.cells()],
                        point_data={"velocity": field.velocity, "pressure": field.pressure,
                                    "inside": field.inside.astype(np.uint8)})
-    with atomic_path(path) as temporary:
-        meshio.write(temporary, mesh, file_format="vtu")
+    write_vtu_mesh(path, mesh, field_data)

@@ -14,13 +14,16 @@ not counted).
 
 :func:`write` writes a surface in any format of :data:`bem.formats.SUPPORTED`;
 :func:`write_vtu` writes per-element fields on the surface as a ``.vtu`` file
-for ParaView.  Both write atomically (:func:`bem.atomic.atomic_path`).
+for ParaView.  Both write atomically (:func:`bem.atomic.atomic_path`), and a
+``.vtu`` with its field data (:func:`write_vtu_mesh`: the viscosity, the
+centre, a velocity, ..., as ParaView and ``meshio.read(path).field_data`` read them).
 """
 from __future__ import annotations
 
 import contextlib
 import io
 import os
+import shutil
 import warnings
 from collections.abc import Iterator
 from dataclasses import dataclass
@@ -30,7 +33,7 @@ import meshio
 import numpy as np
 import trimesh
 
-from bem.atomic import atomic_path
+from bem.atomic import atomic_path, unfinished
 from bem.formats import BYTES_PER_ELEMENT, FLAT_FORMATS, format_for
 from bem.geometry import MeshError, Surface, mesh_error, real_array
 from bem.linalg import check_fits
@@ -226,15 +229,53 @@ def check_file_fits(n_elements: int, path: str | os.PathLike, values_per_element
                disk=file_size(n_elements, path) + 8 * values_per_element * n_elements, folder=Path(path).parent)
 
 
-def write(surface: Surface, path: str | os.PathLike, point_data: dict[str, np.ndarray] | None = None) -> None:
+_GRID = b"<UnstructuredGrid>"
+
+
+def write_vtu_mesh(path: str | os.PathLike, mesh: meshio.Mesh, field_data: dict[str, object] | None = None) -> None:
+    """Write ``mesh`` to the ``.vtu`` file ``path`` atomically, with ``field_data`` (name -> a number
+    or an array of them, stored flat as float64) as the file's VTK field data.
+
+    meshio's VTU writer drops a mesh's field data (its reader reads it): the ``<FieldData>``
+    element, ASCII arrays, goes into the file meshio wrote, streamed into the final temporary
+    (a moment with two copies of the file in its folder).
+    """
+    with atomic_path(path) as temporary:
+        if not field_data:
+            meshio.write(temporary, mesh, file_format="vtu")
+            return
+        draft = temporary.with_name(f"{temporary.name}.draft.vtu")
+        with unfinished(draft):
+            try:
+                meshio.write(draft, mesh, file_format="vtu")
+                arrays = "".join(
+                    f'<DataArray type="Float64" Name="{name}" NumberOfTuples="1" NumberOfComponents="{values.size}" '
+                    f'format="ascii">{" ".join(repr(float(v)) for v in values)}</DataArray>'
+                    for name, values in ((n, np.ravel(np.asarray(v, dtype=np.float64))) for n, v in field_data.items()))
+                with open(draft, "rb") as source, open(temporary, "wb") as target:
+                    head = source.read(1 << 16)
+                    at = head.find(_GRID)
+                    if at < 0:
+                        raise ValueError(f"{os.fspath(path)}: no {_GRID.decode()} in the file meshio wrote")
+                    at += len(_GRID)
+                    target.write(head[:at] + f"<FieldData>{arrays}</FieldData>".encode())
+                    source.seek(at)
+                    shutil.copyfileobj(source, target)
+            finally:
+                draft.unlink(missing_ok=True)
+
+
+def write(surface: Surface, path: str | os.PathLike, point_data: dict[str, np.ndarray] | None = None,
+          field_data: dict[str, object] | None = None) -> None:
     """Write ``surface`` to ``path``, the format chosen by the extension.
 
     * ``.msh`` (Gmsh 4.1, meshio's default), ``.vtu``, ``.vtk``: the 6-node
       ``triangle6`` elements with every node, the body index as the cell
-      data array ``"body"``, and ``point_data`` (name -> (n_nodes, ...) per node).
+      data array ``"body"``, and ``point_data`` (name -> (n_nodes, ...) per node); a ``.vtu``
+      also ``field_data`` (name -> numbers for the whole surface, :func:`write_vtu_mesh`).
     * ``.stl``, ``.obj``, ``.ply``, ``.off``: these hold flat triangles
       only, so each element is written as its three corners: the curvature
-      (edge nodes), the body index and ``point_data`` are lost.
+      (edge nodes), the body index, ``point_data`` and ``field_data`` are lost.
 
     Atomic (:func:`bem.atomic.atomic_path`): a failed write leaves no
     partial file and an existing file is either kept or replaced whole.
@@ -254,11 +295,15 @@ def write(surface: Surface, path: str | os.PathLike, point_data: dict[str, np.nd
     mesh = to_meshio(surface, flat=flat)
     if point_data and not flat:
         mesh.point_data = {name: np.asarray(value, float) for name, value in point_data.items()}
+    if fmt == "vtu":
+        write_vtu_mesh(path, mesh, field_data)
+        return
     with atomic_path(path) as temporary:
         meshio.write(temporary, mesh, file_format=fmt)
 
 
-def write_vtu(path: str | os.PathLike, surface: Surface, cell_data: dict[str, np.ndarray]) -> None:
+def write_vtu(path: str | os.PathLike, surface: Surface, cell_data: dict[str, np.ndarray],
+              field_data: dict[str, object] | None = None) -> None:
     """Write ``surface`` with per-element fields as a ``.vtu`` (``triangle6`` cells).
 
     Parameters
@@ -270,6 +315,8 @@ def write_vtu(path: str | os.PathLike, surface: Surface, cell_data: dict[str, np
     cell_data : dict of str to array
         Per-element fields, shape ``(m,)`` or ``(m, 3)``, e.g. the traction
         per unit generalised velocity.  The body index is added as ``"body"``.
+    field_data : dict of str to float or array, optional
+        Numbers of the whole surface (the viscosity, the centre, ...): :func:`write_vtu_mesh`.
 
     Raises ProblemTooLarge if the file would not fit on its disk (:func:`check_file_fits`), before
     anything is written.
@@ -286,5 +333,4 @@ def write_vtu(path: str | os.PathLike, surface: Surface, cell_data: dict[str, np
             raise ValueError(f"cell_data[{key!r}] must have shape ({m},) or ({m}, 3), got {value.shape}")
         mesh.cell_data[key] = [value]
     check_file_fits(m, path, sum(np.asarray(value).size for value in cell_data.values()) // max(m, 1))
-    with atomic_path(path) as temporary:
-        meshio.write(temporary, mesh, file_format="vtu")
+    write_vtu_mesh(path, mesh, field_data)

@@ -170,7 +170,9 @@ def towed_polydata(sol: TowedSolution) -> pyvista.PolyData:
     per triangle (repeated over an element's four): ``traction_Ux`` ..
     ``traction_Oz`` (3-vectors, the traction on the body per unit component
     of V about ``center``, as ``bem resistance --out`` writes), ``body`` and
-    ``element`` (the index of the 6-node element in ``sol.surface``).
+    ``element`` (the index of the 6-node element in ``sol.surface``).  Field
+    data: ``viscosity``, ``center`` (the reference point of V) and
+    ``resistance`` (6 x 6), as ``bem resistance --out`` writes them.
     """
     pv = optional("pyvista", "to_pyvista")
     surface = sol.surface
@@ -182,6 +184,9 @@ def towed_polydata(sol: TowedSolution) -> pyvista.PolyData:
     mesh.cell_data["element"] = element
     for c, name in enumerate(DOF_NAMES):
         mesh.cell_data[f"traction_{name}"] = sol.traction[element, :, c]
+    mesh.field_data["viscosity"] = [sol.viscosity]
+    mesh.field_data["center"] = sol.center
+    mesh.field_data["resistance"] = sol.resistance
     return mesh
 
 
@@ -231,7 +236,7 @@ class Field(NamedTuple):
     meaning: str
 
 
-VECTOR = "lab-frame (x, y, z), a mean over one period that starts with the body frame aligned with the lab frame"
+_VECTOR = "lab-frame (x, y, z), a mean over one period that starts with the body frame aligned with the lab frame"
 
 SWIM_FIELDS: dict[str, Field] = {
     "Re_p": Field("1", "particle Reynolds number rho_p a^2 omega / mu; null without a stroke (not defined), "
@@ -242,15 +247,15 @@ SWIM_FIELDS: dict[str, Field] = {
     "length": Field("length", "reference length a of Re_p (a built-in's radius)"),
     "density": Field("mass/length^3", "body density rho_p (0 in the Stokes limit)"),
     "viscosity": Field("mass/(length time)", "dynamic viscosity mu"),
-    "net_velocity": Field("length/time", f"net velocity <U> of P at the run's Re_p, {VECTOR}: the finite-Re_p "
+    "net_velocity": Field("length/time", f"net velocity <U> of P at the run's Re_p, {_VECTOR}: the finite-Re_p "
                                          "periodic state (the Stokes limit at Re_p = 0); positive along +axis"),
     "net_angular_velocity": Field("rad/time", "net angular velocity <Omega> as net_velocity, right-handed"),
-    "stokes_net_velocity": Field("length/time", f"<U> in the Stokes limit, Re_p = 0, {VECTOR} (0 for a "
+    "stokes_net_velocity": Field("length/time", f"<U> in the Stokes limit, Re_p = 0, {_VECTOR} (0 for a "
                                                 "reciprocal stroke without gravity)"),
     "stokes_net_angular_velocity": Field("rad/time", "<Omega> in the Stokes limit, as stokes_net_velocity"),
     "first_order": Field("", "null with gravity (the weight tilts the body at the same order: no slope), "
                              "else the two slopes below"),
-    "first_order.net_velocity_per_Re_p": Field("length/time", f"first-order slope d<U>/dRe_p at Re_p = 0, {VECTOR}"),
+    "first_order.net_velocity_per_Re_p": Field("length/time", f"first-order slope d<U>/dRe_p at Re_p = 0, {_VECTOR}"),
     "first_order.net_angular_velocity_per_Re_p": Field("rad/time", "slope d<Omega>/dRe_p, as the one above"),
     "samples": Field("1", "K equispaced samples of the period"),
     "elements": Field("1", "elements of the surface at t = 0"),

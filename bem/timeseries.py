@@ -541,7 +541,8 @@ def write_frames(swimmer: Swimmer, samples: int, pattern: str) -> list[str]:
         File name with a ``{k}`` field, e.g. ``"out/frame_{k:03d}.vtu"``; the
         extension picks the format (:func:`bem.mesh_io.write`, atomic; ``.vtu``,
         ``.msh``, ``.vtk`` keep the curved elements and the node velocities, point data
-        :data:`FRAME_VELOCITY`).  Body-frame coordinates (P at the origin).
+        :data:`FRAME_VELOCITY`; a ``.vtu`` also the field data ``time``, ``period``, ``center``
+        (P) and ``viscosity``).  Body-frame coordinates (P at the origin).
 
     Returns
     -------
@@ -560,6 +561,9 @@ def write_frames(swimmer: Swimmer, samples: int, pattern: str) -> list[str]:
         raise ValueError(f"pattern {pattern!r} gives the same name to different frames: put a {{k}} field in "
                          "it, e.g. 'out/frame_{k:03d}.vtu'")
     for k, path in enumerate(paths):
-        configuration = swimmer.configuration(swimmer.period * k / samples)
-        write(configuration.surface, path, point_data={FRAME_VELOCITY: configuration.node_velocity})
+        t = swimmer.period * k / samples
+        configuration = swimmer.configuration(t)
+        write(configuration.surface, path, point_data={FRAME_VELOCITY: configuration.node_velocity},
+              field_data={"time": t, "period": swimmer.period, "center": [0.0, 0.0, 0.0],
+                          "viscosity": swimmer.viscosity})
     return paths

@@ -26,19 +26,20 @@ the single layer's velocity there is compared with the rigid motion, the
 a swimmer only inside its rigid parts without slip, where that is the
 exact interior flow (inside a squirming or deforming part it is not rigid).
 ``--out`` writes the grid as a VTK unstructured grid (point data velocity,
-pressure, inside) for ParaView; ``--plot`` (plane only) draws the speed,
+pressure, inside; field data body_velocity, the V of the bodies or of the
+swimmer's body frame about center, viscosity, and a swimmer's time, period and
+Re_p) for ParaView; ``--plot`` (plane only) draws the speed,
 the streamlines of the in-plane velocity and the bodies' cross-section, in
 any format matplotlib writes (.png, .pdf, .svg, ...).
 """
 from __future__ import annotations
 
 import argparse
-import os
 import re
 import sys
-from pathlib import Path
 
 from bem.arguments import FRAMES
+from cli import checks
 from cli.spec import DEFAULT_SAMPLES
 from cli.records import json_text
 
@@ -150,7 +151,8 @@ def run(args: argparse.Namespace) -> int:
     solution = solve_towed(surface, viscosity=viscosity, center=center, method=method)
     field = towed_flow(solution, args.velocity, grid.points, progress=not args.quiet, frame=args.frame)
     v = " ".join(f"{c:g}" for c in args.velocity)
-    _write_outputs(args, grid, field, surface, f"{name}\ntowed with V = ({v}), {args.frame} frame, plane {args.plane}")
+    _write_outputs(args, grid, field, surface, f"{name}\ntowed with V = ({v}), {args.frame} frame, plane {args.plane}",
+                   {"body_velocity": args.velocity, "center": solution.center, "viscosity": solution.viscosity})
     record = {"mesh": name, "elements": surface.n_elements, "bodies": surface.n_bodies,
               "viscosity": solution.viscosity, "velocity": list(args.velocity), "center": solution.center.tolist(),
               "frame": args.frame, **_field_record(grid, field, args)}
@@ -192,7 +194,9 @@ def _run_swimmer(args: argparse.Namespace, spec, swimmer, time: float, grid, met
     noise = 1e-9 * float(np.abs(velocity).max())  # the solve's rounding: components below it print as 0
     v = ", ".join("0" if abs(c) <= noise else f"{c:.3g}" for c in velocity)
     title = f"{spec.name}\nt = {args.phase or 0.0:g} T, {args.frame} frame, plane {args.plane}\nV = ({v})"
-    _write_outputs(args, grid, flow.field, flow.surface, title)
+    _write_outputs(args, grid, flow.field, flow.surface, title,
+                   {"body_velocity": velocity, "center": [0.0, 0.0, 0.0], "viscosity": swimmer.viscosity,
+                    "time": time, "period": swimmer.period, "Re_p": swimmer.re_p})
     problems = [] if result.success else [result.message]
     problems += [] if flow.solve.success else [f"the flow's solve: {flow.solve.message}"]
     record = {"swimmer": spec.name, "phase": args.phase or 0.0, "time": time, "period": swimmer.period,
@@ -208,12 +212,13 @@ def _run_swimmer(args: argparse.Namespace, spec, swimmer, time: float, grid, met
     return 0
 
 
-def _write_outputs(args: argparse.Namespace, grid, field, surface, title: str) -> None:
-    """``--out`` and ``--plot`` (a file that cannot be written: :func:`cli.main.main`, exit 1)."""
+def _write_outputs(args: argparse.Namespace, grid, field, surface, title: str, field_data: dict) -> None:
+    """``--out`` (with ``field_data``) and ``--plot`` (a file that cannot be written: :func:`cli.main.main`,
+    exit 1)."""
     from bem.flow import write_vtu
 
     if args.out is not None:
-        write_vtu(args.out, grid, field)
+        write_vtu(args.out, grid, field, field_data)
     if args.plot is not None:
         from bem.plots import plot_flow_plane
         plot_flow_plane(grid, field, surface, args.plot, title)
@@ -275,27 +280,10 @@ def _check_options(args: argparse.Namespace) -> tuple[int, float] | None:
         raise OptionError(f"--resolution {args.resolution}: need at least 2 points per side")
     if args.plot is not None and args.plane is None:
         raise OptionError("--plot draws a plane: use it with --plane, not --box")
-    for option, path, formats in (("--out", args.out, _vtu_format), ("--plot", args.plot, _plot_formats)):
-        if path is None:
-            continue
-        if Path(path).suffix.lower() not in formats():
-            raise OptionError(f"{option} {path}: the file must end in {' '.join(formats())}")
-        if not Path(path).parent.is_dir():
-            raise OptionError(f"{option} {path}: folder {Path(path).parent} does not exist")
-        if not os.access(Path(path).parent, os.W_OK):
-            raise OptionError(f"{option} {path}: folder {Path(path).parent} is not writable")
+    checks.output_file("--out", args.out, (".vtu",))
+    checks.output_file("--plot", args.plot, checks.plot_suffixes() if args.plot is not None else ())
     check_memory(args.resolution ** (2 if args.plane is not None else 3), args.out)
     return plane
-
-
-def _vtu_format() -> tuple[str, ...]:
-    return (".vtu",)
-
-
-def _plot_formats() -> tuple[str, ...]:
-    from matplotlib.figure import Figure
-
-    return tuple(sorted(f".{ext}" for ext in Figure().canvas.get_supported_filetypes()))
 
 
 def _parse_plane(spec: str) -> tuple[int, float]:

@@ -100,7 +100,8 @@ def run(args: argparse.Namespace) -> int:
             sol = solve_towed(surface, viscosity=args.viscosity, center=center, method=method)
         if args.out is not None:
             fields = {f"traction_{lab}": sol.traction[:, :, c] for c, lab in enumerate(_LABELS)}
-            write_vtu(args.out, surface, fields)
+            write_vtu(args.out, surface, fields, {"viscosity": sol.viscosity, "center": sol.center,
+                                                  "resistance": sol.resistance})
     except (MeshError, ProblemTooLarge, ValueError) as error:
         print(f"bem resistance: error: {error}", file=sys.stderr)
         return 2
@@ -123,33 +124,12 @@ def _exact_sphere(viscosity: float) -> np.ndarray:
 
 
 def _record(sol: TowedSolution, name: str, notes: tuple[str, ...], exact: np.ndarray | None) -> dict:
-    d = sol.diagnostics
-    out = {
-        "mesh": name,
-        "resistance": sol.resistance.tolist(),
-        "mobility": sol.mobility.tolist(),
-        "center": sol.center.tolist(),
-        "viscosity": sol.viscosity,
-        "elements": sol.surface.n_elements,
-        "bodies": sol.surface.n_bodies,
-        "body_centers": sol.body_centers.tolist(),
-        "stokes_radius": sol.stokes_radius,
-        "diagnostics": {"asymmetry": d.asymmetry, "residual": d.residual, "condition": d.condition,
-                        "interior_velocity_error": d.interior_velocity_error, "method": d.method,
-                        "iterations": d.iterations, "compression": d.compression,
-                        "operator_bytes": d.operator_bytes, "assembly_seconds": d.assembly_seconds,
-                        "solve_seconds": d.solve_seconds, "success": d.success, "message": d.message,
-                        "facet_error": d.facet_error, "geometry_bound": d.geometry_bound},
-        "seconds": sol.seconds,
-        "notes": list(notes),
-    }
-    if sol.surface.n_bodies > 1:
-        out["grand_resistance"] = sol.grand_resistance.tolist()
+    """The ``--json`` record: ``mesh``, the library's fields (:func:`bem.results.towed_dict`), ``notes``,
+    and for the built-in sphere Stokes' law and the relative error of diag R."""
+    out = {"mesh": name, **sol.to_dict(), "notes": list(notes)}
     if exact is not None:
         out["exact_resistance"] = exact.tolist()
         out["relative_error"] = (np.diag(sol.resistance) / np.diag(exact) - 1).tolist()
-    if not np.isfinite(d.condition):
-        out["diagnostics"]["condition"] = None
     return out
 
 

@@ -50,6 +50,11 @@ def test_table_and_traction_file(capsys, tmp_path) -> None:
     record = json.loads(out)
     assert np.array(record["grand_resistance"]).shape == (12, 12)
     assert record["bodies"] == 2 and record["viscosity"] == 2.0
+    # the file says what its tractions are per: the viscosity, the reference point and R of the solve
+    given = {name: value.ravel() for name, value in written.field_data.items()}
+    assert set(given) == {"viscosity", "center", "resistance"} and given["viscosity"] == [2.0]
+    np.testing.assert_allclose(given["center"], record["center"], rtol=0, atol=1e-15)
+    np.testing.assert_allclose(given["resistance"], np.ravel(record["resistance"]), rtol=1e-13, atol=0)
 
 
 def test_center_option_moves_the_torque_reference(capsys, tmp_path) -> None:

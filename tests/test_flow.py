@@ -329,6 +329,10 @@ def test_vtu_and_plot_outputs(capsys, tmp_path, coarse_mesh) -> None:
     assert mesh.cells[0].type == "quad" and mesh.cells[0].data.shape == (64, 4)
     data = mesh.point_data
     assert set(data) == {"velocity", "pressure", "inside"}
+    fields = {name: value.ravel() for name, value in mesh.field_data.items()}  # what the grid is of
+    assert set(fields) == {"body_velocity", "center", "viscosity"}
+    np.testing.assert_array_equal(fields["body_velocity"], [0, 0, 1, 0, 0, 0.5])
+    assert fields["viscosity"] == [2.0] and np.abs(fields["center"]).max() < 1e-12  # the sphere's centroid
     assert data["velocity"].shape == (81, 3) and data["pressure"].shape == (81,) and data["inside"].shape == (81,)
     inside = data["inside"].astype(bool)
     assert inside.any() and np.isnan(data["velocity"][inside]).all()
@@ -371,10 +375,12 @@ V = ("--velocity", "1", "0", "0", "0", "0", "0")
     ((*V, "--box", "1", "0", "-1", "1", "-1", "1"), "--box: X0 = 1 and X1 = 0"),
     ((*V, "--box", "-1", "1", "-1", "1", "2", "2"), "Z0 = 2 and Z1 = 2"),
     ((*V, "--box", "-1", "1", "-1", "1", "-1", "1", "--plot", "p.png"), "--plot draws a plane"),
-    ((*V, "--plane", "z=0", "--out", "f.txt"), "--out f.txt: the file must end in .vtu"),
-    ((*V, "--plane", "z=0", "--out", "nofolder/f.vtu"), "folder nofolder does not exist"),
-    ((*V, "--plane", "z=0", "--plot", "f.xyz"), "--plot f.xyz: the file must end in"),
-    ((*V, "--plane", "z=0", "--plot", "nofolder/f.png"), "folder nofolder does not exist"),
+    ((*V, "--plane", "z=0", "--out", "f.txt"), "--out f.txt: unsupported extension '.txt': end it in .vtu"),
+    ((*V, "--plane", "z=0", "--out", "nofolder/f.vtu"), "folder 'nofolder' does not exist: create it"),
+    ((*V, "--plane", "z=0", "--out", "f.VTU"), "--out f.VTU: unsupported extension '.VTU': write it as f.vtu"),
+    ((*V, "--plane", "z=0", "--out", "."), "--out .: is a folder"),
+    ((*V, "--plane", "z=0", "--plot", "f.xyz"), "--plot f.xyz: unsupported extension '.xyz': end it in"),
+    ((*V, "--plane", "z=0", "--plot", "nofolder/f.png"), "folder 'nofolder' does not exist"),
     (("--velocity", "0", "0", "0", "0", "0", "0", "--plane", "z=0"), "the bodies do not move"),
     (("--velocity", "nan", "0", "0", "0", "0", "0", "--plane", "z=0"), "must be finite"),
     ((*V, "--plane", "z=0", "--viscosity", "-1"), "--viscosity -1: must be positive"),
@@ -399,7 +405,7 @@ def test_bad_input_one_line_exit_2_nothing_written(capsys, tmp_path, monkeypatch
 
 
 def test_unwritable_output_folder(capsys, tmp_path, monkeypatch) -> None:
-    monkeypatch.setattr("cli.flow.os.access", lambda path, mode: False)  # as for a read-only folder
+    monkeypatch.setattr("cli.checks.os.access", lambda path, mode: False)  # as for a read-only folder
     code, _, err = run(capsys, *V, "--plane", "z=0", "--out", str(tmp_path / "f.vtu"))
     assert code == 2 and "is not writable" in err and len(err.strip().splitlines()) == 1
     assert list(tmp_path.iterdir()) == []

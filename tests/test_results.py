@@ -68,9 +68,7 @@ def test_towed_to_dict_is_json_and_matches_the_solution(sphere_solution) -> None
 def test_towed_to_dict_keys_are_those_of_bem_resistance_json(which, request) -> None:
     sol = request.getfixturevalue(which)
     record, cli = sol.to_dict(), cli_resistance._record(sol, "test mesh", (), None)
-    shared = set(record) & set(cli)
-    assert shared == set(record) - ({"grand_resistance"} if sol.surface.n_bodies == 1 else set())
-    assert all(record[key] == cli[key] for key in shared)
+    assert set(record) <= set(cli) and all(record[key] == cli[key] for key in record)
 
 
 def test_non_finite_numbers_become_none(sphere_solution) -> None:
@@ -132,6 +130,9 @@ def test_pyvista_mesh_carries_the_tractions_of_the_vtu(sphere_solution, tmp_path
     for name in DOF_NAMES:
         np.testing.assert_array_equal(mesh.cell_data[f"traction_{name}"],
                                       written.cell_data[f"traction_{name}"][0][element])
+    np.testing.assert_array_equal(mesh.field_data["center"], sol.center)
+    np.testing.assert_array_equal(np.ravel(mesh.field_data["resistance"]), sol.resistance.ravel())
+    assert mesh.field_data["viscosity"][0] == sol.viscosity
 
 
 def test_swim_repr_is_a_short_summary(swim_run) -> None:

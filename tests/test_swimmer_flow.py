@@ -170,6 +170,11 @@ def test_cli_squirmer_writes_what_the_library_computes(capsys, tmp_path) -> None
     assert record["success"] and record["out"] == str(vtu)
     mesh = meshio.read(vtu)
     assert mesh.points.shape == (81, 3) and set(mesh.point_data) == {"velocity", "pressure", "inside"}
+    fields = {name: value.ravel() for name, value in mesh.field_data.items()}  # the body frame's motion at t
+    np.testing.assert_array_equal(fields["body_velocity"], velocity)
+    np.testing.assert_array_equal(fields["center"], [0, 0, 0])
+    assert fields["viscosity"] == [1.0] and fields["time"] == [record["time"]] and fields["period"] == [2 * np.pi]
+    assert fields["Re_p"] == pytest.approx(0.01, rel=1e-12)
     inside = mesh.point_data["inside"].astype(bool)
     assert inside.sum() == record["inside_points"] > 0 and np.isnan(mesh.point_data["velocity"][inside]).all()
     swimmer = squirmer(re_p=0.01, subdivisions=1).swimmer

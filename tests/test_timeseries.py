@@ -224,6 +224,9 @@ def test_bad_time_series_name_the_file(pair, tmp_path) -> None:
     builtin, _ = pair
     paths = write_frames(builtin, K, str(tmp_path / "frame_{k:03d}.vtu"))
     frame = meshio.read(paths[5])
+    fields = {name: value.ravel().tolist() for name, value in frame.field_data.items()}  # what the frame is of
+    assert fields == {"time": [builtin.period * 5 / K], "period": [builtin.period], "center": [0.0, 0.0, 0.0],
+                      "viscosity": [builtin.viscosity]}
     cells = frame.cells[0].data
     meshio.write(paths[5], meshio.Mesh(frame.points, [("triangle6", np.roll(cells, 1, axis=0))]))
     with pytest.raises(MeshError, match=r"^\S*frame_005\.vtu: connectivity differs from \S*frame_000\.vtu "

@@ -4,6 +4,10 @@ check that every public name of ``bem`` has a docstring.
 ``.. bem-cli::`` (in MyST: a ```` ```{bem-cli} ```` block) renders ``bem --help`` and every
 ``bem COMMAND --help`` as the parsers of ``cli/`` print them, so the reference says what the
 command says, in the same words, and follows every option added to a parser.
+
+``.. bem-fields:: bem.results.SWIM_FIELDS`` renders a table of output fields (name -> unit and
+meaning, :class:`bem.results.Field`) as the code defines it, so the page on the output files
+lists every field the records hold.
 """
 from __future__ import annotations
 
@@ -64,6 +68,39 @@ class BemCli(Directive):
             self.state.document.note_explicit_target(section, section)  # {ref}`bem-swim` finds it
             found.append(section)
         return found
+
+
+class BemFields(Directive):
+    """A table of the fields of a dict ``name -> Field`` named by its dotted path (the argument)."""
+
+    required_arguments = 1
+    has_content = False
+
+    def run(self) -> list[nodes.Node]:
+        module, _, name = self.arguments[0].rpartition(".")
+        fields = getattr(importlib.import_module(module), name)
+        table = nodes.table()
+        group = nodes.tgroup(cols=3)
+        table += group
+        for width in (30, 14, 56):
+            group += nodes.colspec(colwidth=width)
+
+        def row(*cells: nodes.Node) -> nodes.row:
+            line = nodes.row()
+            for cell in cells:
+                entry = nodes.entry()
+                entry += nodes.paragraph("", "", cell)
+                line += entry
+            return line
+
+        head = nodes.thead()
+        head += row(nodes.Text("field"), nodes.Text("unit"), nodes.Text("meaning"))
+        body = nodes.tbody()
+        for key, field in fields.items():
+            body += row(nodes.literal(text=key), nodes.Text(field.unit), nodes.Text(field.meaning))
+        group += head
+        group += body
+        return [table]
 
 
 # Files of the repository that a docs page includes whole: a link to one, in any included file,
@@ -145,6 +182,7 @@ def _check_docstrings(app: Sphinx) -> None:
 
 def setup(app: Sphinx) -> dict:
     app.add_directive("bem-cli", BemCli)
+    app.add_directive("bem-fields", BemFields)
     app.connect("builder-inited", _check_docstrings)
     app.connect("include-read", _links_to_pages)
     return {"parallel_read_safe": True, "parallel_write_safe": True}
