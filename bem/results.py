@@ -152,12 +152,19 @@ def towed_frame(sol: TowedSolution, grand: bool = False) -> pandas.DataFrame:
     components (row ``Ux`` is the x force), hydrodynamic (F, L) = -R V.
 
     ``grand=True``: the 6K x 6K grand resistance, labels ``Ux0 .. Oz0 Ux1 ..``
-    (each body about its own volume centroid).
+    (each body about its own volume centroid).  ``attrs``: ``viscosity``, ``center``
+    (the reference point of V, (3,)), ``units`` of the blocks (translation mu x length,
+    coupling mu x length^2, rotation mu x length^3) and ``sign``.
     """
     pd = optional("pandas", "to_dataframe")
     matrix = sol.grand_resistance if grand else sol.resistance
     labels = list(grand_labels(sol.surface.n_bodies) if grand else DOF_NAMES)
-    return pd.DataFrame(matrix, index=pd.Index(labels, name="force/torque"), columns=labels)
+    frame = pd.DataFrame(matrix, index=pd.Index(labels, name="force/torque"), columns=labels)
+    frame.attrs.update(viscosity=sol.viscosity, center=sol.center.tolist(),
+                       units={"translation": "mu x length", "coupling": "mu x length^2",
+                              "rotation": "mu x length^3"},
+                       sign="hydrodynamic (F, L) = -R V" + ("" if grand else " (L about center)"))
+    return frame
 
 
 def towed_polydata(sol: TowedSolution) -> pyvista.PolyData:
@@ -423,7 +430,16 @@ def swim_time_series(result: SwimResult) -> tuple[tuple[str, ...], np.ndarray]:
 
 
 def swim_frame(result: SwimResult) -> pandas.DataFrame:
-    """:func:`swim_time_series` as a table, the columns of ``bem swim --out``."""
+    """:func:`swim_time_series` as a table, the columns of ``bem swim --out``.
+
+    ``attrs``: ``Re_p`` (None without a stroke), ``length``, ``period``, ``density``,
+    ``viscosity``, ``frame`` ("body": the components' axes) and ``units`` (column -> unit).
+    """
     pd = optional("pandas", "to_dataframe")
     header, table = swim_time_series(result)
-    return pd.DataFrame(table, columns=list(header))
+    frame = pd.DataFrame(table, columns=list(header))
+    units = {name: "time" if name == "t" else "length/time" if name.split("_")[-1][0] == "U" else "rad/time"
+             for name in header}
+    frame.attrs.update(Re_p=result.re_p if result.stroke else None, length=result.length, period=result.period,
+                       density=result.density, viscosity=result.viscosity, frame="body", units=units)
+    return frame

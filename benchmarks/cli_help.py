@@ -18,6 +18,7 @@ COMMANDS = ([], ["swim"], ["resistance"], ["validate"], ["mesh"], ["frames"], ["
 
 
 def best_of(argv: list[str], repeat: int) -> float:
+    """Fewest wall seconds of ``repeat`` runs of the command ``argv`` (its output discarded)."""
     times = []
     for _ in range(repeat):
         start = time.perf_counter()
@@ -27,6 +28,7 @@ def best_of(argv: list[str], repeat: int) -> float:
 
 
 def main() -> None:
+    """Time ``bem --help`` and each command's ``--help`` against a bare ``python -c pass``; print the table."""
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--repeat", type=int, default=5)
     args = parser.parse_args()

@@ -64,6 +64,8 @@ def busy_process() -> subprocess.Popen:
 
 
 def main() -> None:
+    """Sample the two spheres' period once, then time the dynamics phase with one BLAS thread and with
+    threaded BLAS, each alone and beside a busy process, ``--rounds`` times; print each time and the medians."""
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--subdivisions", type=int, default=1)
     parser.add_argument("--samples", type=int, default=32)

@@ -29,6 +29,9 @@ TIMES = (0.1, 0.7, 1.3)
 
 
 def main() -> None:
+    """Solve the same recycled samples of the two spheres with low-rank and with dense cross blocks,
+    ``--repeats`` times each way; print each way's best seconds a sample, their ratio and the largest
+    difference in R."""
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--subdivisions", type=int, default=3)
     parser.add_argument("--repeats", type=int, default=2)

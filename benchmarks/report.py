@@ -50,6 +50,7 @@ def cpu_model() -> str:
 def commit() -> str:
     """The measured commit, ``+ local changes`` when the work tree differs from it."""
     def git(*argv: str) -> str:
+        """The output of ``git ARGV`` in the repository, stripped; empty if git fails."""
         done = subprocess.run(["git", "-C", str(ROOT), *argv], capture_output=True, text=True)
         return done.stdout.strip() if done.returncode == 0 else ""
     head = git("rev-parse", "--short=10", "HEAD") or "unknown"
@@ -138,6 +139,8 @@ def page(rows: list[tuple], started: dict) -> str:
 
 
 def main() -> None:
+    """Run every benchmark of the report in this process (``--quick``: without the sweep and the scallop)
+    and write the Markdown page ``--out`` (default docs/speed.md) whole, then print it."""
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--out", type=Path, default=ROOT / "docs" / "speed.md", help="the page written")
     parser.add_argument("--quick", action="store_true", help="leave out the sweep and the scallop")

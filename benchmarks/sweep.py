@@ -53,10 +53,12 @@ from speedup import check_speedup
 
 
 def _betas(points: int) -> list[float]:
+    """``points`` equispaced beta from 1.5 to 3, the grid of the benchmark."""
     return np.linspace(1.5, 3.0, points).tolist()
 
 
 def _build(subdivisions: int):
+    """The sweep's builder: parameters -> the two-sphere swimmer at ``subdivisions``."""
     from validation.paper_swimmers import two_spheres
     return lambda parameters: two_spheres(subdivisions=subdivisions, **parameters).swimmer
 
@@ -129,6 +131,9 @@ def _timed(args: argparse.Namespace, phase: str) -> tuple[float, dict]:
 
 
 def main() -> None:
+    """Time the points one after another in a fresh process against ``bem.sweeps.run_points`` on a fresh
+    local cluster, ``--rounds`` sweeps each between two serial runs; print the speed-ups and the
+    scheduling overhead per point (``--phase``: run one way, in the child process)."""
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--subdivisions", type=int, default=2)
     parser.add_argument("--samples", type=int, default=32)

@@ -43,6 +43,7 @@ DEFAULT_CASES = ("two-spheres", "scallop", "deforming-sphere")
 
 
 def _load() -> str:
+    """The 1-minute load average, as the rows print it."""
     return f"load {os.getloadavg()[0]:.1f}"
 
 
@@ -56,6 +57,7 @@ def lu_seconds(builtin: paper_swimmers.Builtin) -> float:
 
 
 def period_seconds(builtin: paper_swimmers.Builtin, samples: int, workers: int | None, solver: str) -> tuple:
+    """Wall seconds of one :func:`bem.swimming.swim` of ``builtin``, and its result."""
     start = time.perf_counter()
     result = swim(builtin.swimmer, samples=samples, workers=workers, solver=solver)
     return time.perf_counter() - start, result
@@ -74,6 +76,9 @@ def bracketed_period(builtin: paper_swimmers.Builtin, samples: int, workers: int
 
 
 def main() -> None:
+    """Time one period of each ``--cases`` built-in between two LUs of its matrix (``--direct``: also the
+    direct path; ``--large``: the scallop at 2 x 4800 elements and its peak memory); print each period
+    in LUs."""
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--samples", type=int, default=32)
     parser.add_argument("--workers", type=int, default=None)

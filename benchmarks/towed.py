@@ -47,6 +47,8 @@ def sphere_row(level: int) -> dict:
 
 
 def spheres(levels: list[int]) -> None:
+    """Print the resistance of the curved unit sphere at each subdivision level in ``levels``: the
+    assembly, solve and total seconds, the error against Stokes' law and the total over an LU of 3N."""
     print("curved unit sphere: resistance and its cost")
     print(f"{'elements':>9} {'assembly s':>11} {'solve s':>8} {'total s':>8} {'max rel err':>12} "
           f"{'LU(3N) s':>9} {'total/LU':>9} {'method':>7}")
@@ -57,6 +59,7 @@ def spheres(levels: list[int]) -> None:
 
 
 def ellipsoid() -> None:
+    """Print the six solves of a (5, 1, 1) ellipsoid of 2000 elements: seconds, error and total over an LU."""
     axes = (5.0, 1.0, 1.0)
     surface = meshes.ellipsoid(axes, elements=2000)
     sol = solve_towed(surface)
@@ -69,6 +72,7 @@ def ellipsoid() -> None:
 
 
 def lu_against_gmres(level: int) -> None:
+    """Print LU against GMRES on the sphere of subdivision ``level``: solve seconds, iterations, error."""
     surface = meshes.sphere(1.0, level)
     print(f"\nsolver choice at {surface.n_elements} elements:")
     for method in ("lu", "gmres"):
@@ -97,6 +101,8 @@ def plain_far_fill(coll: np.ndarray, pts: np.ndarray, w: np.ndarray, rows: int) 
 
 
 def kernel_rate(level: int) -> None:
+    """Print the far-rule Stokeslet evaluations per second of the numba assembly at subdivision
+    ``level`` against a plain Python loop, and their ratio."""
     surface = meshes.sphere(1.0, level)
     disc = discretise(surface)
     n = surface.n_elements
@@ -113,6 +119,7 @@ def kernel_rate(level: int) -> None:
 
 
 def main() -> None:
+    """Run the towed benchmarks (``--quick``: without the 5120-element cases) and print their rows."""
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--quick", action="store_true", help="skip the 5120-element cases")
     args = parser.parse_args()

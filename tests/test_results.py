@@ -90,6 +90,8 @@ def test_towed_dataframe_labels(sphere_solution, pair_solution) -> None:
     grand = pair_solution.to_dataframe(grand=True)
     assert grand.shape == (12, 12) and list(grand.columns) == [f"{n}{k}" for k in (0, 1) for n in DOF_NAMES]
     assert grand.loc["Uz1", "Uz0"] == pair_solution.grand_resistance[8, 2]
+    assert frame.attrs["viscosity"] == 1.0 and frame.attrs["center"] == sphere_solution.center.tolist()
+    assert frame.attrs["units"]["rotation"] == "mu x length^3" and frame.attrs["sign"].startswith("hydrodynamic")
 
 
 def test_missing_pandas_names_the_extra(sphere_solution, swim_run, monkeypatch) -> None:
@@ -166,6 +168,10 @@ def test_swim_dataframe_is_the_csv_of_bem_swim_out(swim_run, tmp_path) -> None:
     np.testing.assert_array_equal(table[:, 7:13], result.stokes.v)
     frame = result.to_dataframe()
     assert list(frame.columns) == list(header)
+    assert frame.attrs["Re_p"] == result.re_p and frame.attrs["length"] == 1.0 and frame.attrs["frame"] == "body"
+    assert frame.attrs["period"] == result.period and frame.attrs["viscosity"] == 1.0
+    assert [frame.attrs["units"][c] for c in ("t", "Uz", "Ox", "v0_Uy", "v1_Oz")] == [
+        "time", "length/time", "rad/time", "length/time", "rad/time"]
     path = tmp_path / "motion.csv"
     cli_swim._write_csv(result, path, 1.0)
     written = pd.read_csv(path, comment="#")  # %.17g round-trips; allow a parser's last-bit rounding
