@@ -241,6 +241,7 @@ class Field(NamedTuple):
     """``length``, ``time``, ``length/time``, ``rad/time``, ``mass/length^3``, ``mass/(length time)``
     (the caller's units), ``s`` (wall time), ``1`` (a number without unit), or empty (text, a flag, a group)."""
     meaning: str
+    """What the field holds: its frame, sign convention and when it is null."""
 
 
 _VECTOR = "lab-frame (x, y, z), a mean over one period that starts with the body frame aligned with the lab frame"
