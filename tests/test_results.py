@@ -68,9 +68,7 @@ def test_towed_to_dict_is_json_and_matches_the_solution(sphere_solution) -> None
 def test_towed_to_dict_keys_are_those_of_bem_resistance_json(which, request) -> None:
     sol = request.getfixturevalue(which)
     record, cli = sol.to_dict(), cli_resistance._record(sol, "test mesh", (), None)
-    shared = set(record) & set(cli)
-    assert shared == set(record) - ({"grand_resistance"} if sol.surface.n_bodies == 1 else set())
-    assert all(record[key] == cli[key] for key in shared)
+    assert set(record) <= set(cli) and all(record[key] == cli[key] for key in record)
 
 
 def test_non_finite_numbers_become_none(sphere_solution) -> None:
@@ -92,6 +90,8 @@ def test_towed_dataframe_labels(sphere_solution, pair_solution) -> None:
     grand = pair_solution.to_dataframe(grand=True)
     assert grand.shape == (12, 12) and list(grand.columns) == [f"{n}{k}" for k in (0, 1) for n in DOF_NAMES]
     assert grand.loc["Uz1", "Uz0"] == pair_solution.grand_resistance[8, 2]
+    assert frame.attrs["viscosity"] == 1.0 and frame.attrs["center"] == sphere_solution.center.tolist()
+    assert frame.attrs["units"]["rotation"] == "mu x length^3" and frame.attrs["sign"].startswith("hydrodynamic")
 
 
 def test_missing_pandas_names_the_extra(sphere_solution, swim_run, monkeypatch) -> None:
@@ -132,6 +132,9 @@ def test_pyvista_mesh_carries_the_tractions_of_the_vtu(sphere_solution, tmp_path
     for name in DOF_NAMES:
         np.testing.assert_array_equal(mesh.cell_data[f"traction_{name}"],
                                       written.cell_data[f"traction_{name}"][0][element])
+    np.testing.assert_array_equal(mesh.field_data["center"], sol.center)
+    np.testing.assert_array_equal(np.ravel(mesh.field_data["resistance"]), sol.resistance.ravel())
+    assert mesh.field_data["viscosity"][0] == sol.viscosity
 
 
 def test_swim_repr_is_a_short_summary(swim_run) -> None:
@@ -165,8 +168,80 @@ def test_swim_dataframe_is_the_csv_of_bem_swim_out(swim_run, tmp_path) -> None:
     np.testing.assert_array_equal(table[:, 7:13], result.stokes.v)
     frame = result.to_dataframe()
     assert list(frame.columns) == list(header)
+    assert frame.attrs["Re_p"] == result.re_p and frame.attrs["length"] == 1.0 and frame.attrs["frame"] == "body"
+    assert frame.attrs["period"] == result.period and frame.attrs["viscosity"] == 1.0
+    assert [frame.attrs["units"][c] for c in ("t", "Uz", "Ox", "v0_Uy", "v1_Oz")] == [
+        "time", "length/time", "rad/time", "length/time", "rad/time"]
     path = tmp_path / "motion.csv"
     cli_swim._write_csv(result, path, 1.0)
     written = pd.read_csv(path, comment="#")  # %.17g round-trips; allow a parser's last-bit rounding
     assert list(written.columns) == list(frame.columns)
     np.testing.assert_allclose(written.to_numpy(), frame.to_numpy(), rtol=1e-15, atol=0)
+
+
+def test_json_to_dict_csv_and_data_frame_name_the_same_quantity_the_same_way(swim_run, tmp_path) -> None:
+    """One schema (docs/guide/outputs.md): ``bem swim --json``, ``SwimResult.to_dict()``, the CSV of
+    ``bem sweep --out`` and ``bem.sweep(frame=True)`` hold each field under one name, with one value."""
+    import csv
+
+    from bem.results import SWIM_FIELDS, field_of, flatten, records_frame
+    from bem.sweeps import POINT_FIELDS, SweepPoint, point_record
+    from cli import sweep as cli_sweep
+    from cli.records import json_text
+    pd = pytest.importorskip("pandas")
+    result, builtin = swim_run
+    record = result.to_dict()
+    assert (record["length"], record["density"], record["viscosity"]) == (
+        builtin.swimmer.reference_length, builtin.swimmer.density, builtin.swimmer.viscosity)
+    # the JSON of bem swim --json holds to_dict's fields as they are
+    spec = SwimSpec(source="test", example="two-spheres", parameters={"subdivisions": 1}, samples=8)
+    args = argparse.Namespace(out=str(tmp_path / "sweep.csv"), plot=None, log=None)
+    cli = cli_swim.swim_record(result, spec, builtin.swimmer, builtin, args)
+    assert {key: value for key, value in json.loads(json_text(cli)).items() if key in record} == record
+    # the sweep CSV, from the CLI's point record, and the library's DataFrame, from its own
+    parameters = {"beta": 2.0}
+    cli_sweep._write_outputs([{"parameters": parameters, **cli, "workers": ["tcp://w:1"], "cached": False}],
+                             ["beta"], args)
+    with open(args.out, newline="") as f:
+        (row,) = list(csv.DictReader(f))
+    point = SweepPoint(parameters, builtin.swimmer, result, ("tcp://w:1",))
+    frame = records_frame([point_record(point)], POINT_FIELDS)
+    flat = flatten(record)
+    assert list(row)[0] == list(frame.columns)[0] == "beta"
+    for name, value in flat.items():  # each field of to_dict, under one name in both tables
+        got = row[name], frame[name].iloc[0]
+        if isinstance(value, bool) or isinstance(value, str):
+            assert got == (str(value), value), name
+        else:
+            assert float(got[0]) == got[1] == value, name  # the CSV's text round-trips the float
+    assert flat["net_velocity.z"] == record["net_velocity"][2] == result.net_velocity[2]
+    assert flat["first_order.net_velocity_per_Re_p.z"] == result.net_velocity_per_re_p[2]
+    assert flat["first_order.net_angular_velocity_per_Re_p.x"] == result.net_angular_velocity_per_re_p[0]
+    assert row["workers"] == frame["workers"].iloc[0] == "tcp://w:1" and row["cached"] == "False"
+    # every column is a documented field with its unit, the frame's in attrs
+    fields = {**SWIM_FIELDS, **cli_swim.RECORD_FIELDS, **POINT_FIELDS}
+    assert [c for c in row if c != "beta" and field_of(c, fields) is None] == []
+    assert frame.attrs["units"]["first_order.net_velocity_per_Re_p.z"] == "length/time"
+    assert frame.attrs["units"]["net_angular_velocity.y"] == "rad/time"
+    assert (frame.attrs["Re_p"], frame.attrs["length"], frame.attrs["viscosity"]) == (result.re_p, 1.0, 1.0)
+    assert isinstance(pd.read_csv(args.out)["net_velocity.z"].iloc[0], float)
+
+
+def test_re_p_without_a_stroke_is_null_in_the_records_and_nan_in_a_frame(swim_run) -> None:
+    pytest.importorskip("pandas")
+    from bem.results import flatten, records_frame
+    result, _ = swim_run
+    still = replace(result, stroke=False)
+    assert still.to_dict()["Re_p"] is None and flatten(still.to_dict())["Re_p"] is None
+    frame = records_frame([flatten(still.to_dict())], {})
+    assert frame["Re_p"].dtype == float and np.isnan(frame["Re_p"].iloc[0]) and frame.attrs["Re_p"] is None
+    mixed = records_frame([flatten(still.to_dict()), flatten(result.to_dict())], {})
+    assert np.isnan(mixed["Re_p"].iloc[0]) and mixed["Re_p"].iloc[1] == result.re_p and mixed.attrs["Re_p"] is None
+
+
+def test_a_parameter_named_like_a_field_with_another_value_is_refused(swim_run) -> None:
+    from bem.results import flatten
+    record = swim_run[0].to_dict()
+    assert flatten({"parameters": {"Re_p": record["Re_p"] * (1 + 1e-15)}, **record})["Re_p"] == record["Re_p"]
+    with pytest.raises(ValueError, match="the parameter 'density' = 3.0 has the name of a field"):
+        flatten({"parameters": {"density": 3.0}, **record})
