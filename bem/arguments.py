@@ -54,7 +54,7 @@ def reference_point(name: str, value: Sequence[float], nodes: np.ndarray) -> np.
         raise ValueError(f"{name} {' '.join(f'{c:g}' for c in p)}: {distance / size:.3g} body sizes from the bodies, "
                          f"beyond {FARTHEST_CENTER:g}, where the lever arms leave fewer than three digits of the "
                          "body's own resistance: give a point near the bodies and move the result "
-                         "(bem.towed.transfer) if you need it elsewhere")
+                         "(bem.rotations.transfer) if you need it elsewhere")
     return p
 
 

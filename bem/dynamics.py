@@ -55,8 +55,7 @@ from scipy.spatial.transform import Rotation
 
 from bem import linalg
 from bem.failures import NotConvergedWarning, NumericalFailure
-from bem.rotations import nearest_rotation, skew
-from bem.towed import transfer
+from bem.rotations import nearest_rotation, skew, transfer
 
 # --------------------------------------------------------------------------
 # input
@@ -168,7 +167,7 @@ class PeriodSamples:
     def about(self, points: np.ndarray) -> "PeriodSamples":
         """The same samples with ``resistance`` and ``thrust`` about the body-frame ``points`` (K, 3).
 
-        The exact rigid transfer of :func:`bem.towed.transfer`: with
+        The exact rigid transfer of :func:`bem.rotations.transfer`: with
         ``B_k = T(c_k - p_k)`` (``V_c = B V_p``), ``R_p = B^T R_c B`` and
         ``F_d,p = B^T F_d,c``.  ``about(zeros)`` gives R and F_d about P; for
         a P far from the body their rotation blocks keep only the digits
@@ -188,7 +187,7 @@ class PeriodSamples:
 def _free_about(points: np.ndarray, free: np.ndarray) -> np.ndarray:
     """(K, 6, nf) orthonormal bases of the free directions ``E`` of P moved to ``points`` (K, 3).
 
-    ``V_c = T(c) V_P`` with ``T`` the rigid transfer of :func:`bem.towed.transfer`, so the free
+    ``V_c = T(c) V_P`` with ``T`` the rigid transfer of :func:`bem.rotations.transfer`, so the free
     directions about c span ``T(c) E``; orthonormalised (QR, positive diagonal) so that a far
     point does not make the basis ill-conditioned.
     """
@@ -608,7 +607,7 @@ class _Model:
     matrix about P are dominated by the moment arm, and the integration
     would work on the rounding of those terms.  ``samples`` are the caller's
     data moved from their reference points c_k to W by the exact rigid
-    transfer ``T`` of :func:`bem.towed.transfer` (``V_W = T V_c``,
+    transfer ``T`` of :func:`bem.rotations.transfer` (``V_W = T V_c``,
     ``(F, L_c) = T^T (F, L_W)``), so ``R_W = T^-T R_c T^-1``,
     ``F_d,W = T^-T F_d,c``, ``xi_W = xi_G - W``, and ``E_W`` an orthonormal
     basis of ``T(W) E``; :meth:`velocity_of_p` and :meth:`position_of_p`

@@ -46,7 +46,7 @@ frame plus its own motion in that frame: the rigid parts' prescribed
 motion, the deforming parts' node velocities and the tangential slip
 (:func:`bem.swimmer.shape_velocity`, :meth:`bem.swimmer.Swimmer.slip`).
 The single layer is solved for that surface velocity
-(:func:`bem.towed.single_layer_density`) and evaluated as above.  Points
+(:func:`single_layer_density`) and evaluated as above.  Points
 and components are in the body frame's axes with P at the origin.  Inside
 a rigid part without slip the single layer equals that part's rigid
 motion, the interior diagnostic; inside a part with slip (a squirmer) or
@@ -73,8 +73,10 @@ from bem.atomic import atomic_path
 from bem.geometry import Surface, centroids, outward_volumes
 from bem.linalg import SolveInfo
 from bem.operator import QuadratureOptions, discretise, single_layer_field_and_winding
+from bem.rotations import rigid_velocities
+from bem.single_layer import single_layer_operator
 from bem.swimmer import Swimmer, shape_velocity
-from bem.towed import TowedSolution, rigid_velocities, single_layer_density
+from bem.towed import TowedSolution, local_origin
 
 FIELD_QUADRATURE = QuadratureOptions(max_depth=40)
 """Quadrature of field evaluation: the solver's, with 40 subdivision levels near the surface."""
@@ -333,6 +335,37 @@ class SwimmerFlow:
     solve: SolveInfo
 
 
+def single_layer_density(surface: Surface, velocity: np.ndarray, viscosity: float = 1.0, method: str = "auto",
+                         quadrature: QuadratureOptions | None = None) -> tuple[np.ndarray, linalg.SolveInfo]:
+    """The force density on the fluid whose single layer has the given surface velocity.
+
+    velocity : (N, 3) velocity of the surface at the collocation points, the
+        elements' parametric centroids (:func:`bem.geometry.centroids`); any
+        motion, rigid or not (a swimmer's rigid motion plus its deformation
+        and slip), lab frame (fluid at rest at infinity).
+    Returns ``q`` (N, 3), element-constant, in the units of viscosity x
+    velocity / length, with ``int_Sk q . n dS = 0`` on every body (the
+    deflation, :func:`bem.single_layer.deflation`: ``q`` is fixed up to
+    ``c_k n``, which moves no fluid outside the bodies), and what the linear
+    solve did.  The
+    single layer carries no net flux through a closed surface, so the
+    velocity's flux ``int_Sk u . n dS`` should vanish on every body (it
+    does for rigid motion and volume-preserving deformation); the part that
+    does not is not represented.  Solved, as :func:`bem.towed.solve_towed`, on the
+    surface moved so that its node mean is the origin, by ``method`` (:data:`bem.single_layer.METHODS`:
+    "auto" dense up to :data:`bem.hmatrix.CROSSOVER_ELEMENTS` elements, the hierarchical matrix
+    above), the memory checked first (:func:`bem.single_layer.single_layer_operator`).
+    """
+    if viscosity <= 0 or not np.isfinite(viscosity):
+        raise ValueError(f"viscosity must be positive and finite, got {viscosity}")
+    velocity = np.asarray(velocity, dtype=float)
+    if velocity.shape != (surface.n_elements, 3) or not np.isfinite(velocity).all():
+        raise ValueError(f"velocity must be finite, ({surface.n_elements}, 3), got shape {velocity.shape}")
+    operator = single_layer_operator(surface.translated(-local_origin(surface)), method, quadrature, n_rhs=1)
+    x, info = operator.solve(velocity.reshape(-1, 1))
+    return (8.0 * np.pi * viscosity) * x.reshape(-1, 3), info
+
+
 def swimmer_flow(swimmer: Swimmer, velocity: Sequence[float], time: float, points: np.ndarray,
                  frame: str = "lab", method: str = "auto", quadrature: QuadratureOptions | None = None,
                  progress: bool = False) -> SwimmerFlow:
@@ -344,7 +377,7 @@ def swimmer_flow(swimmer: Swimmer, velocity: Sequence[float], time: float, point
     time : t in time units from the start of the period.
     points : (P, 3) field points in the body frame (P at the origin).
     frame : "lab" (fluid at rest at infinity) or "body" (relative to the body frame).
-    method : the linear solve, "auto", "lu" or "gmres" (:mod:`bem.linalg`).
+    method : the operator and its solve (:data:`bem.single_layer.METHODS`, :func:`single_layer_density`).
     quadrature : field quadrature (default :data:`FIELD_QUADRATURE`); progress : a progress bar on stderr.
 
     The surface velocity at the collocation points is

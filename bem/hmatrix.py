@@ -25,8 +25,9 @@ Springer 2008):
   pivoted on; a block whose check fails, or whose rank would not save memory, is stored dense.
   The factors are stored in float64 or (:attr:`HMatrixOptions.factor_dtype`) float32.
 
-The null-space deflation of :mod:`bem.towed` (rank one per body) is added in the product, not
-stored.  :func:`solve` runs :func:`bem.linalg.gmres` on all right-hand sides at once,
+The null-space deflation (:func:`bem.single_layer.deflation`, rank one per body) is added in the
+product, not stored.  The solves reach it through :class:`bem.single_layer.HMatrixOperator`, which
+:func:`bem.single_layer.single_layer_operator` picks above :data:`CROSSOVER_ELEMENTS`.  :func:`solve` runs :func:`bem.linalg.gmres` on all right-hand sides at once,
 preconditioned by exact LUs of the diagonal blocks of the clusters of at most
 :attr:`HMatrixOptions.preconditioner_size` elements (block Jacobi).  :func:`required_memory` is
 the memory model, computed from the tree before any entry is; bem/DESIGN.md gives the measured
@@ -44,7 +45,6 @@ from __future__ import annotations
 
 import time
 import warnings
-from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -648,44 +648,3 @@ def required_memory(n_elements: int, options: HMatrixOptions | None = None, n_rh
     preconditioner = 8 * 9 * min(options.preconditioner_size, n) * n
     krylov = 8 * 3 * n * n_rhs * (80 + 1 + 6)  # linalg.gmres's restart 80, plus its work vectors
     return int(8 * near + factor * far + preconditioner + 8 * ACA_WORKSPACE + krylov + DISCRETISATION_BYTES * n)
-
-
-METHODS = ("auto", "dense", "lu", "gmres", "hmatrix")
-"""Solve methods of the towed problem: the hierarchical matrix, the dense matrix (``"dense"``:
-LU or GMRES as :func:`bem.linalg.choose_method` picks; ``"lu"``, ``"gmres"`` forced), or
-``"auto"``: dense up to :data:`CROSSOVER_ELEMENTS`, hierarchical above."""
-
-
-def check_memory(n_elements: int, method: str = "auto", options: HMatrixOptions | None = None,
-                 n_rhs: int = 6) -> str:
-    """Pick the method for ``n_elements`` (:data:`METHODS`) and refuse a problem that cannot fit.
-
-    n_rhs : right-hand sides solved at once (6 per body), for GMRES's Krylov basis.
-
-    Returns "hmatrix" or the dense :mod:`bem.linalg` method; raises :class:`bem.failures.ProblemTooLarge` with
-    the estimate and the fix (:func:`bem.linalg.check_fits`), before any work."""
-    if method not in METHODS:
-        raise ValueError(f"method must be one of {', '.join(METHODS)}, not {method!r}")
-    if method == "auto":
-        method = "hmatrix" if n_elements > CROSSOVER_ELEMENTS else "dense"
-    if method != "hmatrix":
-        return linalg.check_memory(n_elements, "auto" if method == "dense" else method)
-    # the model is the measured peak (bem/DESIGN.md): 90 % of the available memory, as the dense solve
-    linalg.check_fits(f"{n_elements} elements for the hierarchical-matrix solve", required_memory(n_elements, options, n_rhs),
-                      lambda fraction: f"use a coarser mesh (at most about {int(n_elements * fraction)} elements)",
-                      memory_share=0.9)
-    return "hmatrix"
-
-
-def solver(disc: Discretisation, deflation: tuple[np.ndarray, np.ndarray] | None,
-           options: HMatrixOptions | None = None) -> Callable[[np.ndarray], tuple[np.ndarray, linalg.SolveInfo, float]]:
-    """The linear solve ``rhs (3N, C) -> (x, info, assembly seconds)`` of :mod:`bem.towed` through the
-    hierarchical matrix of ``disc`` with ``deflation`` (:func:`assemble`, :func:`solve`)."""
-    options = options or HMatrixOptions()
-
-    def hierarchical(rhs: np.ndarray) -> tuple[np.ndarray, linalg.SolveInfo, float]:
-        matrix = assemble(disc, options, deflation)
-        x, info = solve(matrix, rhs, options)
-        return x, info, matrix.assembly_seconds
-
-    return hierarchical

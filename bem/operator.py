@@ -1,10 +1,11 @@
-"""Discretised single-layer operator: collocation data and dense assembly.
+"""Discretised single-layer operator: collocation data, quadrature and dense assembly.
 
 Constant force density per element, collocation at each element's
 parametric centroid (bem/DESIGN.md section 2).  The dense matrix ``A`` assembled
 here is the integral of the Stokeslet alone,
 ``A[3i:3i+3, 3j:3j+3] = int_{E_j} G(x_i - y) dS_y``; the velocity is
-``u = A q / (8 pi mu)``.
+``u = A q / (8 pi mu)``.  The solves take it, or the hierarchical matrix of the same
+entries, through :mod:`bem.single_layer`.
 """
 from __future__ import annotations
 

@@ -1,7 +1,10 @@
-"""Rotations: the cross-product matrix, its axial vector, elementary and nearest rotations.
+"""Rigid-body kinematics: the cross-product matrix, its axial vector, rotations, the transfer of a
+generalised velocity between points and the velocity field of a rigid motion.
 
 Matrices act on column vectors, ``x' = Q x``; angles in radians, positive
-counter-clockwise about the axis (right-hand rule).  ``scipy.spatial.transform``
+counter-clockwise about the axis (right-hand rule).  A generalised velocity is
+``V = (U, Omega)`` of a reference point, a generalised force ``(F, L)`` with the
+torque about the same point (bem/DESIGN.md section 1).  ``scipy.spatial.transform``
 covers conversions between representations; what is here is the small
 linear algebra it does not expose on batches of plain arrays.
 """
@@ -21,6 +24,30 @@ def skew(w: np.ndarray) -> np.ndarray:
     out = np.zeros(w.shape + (3,))
     out[..., 0, 1], out[..., 0, 2], out[..., 1, 2] = -w[..., 2], w[..., 1], -w[..., 0]
     out[..., 1, 0], out[..., 2, 0], out[..., 2, 1] = w[..., 2], -w[..., 1], w[..., 0]
+    return out
+
+
+def transfer(r: np.ndarray) -> np.ndarray:
+    """Velocity transfer ``V_k = T V`` (6, 6) from a point to one displaced by ``r`` (3,).
+
+    ``U_k = U + Omega x r``; ``T^T`` moves force/torque back:
+    ``L = L_k + r x F_k``.
+    """
+    t = np.eye(6)
+    t[:3, 3:] = -skew(r)
+    return t
+
+
+def rigid_velocities(points: np.ndarray, center: np.ndarray) -> np.ndarray:
+    """(P, 3, 6) velocity at ``points`` (P, 3) per unit ``(U, Omega)`` about ``center`` (3,):
+    ``U + Omega x (x - center)``."""
+    out = np.zeros((points.shape[0], 3, 6))
+    rel = points - center
+    for a in range(3):
+        out[:, a, a] = 1.0
+        e = np.zeros(3)
+        e[a] = 1.0
+        out[:, :, 3 + a] = np.cross(e, rel)
     return out
 
 

@@ -21,7 +21,7 @@ with ``A_ref`` the matrix of the reference surface.
 Similarity.  A part whose surface is the reference scaled by s > 0 (and
 turned and moved) has ``A_pp = s (I (x) Q) A_ref (I (x) Q)^T``: the
 Stokeslet falls as 1/r and an element's area grows as s^2, and the
-deflation term ``n_i (N_j . q_j) / l_k`` of :func:`bem.towed.deflation`
+deflation term ``n_i (N_j . q_j) / l_k`` of :func:`bem.single_layer.deflation`
 scales alike (the normals n_i stay, the element normal integrals N_j grow
 as s^2, the body's equal-area radius l_k as s).  The quadrature is the same
 rule on the scaled elements and every regime test compares a distance with
@@ -117,7 +117,8 @@ from bem.low_rank import LowRankBlock, cross_block
 from bem.operator import Discretisation, QuadratureOptions, assemble, assemble_block, discretise, placed
 from bem.swimmer import RigidPart
 from bem.symmetry import MATCH_TOLERANCE, MirrorGroup, mirrored_solve, similarity_match
-from bem.towed import TowedSolution, deflation, local_origin, solved_near_origin, towed_solution
+from bem.single_layer import DenseOperator, deflation
+from bem.towed import TowedSolution, local_origin, solved_near_origin, towed_solution
 
 FORMAT = "stroke-factor-5"
 """Version of the factor files; part of their key (4: the kernels' tie margin, :data:`bem.kernels.TIE`,
@@ -725,15 +726,12 @@ class PreconditionedShape:
             disc = discretise(local)
 
             def preconditioned(rhs: np.ndarray) -> tuple[np.ndarray, linalg.SolveInfo, float]:
-                begin = time.perf_counter()
-                matrix = assemble(disc, deflation=deflation(disc))
-                assembled = time.perf_counter()
-                x, info = _gmres(lambda v: linalg.product(matrix, v),
-                                 lambda v: linalg.solve_lu(factor.lu, factor.piv, v), rhs,
+                operator = DenseOperator(disc, deflation(disc), "lu")
+                x, info = _gmres(operator.apply, lambda v: linalg.solve_lu(factor.lu, factor.piv, v), rhs,
                                  max_iterations=self.threshold)
                 if not info.success:
-                    x, info = linalg.solve(matrix, rhs, method="lu")
-                return x, info, assembled - begin
+                    x, info = operator.solve(rhs)
+                return x, info, operator.assembly_seconds
 
             return towed_solution(disc, viscosity, local_center, preconditioned, start)
 
@@ -765,10 +763,8 @@ class MirroredShape:
                 out = mirrored_solve(disc, self.group, terms, rhs)
                 if out is not None:
                     return out
-                begin = time.perf_counter()
-                matrix = assemble(discretise(local), deflation=terms)
-                assembled = time.perf_counter() - begin
-                return (*linalg.solve(matrix, rhs, method="lu"), assembled)
+                operator = DenseOperator(discretise(local), terms, "lu")
+                return (*operator.solve(rhs), operator.assembly_seconds)
 
             return towed_solution(disc, viscosity, local_center, solve, start)
 

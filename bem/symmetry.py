@@ -252,7 +252,7 @@ def mirrored_solve(disc: Discretisation, group: MirrorGroup, deflation: tuple[np
     largest entry).
 
     disc, deflation : the surface's discretisation and its deflation vectors ``(row, col)``
-        (:func:`bem.towed.deflation`: ``row[i] col[j]^T`` within each body), added to each block as
+        (:func:`bem.single_layer.deflation`: ``row[i] col[j]^T`` within each body), added to each block as
         its rank-one image ``(U_c^T row) (U_c^T col)^T`` body by body.
     rhs : (3N, c).
     Returns ``(x, info, assembly_seconds)``.  Each block is solved as the direct path solves the

@@ -32,11 +32,13 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from bem import hmatrix, linalg, results
+from bem import linalg, results
 from bem.arguments import reference_point
 from bem.failures import NotConvergedWarning
 from bem.geometry import Surface, facet_error, outward_volumes
-from bem.operator import Discretisation, QuadratureOptions, assemble, discretise, single_layer_field
+from bem.operator import Discretisation, QuadratureOptions, single_layer_field
+from bem.rotations import rigid_velocities, transfer
+from bem.single_layer import single_layer_operator
 
 if TYPE_CHECKING:
     import pandas
@@ -182,34 +184,6 @@ class TowedSolution:
         return results.towed_polydata(self)
 
 
-def skew(r: np.ndarray) -> np.ndarray:
-    """Matrix ``[r]x`` with ``[r]x v = r x v``."""
-    return np.array([[0.0, -r[2], r[1]], [r[2], 0.0, -r[0]], [-r[1], r[0], 0.0]])
-
-
-def transfer(r: np.ndarray) -> np.ndarray:
-    """Velocity transfer ``V_k = T V`` from a point to one displaced by ``r``.
-
-    ``U_k = U + Omega x r``; ``T^T`` moves force/torque back:
-    ``L = L_k + r x F_k``.
-    """
-    t = np.eye(6)
-    t[:3, 3:] = -skew(r)
-    return t
-
-
-def rigid_velocities(points: np.ndarray, center: np.ndarray) -> np.ndarray:
-    """(P, 3, 6) velocity at ``points`` per unit ``(U, Omega)`` about ``center``."""
-    out = np.zeros((points.shape[0], 3, 6))
-    rel = points - center
-    for a in range(3):
-        out[:, a, a] = 1.0
-        e = np.zeros(3)
-        e[a] = 1.0
-        out[:, :, 3 + a] = np.cross(e, rel)
-    return out
-
-
 def solve_towed(surface: Surface, viscosity: float = 1.0, center: np.ndarray | None = None,
                 method: str = "auto", quadrature: QuadratureOptions | None = None) -> TowedSolution:
     """Tractions and resistance of the rigid bodies of ``surface``.
@@ -218,7 +192,8 @@ def solve_towed(surface: Surface, viscosity: float = 1.0, center: np.ndarray | N
     :data:`bem.arguments.FARTHEST_CENTER` body sizes is refused (ValueError).
     ``method`` is "hmatrix" (:mod:`bem.hmatrix`), "dense" (the dense matrix, LU or GMRES as
     :mod:`bem.linalg` picks), "lu" or "gmres" (dense, forced), or "auto": dense up to
-    :data:`bem.hmatrix.CROSSOVER_ELEMENTS` elements, the hierarchical matrix above.  Tractions
+    :data:`bem.hmatrix.CROSSOVER_ELEMENTS` elements, the hierarchical matrix above
+    (:func:`bem.single_layer.single_layer_operator`, which checks the memory first).  Tractions
     come back in the element order of ``surface``.
 
     The solve runs on the surface moved so that the mean of its element
@@ -241,30 +216,18 @@ def solve_towed(surface: Surface, viscosity: float = 1.0, center: np.ndarray | N
 
 
 LinearSolve = Callable[[np.ndarray], tuple[np.ndarray, linalg.SolveInfo, float]]
-"""``rhs (3N, C) -> (x, info, assembly seconds)``: solves ``(A + deflation) x = rhs``."""
+"""``rhs (3N, C) -> (x, info, assembly seconds)``: solves ``(A + deflation) x = rhs``
+(:mod:`bem.single_layer`); the seconds are those of the assembly done inside the call (0 for an
+operator assembled before it)."""
 
 
 def _solve_local(surface: Surface, viscosity: float, center: np.ndarray | None, method: str,
                  quadrature: QuadratureOptions | None) -> TowedSolution:
     """:func:`solve_towed` on a surface whose bodies are contiguous and near the origin."""
     start = time.perf_counter()
-    method = hmatrix.check_memory(surface.n_elements, method, n_rhs=6 * surface.n_bodies)
-    disc = discretise(surface, quadrature)
-    solve = hmatrix.solver(disc, deflation(disc)) if method == "hmatrix" else _dense_solve(disc, method)
-    return towed_solution(disc, viscosity, center, solve, start)
-
-
-def _dense_solve(disc: Discretisation, method: str) -> LinearSolve:
-    """The :data:`LinearSolve` that assembles the deflated matrix of ``disc`` and solves it whole."""
-
-    def dense(rhs: np.ndarray) -> tuple[np.ndarray, linalg.SolveInfo, float]:
-        begin = time.perf_counter()
-        matrix = assemble(disc, deflation=deflation(disc))
-        assembled = time.perf_counter()
-        x, info = linalg.solve(matrix, rhs, method=method)
-        return x, info, assembled - begin
-
-    return dense
+    operator = single_layer_operator(surface, method, quadrature, n_rhs=6 * surface.n_bodies)
+    # assembled already: its seconds count from ``start``, in the diagnostics' assembly time
+    return towed_solution(operator.discretisation, viscosity, center, lambda rhs: (*operator.solve(rhs), 0.0), start)
 
 
 def local_origin(surface: Surface) -> np.ndarray:
@@ -290,36 +253,6 @@ def solved_near_origin(surface: Surface, center: np.ndarray | None,
     return replace(sol, surface=surface, center=center, body_centers=sol.body_centers + origin)
 
 
-def single_layer_density(surface: Surface, velocity: np.ndarray, viscosity: float = 1.0, method: str = "auto",
-                         quadrature: QuadratureOptions | None = None) -> tuple[np.ndarray, linalg.SolveInfo]:
-    """The force density on the fluid whose single layer has the given surface velocity.
-
-    velocity : (N, 3) velocity of the surface at the collocation points, the
-        elements' parametric centroids (:func:`bem.geometry.centroids`); any
-        motion, rigid or not (a swimmer's rigid motion plus its deformation
-        and slip), lab frame (fluid at rest at infinity).
-    Returns ``q`` (N, 3), element-constant, in the units of viscosity x
-    velocity / length, with ``int_Sk q . n dS = 0`` on every body (the
-    deflation of the module doc: ``q`` is fixed up to ``c_k n``, which moves
-    no fluid outside the bodies), and what the linear solve did.  The
-    single layer carries no net flux through a closed surface, so the
-    velocity's flux ``int_Sk u . n dS`` should vanish on every body (it
-    does for rigid motion and volume-preserving deformation); the part that
-    does not is not represented.  Solved, as :func:`solve_towed`, on the
-    surface moved so that its node mean is the origin.
-    """
-    if viscosity <= 0 or not np.isfinite(viscosity):
-        raise ValueError(f"viscosity must be positive and finite, got {viscosity}")
-    velocity = np.asarray(velocity, dtype=float)
-    if velocity.shape != (surface.n_elements, 3) or not np.isfinite(velocity).all():
-        raise ValueError(f"velocity must be finite, ({surface.n_elements}, 3), got shape {velocity.shape}")
-    method = linalg.check_memory(surface.n_elements, method)
-    origin = local_origin(surface)
-    disc = discretise(surface.translated(-origin), quadrature)
-    x, info, _ = _dense_solve(disc, method)(velocity.reshape(-1, 1))
-    return (8.0 * np.pi * viscosity) * x.reshape(-1, 3), info
-
-
 def towed_solution(disc: Discretisation, viscosity: float, center: np.ndarray | None, solve: LinearSolve,
                    start: float | None = None) -> TowedSolution:
     """The towed problem on ``disc`` (elements grouped by body) with the linear solve ``solve``.
@@ -327,7 +260,7 @@ def towed_solution(disc: Discretisation, viscosity: float, center: np.ndarray | 
     ``solve`` gets the rigid-motion right-hand sides, six per body
     (velocities at the collocation points, unit motions about each body's
     volume centroid), and returns ``x = q / (8 pi mu)`` for the deflated
-    matrix of :func:`deflation`.  ``start`` is the ``time.perf_counter()``
+    matrix of :func:`bem.single_layer.deflation`.  ``start`` is the ``time.perf_counter()``
     the timings count from (default: now).
     """
     start = time.perf_counter() if start is None else start
@@ -372,17 +305,6 @@ def towed_solution(disc: Discretisation, viscosity: float, center: np.ndarray | 
 def _body_ranges(surface: Surface) -> list[slice]:
     edges = np.searchsorted(surface.body, np.arange(surface.n_bodies + 1))
     return [slice(int(edges[k]), int(edges[k + 1])) for k in range(surface.n_bodies)]
-
-
-def deflation(disc: Discretisation) -> tuple[np.ndarray, np.ndarray]:
-    """Rank-one deflation ``n_i (N_j . q_j) / l_k`` within each body k (see module doc).
-
-    Returns the row vectors ``n_i / l_k`` and the column vectors
-    ``N_j = int_{E_j} n dS`` for :func:`bem.operator.assemble`.
-    """
-    area = np.bincount(disc.surface.body, disc.moments.area)
-    radius = np.sqrt(area / (4.0 * np.pi))
-    return disc.normals / radius[disc.surface.body, None], disc.moments.normal
 
 
 def _grand_resistance(disc: Discretisation, density: np.ndarray, centers: np.ndarray) -> np.ndarray:

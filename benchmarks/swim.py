@@ -29,8 +29,8 @@ import numpy as np
 import scipy.linalg as sla
 
 from bem.operator import assemble, discretise
+from bem.single_layer import deflation
 from bem.swimming import swim
-from bem.towed import deflation
 from validation import paper_swimmers
 
 CASES = {

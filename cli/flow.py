@@ -29,6 +29,12 @@ exact interior flow (inside a squirming or deforming part it is not rigid).
 pressure, inside) for ParaView; ``--plot`` (plane only) draws the speed,
 the streamlines of the in-plane velocity and the bodies' cross-section, in
 any format matplotlib writes (.png, .pdf, .svg, ...).
+
+--method picks the single-layer operator of the solve as ``bem resistance``
+does: auto (default; the dense matrix up to the measured crossover, the
+hierarchical matrix above, so a large body needs no dense matrix), dense,
+hmatrix, lu or gmres; the memory of the chosen one is checked before any
+work.
 """
 from __future__ import annotations
 
@@ -56,6 +62,7 @@ _SWIMMER_ONLY = (("phase", "--phase"), ("samples", "--samples"), ("workers", "--
 
 
 def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
+    from cli.resistance import add_method_option
     from cli.swim import add_swimmer_options
 
     p = subparsers.add_parser("flow", help="velocity and pressure around towed bodies or a swimmer on a plane or box",
@@ -84,6 +91,7 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
                    help=f"points per side, at least 2 (default {DEFAULT_RESOLUTION})")
     p.add_argument("--center", type=float, nargs=3, metavar=("X", "Y", "Z"),
                    help="towed bodies: reference point of the velocity (default: volume centroid)")
+    add_method_option(p)
     p.add_argument("--out", metavar="FILE.vtu", help="write the grid with velocity, pressure, inside")
     p.add_argument("--plot", metavar="FILE.png", help="plot speed and streamlines (plane only; .png .pdf .svg ...)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
@@ -99,8 +107,8 @@ def run(args: argparse.Namespace) -> int:
     from bem.arguments import reference_point
     from bem.flow import body_bounds, box_grid, check_points, check_velocity, plane_grid
     from bem.failures import ProblemTooLarge
-    from bem.linalg import check_memory
     from bem.mesh_io import MeshError, load_surface
+    from bem.single_layer import check_memory
     from cli.resistance import DEFAULT_SUBDIVISIONS
     from cli.spec import SpecError, build_swimmer
     from cli.swim import swim_spec
@@ -131,7 +139,8 @@ def run(args: argparse.Namespace) -> int:
             center = (surface.nodes.mean(axis=0) if args.center is None
                       else reference_point("--center", args.center, surface.nodes))
             check_velocity(args.velocity, center, np.concatenate([grid.points, surface.nodes]), "--velocity")
-        method = check_memory(surface.n_elements)
+        # the solve of the flow: the towed bodies' six motions each, or the swimmer's one surface velocity
+        method = check_memory(surface.n_elements, args.method, n_rhs=6 * surface.n_bodies if swimmer is None else 1)
     except (ValueError, SpecError, MeshError, ProblemTooLarge) as error:
         print(f"bem flow: error: {error}", file=sys.stderr)
         return 2

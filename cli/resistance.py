@@ -46,10 +46,7 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
     p.add_argument("--viscosity", type=float, default=1.0, metavar="MU", help="dynamic viscosity (default 1)")
     p.add_argument("--center", type=float, nargs=3, metavar=("X", "Y", "Z"),
                    help="reference point for torques (default: volume centroid)")
-    p.add_argument("--method", choices=("auto", "dense", "hmatrix", "lu", "gmres"), default="auto",
-                   help="operator and solver: dense (LU, or GMRES on the dense matrix above 7000 elements), "
-                        "hmatrix (hierarchical matrix, GMRES), lu or gmres (dense, forced); default auto: dense "
-                        "up to the measured crossover, hmatrix above")
+    add_method_option(p)
     p.add_argument("--curve", action="store_true",
                    help="raise flat (3-node) input to curved 6-node elements by a smooth fit to the vertex normals")
     p.add_argument("--json", action="store_true", help="print one JSON object")
@@ -59,10 +56,19 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
     return p
 
 
+def add_method_option(p: argparse.ArgumentParser) -> None:
+    """``--method``, the single-layer operator and its solve (bem.single_layer.METHODS, written out here:
+    the solver is not loaded for the options)."""
+    p.add_argument("--method", choices=("auto", "dense", "hmatrix", "lu", "gmres"), default="auto",
+                   help="operator and solver: dense (LU, or GMRES on the dense matrix above 7000 elements), "
+                        "hmatrix (hierarchical matrix, GMRES), lu or gmres (dense, forced); default auto: dense "
+                        "up to the measured crossover, hmatrix above")
+
+
 def run(args: argparse.Namespace) -> int:
     # the solver loads here, not with the options: `bem resistance --help` answers at once
     from bem.arguments import reference_point
-    from bem.hmatrix import check_memory
+    from bem.single_layer import check_memory
     from bem.geometry import curved_fit
     from bem.mesh_io import check_file_fits, load_surface, write_vtu
     from bem.towed import solve_towed

@@ -107,7 +107,8 @@ def test_far_center_bound_from_the_digits_the_transfer_keeps() -> None:
     """Moving R by d body sizes and back loses the body's own terms to rounding, about d^2 x 1e-16 of them:
     at the bound (bem.arguments.FARTHEST_CENTER) three digits are left, 100 times farther none."""
     from bem.arguments import FARTHEST_CENTER
-    from bem.towed import solve_towed, transfer
+    from bem.rotations import transfer
+    from bem.towed import solve_towed
     surface = meshes.sphere(1.0, 1)
     r = solve_towed(surface).resistance
     size = 0.5 * np.linalg.norm(surface.nodes.max(axis=0) - surface.nodes.min(axis=0))
@@ -129,7 +130,7 @@ def test_far_center_refused_before_the_solve(capsys, monkeypatch) -> None:
     assert err.strip().splitlines() == [
         "bem resistance: error: --center 1e+10 0 0: 5.77e+09 body sizes from the bodies, beyond 1e+06, where the "
         "lever arms leave fewer than three digits of the body's own resistance: give a point near the bodies and "
-        "move the result (bem.towed.transfer) if you need it elsewhere"]
+        "move the result (bem.rotations.transfer) if you need it elsewhere"]
     monkeypatch.undo()
     with pytest.raises(ValueError, match="center 1e\\+07 0 0: 5.77e\\+06 body sizes"):
         solve_towed(meshes.sphere(1.0, 0), center=[1e7, 0, 0])

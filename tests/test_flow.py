@@ -34,8 +34,8 @@ import pytest
 
 import meshes
 from bem import linalg
-from bem.flow import box_grid, plane_grid, single_layer_flow, towed_flow
-from bem.geometry import sample
+from bem.flow import box_grid, plane_grid, single_layer_density, single_layer_flow, towed_flow
+from bem.geometry import centroids, sample
 from bem.mesh_io import write
 from bem.operator import QuadratureOptions
 from bem.quadrature import TriangleRule
@@ -170,6 +170,40 @@ def test_given_density_gives_the_same_flow(coarse_sphere) -> None:
     assert given.interior_error is None and np.array_equal(given.inside, towed.inside)
     assert np.allclose(given.velocity, towed.velocity, rtol=1e-12, atol=1e-14, equal_nan=True)
     assert np.allclose(given.pressure, towed.pressure, rtol=1e-12, atol=1e-14, equal_nan=True)
+
+
+def test_the_hierarchical_operator_gives_the_dense_flow() -> None:
+    """The flow of a towed ellipsoid of 2560 elements, and that of a given surface velocity
+    (single_layer_density, a swimmer's solve), by the hierarchical matrix against the dense matrix.
+
+    Measured: the towed field's velocity 3.1e-10 and pressure 1.6e-9 of their largest apart, the
+    given velocity's density 7.9e-8 and its field 6.4e-10 and 2.4e-9.  The density is held to the
+    1e-6 the hierarchical solve guarantees the tractions (tests/test_hmatrix.py); the fields, which
+    average the density's error over the surface, to 1e-8: four times the largest measured (2.4e-9),
+    a tenth of the 1e-7 of ||R|| the solve guarantees."""
+    surface = meshes.ellipsoid((1.0, 0.7, 0.4), elements=2560)
+    rng = np.random.default_rng(3)
+    directions = rng.normal(size=(100, 3))
+    x = directions / np.linalg.norm(directions, axis=1)[:, None] * [1.0, 0.7, 0.4] * rng.uniform(1.05, 3.0, (100, 1))
+    v = np.array([0.3, -1.0, 0.5, 0.8, 0.2, -0.6])
+
+    def apart(a: np.ndarray, b: np.ndarray) -> float:
+        return float(np.abs(a - b).max() / np.abs(b).max())
+
+    dense, fast = (solve_towed(surface, method=m) for m in ("dense", "hmatrix"))
+    assert (dense.diagnostics.method, fast.diagnostics.method) == ("lu", "hmatrix")
+    exact, field = (towed_flow(s, v, x) for s in (dense, fast))
+    assert not exact.inside.any()
+    assert apart(field.velocity, exact.velocity) < 1e-8 and apart(field.pressure, exact.pressure) < 1e-8
+
+    strain = np.array([[0.0, 1.0, 0.3], [1.0, 0.0, -0.2], [0.3, -0.2, 0.0]])  # symmetric, traceless: no flux
+    velocity = centroids(surface)[0] @ strain.T
+    (q_dense, info_dense), (q_fast, info_fast) = (single_layer_density(surface, velocity, method=m)
+                                                  for m in ("dense", "hmatrix"))
+    assert info_dense.method == "lu" and info_fast.method == "hmatrix" and info_fast.compression < 1.0
+    assert info_fast.success and apart(q_fast, q_dense) < 1e-6
+    exact, field = (single_layer_flow(surface, q, x, 1.0) for q in (q_dense, q_fast))
+    assert apart(field.velocity, exact.velocity) < 1e-8 and apart(field.pressure, exact.pressure) < 1e-8
 
 
 def test_body_frame_moves_with_the_towed_body(coarse_sphere) -> None:
@@ -403,6 +437,22 @@ def test_unwritable_output_folder(capsys, tmp_path, monkeypatch) -> None:
     code, _, err = run(capsys, *V, "--plane", "z=0", "--out", str(tmp_path / "f.vtu"))
     assert code == 2 and "is not writable" in err and len(err.strip().splitlines()) == 1
     assert list(tmp_path.iterdir()) == []
+
+
+@pytest.mark.parametrize("argv, crossover, phrase", [
+    ((), None, "1280 elements for the dense lu solve need about"),
+    (("--method", "gmres"), None, "1280 elements for the dense gmres solve need about"),
+    (("--method", "hmatrix"), None, "1280 elements for the hierarchical-matrix solve need about"),
+    ((), 1000, "1280 elements for the hierarchical-matrix solve need about"),  # auto, above the crossover
+])
+def test_the_memory_check_is_that_of_the_chosen_operator(capsys, monkeypatch, argv, crossover, phrase) -> None:
+    if crossover is not None:
+        monkeypatch.setattr("bem.hmatrix.CROSSOVER_ELEMENTS", crossover)
+    monkeypatch.setattr(linalg, "available_memory", lambda: 64 * 2 ** 20)  # 64 MiB free: the grid fits, no solve
+    monkeypatch.setattr("bem.towed.solve_towed", lambda *a, **k: pytest.fail("solved despite too little memory"))
+    code, out, err = run(capsys, *V, "--plane", "z=0", *argv)
+    lines = err.strip().splitlines()
+    assert code == 2 and out == "" and len(lines) == 1 and phrase in lines[0], err
 
 
 def test_grid_too_large_for_memory(capsys, monkeypatch) -> None:

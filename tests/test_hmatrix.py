@@ -17,7 +17,8 @@ from bem.failures import ProblemTooLarge
 from bem.geometry import Surface, concatenate, from_triangles
 from bem.hmatrix import HMatrixOptions
 from bem.operator import assemble, assemble_rows, discretise
-from bem.towed import deflation, solve_towed, towed_solution
+from bem.single_layer import HMatrixOperator, check_memory, deflation
+from bem.towed import solve_towed, towed_solution
 from meshes.elements import orient_outward
 
 
@@ -133,7 +134,8 @@ def test_the_hierarchical_solve_gives_the_dense_resistance_and_tractions(name: s
         return x, info, 0.0
 
     reference = towed_solution(disc, 1.0, None, dense)
-    solution = towed_solution(disc, 1.0, None, hmatrix.solver(disc, deflation(disc)))
+    operator = HMatrixOperator(disc, deflation(disc))
+    solution = towed_solution(disc, 1.0, None, lambda rhs: (*operator.solve(rhs), operator.assembly_seconds))
     d = solution.diagnostics
     assert d.method == "hmatrix" and d.success and d.compression < 1.0 and d.residual <= linalg.TOLERANCE
     error_r = np.linalg.norm(solution.resistance - reference.resistance) / np.linalg.norm(reference.resistance)
@@ -150,7 +152,8 @@ def test_float32_far_factors_leave_the_resistance_unchanged_to_the_tolerance() -
     r = {}
     for dtype in ("float64", "float32"):
         options = HMatrixOptions(factor_dtype=dtype)
-        r[dtype] = towed_solution(disc, 1.0, None, hmatrix.solver(disc, defl, options))
+        operator = HMatrixOperator(disc, defl, options)
+        r[dtype] = towed_solution(disc, 1.0, None, lambda rhs: (*operator.solve(rhs), operator.assembly_seconds))
     assert r["float32"].diagnostics.operator_bytes < r["float64"].diagnostics.operator_bytes
     a, b = r["float64"].resistance, r["float32"].resistance
     assert np.linalg.norm(a - b) / np.linalg.norm(a) < 1e-7
@@ -160,15 +163,15 @@ def test_the_memory_model_bounds_the_operator_and_a_problem_too_large_is_refused
     disc = discretise(meshes.sphere(1.0, 3))
     h = hmatrix.assemble(disc, HMatrixOptions(), deflation(disc))
     assert h.nbytes < hmatrix.required_memory(disc.surface.n_elements)
-    assert hmatrix.check_memory(20480, "auto") == "hmatrix"
-    assert hmatrix.check_memory(1280, "auto") == linalg.check_memory(1280)
+    assert check_memory(20480, "auto") == "hmatrix"
+    assert check_memory(1280, "auto") == linalg.check_memory(1280)
     monkeypatch.setattr(linalg, "available_memory", lambda: 2 * 2**30)
     with pytest.raises(ProblemTooLarge, match="20480 elements for the hierarchical-matrix solve need about"):
-        hmatrix.check_memory(20480, "hmatrix")
+        check_memory(20480, "hmatrix")
     one_body = hmatrix.required_memory(20480)  # GMRES keeps a Krylov basis for each of the 6K columns
     assert hmatrix.required_memory(20480, n_rhs=12) - one_body == pytest.approx(8 * 3 * 20480 * 6 * 87, abs=2)
     with pytest.raises(ValueError, match="method must be one of"):
-        hmatrix.check_memory(1280, "fast")
+        check_memory(1280, "fast")
 
 
 def test_solve_towed_and_bem_resistance_take_the_hierarchical_method() -> None:

@@ -41,10 +41,11 @@ import pytest
 import meshes
 from bem import dynamics
 from bem.mass import mass_properties
+from bem.rotations import transfer
 from bem.sampling import sample_period
 from bem.swimming import swim
 from bem.swimmer import RigidPart, Swimmer
-from bem.towed import solve_towed, transfer
+from bem.towed import solve_towed
 from validation import paper_swimmers
 
 DIRECTION = np.array([1.0, 0.7, 0.3]) / np.linalg.norm([1.0, 0.7, 0.3])

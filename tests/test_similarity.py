@@ -18,10 +18,10 @@ from bem.geometry import Surface
 from bem.operator import assemble, discretise
 from bem.rotations import about_axis
 from bem.sampling import sample_period
+from bem.single_layer import deflation
 from bem.stroke_solver import RigidStroke
 from bem.swimmer import RigidPart, Swimmer
 from bem.symmetry import orthogonal_match, similarity_match
-from bem.towed import deflation
 from validation import paper_swimmers
 
 

@@ -17,11 +17,11 @@ from bem.geometry import Surface, concatenate, outward_volumes
 from bem.operator import assemble, assemble_block, discretise, placed
 from bem.rotations import about_axis
 from bem.sampling import sample_period
+from bem.single_layer import deflation
 from bem.stroke_solver import (RigidStroke, _BlockSystem, central_shape, check_deforming_memory, ensure_factor,
                                factor_key, load_factor, solve_sample)
 from bem.swimmer import RigidPart, Swimmer
 from bem.symmetry import mirror_group, orthogonal_match
-from bem.towed import deflation
 from validation import paper_swimmers
 
 MIRROR = np.diag([-1.0, 1.0, 1.0])
@@ -268,7 +268,7 @@ def test_the_scallop_s_mirrored_arms_are_solved_as_sum_and_difference(tmp_path) 
     block Gauss-Seidel one and the residual reported is each original column's against the whole
     matrix.  A pair that is not mirrored (one arm moved) takes the general path."""
     from bem.stroke_solver import _MirrorPair
-    from bem.towed import rigid_velocities
+    from bem.rotations import rigid_velocities
     swimmer = paper_swimmers.scallop(**COARSE["scallop"]).swimmer
     stroke = RigidStroke.of(swimmer.parts)
     for reference in stroke.references:

@@ -20,8 +20,8 @@ from bem import linalg
 from bem.operator import QuadratureOptions, assemble, assemble_rows, discretise
 from bem.quadrature import gauss_triangle
 from bem.rotations import about_axis
+from bem.single_layer import deflation
 from bem.symmetry import mirror_group, mirrored_solve
-from bem.towed import deflation
 from meshes.elements import orient_outward
 
 

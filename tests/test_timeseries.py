@@ -17,11 +17,11 @@ import pytest
 import meshes
 from bem.mesh_io import MeshError, write
 from bem import dynamics
+from bem.rotations import transfer
 from bem.sampling import sample_period
 from bem.swimming import swim
 from bem.swimmer import DeformingPart, RigidPart, Swimmer
 from bem.timeseries import read_frames, swimmer_from_frames, write_frames
-from bem.towed import transfer
 from validation.paper_swimmers import deforming_sphere, two_spheres
 
 K = 8

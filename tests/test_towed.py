@@ -14,7 +14,8 @@ import pytest
 
 import meshes
 from bem.geometry import centroids, element_moments
-from bem.towed import rigid_velocities, solve_towed, transfer
+from bem.rotations import rigid_velocities, transfer
+from bem.towed import solve_towed
 
 EXACT = np.array([6 * np.pi] * 3 + [8 * np.pi] * 3)
 
