@@ -343,18 +343,19 @@ def single_layer_density(surface: Surface, velocity: np.ndarray, viscosity: floa
         elements' parametric centroids (:func:`bem.geometry.centroids`); any
         motion, rigid or not (a swimmer's rigid motion plus its deformation
         and slip), lab frame (fluid at rest at infinity).
+    method : the operator and its solve (:data:`bem.single_layer.METHODS`): "auto" dense up to
+        :data:`bem.hmatrix.CROSSOVER_ELEMENTS` elements, the hierarchical matrix above; its memory
+        is checked first (:func:`bem.single_layer.single_layer_operator`).
     Returns ``q`` (N, 3), element-constant, in the units of viscosity x
     velocity / length, with ``int_Sk q . n dS = 0`` on every body (the
     deflation, :func:`bem.single_layer.deflation`: ``q`` is fixed up to
     ``c_k n``, which moves no fluid outside the bodies), and what the linear
-    solve did.  The
-    single layer carries no net flux through a closed surface, so the
-    velocity's flux ``int_Sk u . n dS`` should vanish on every body (it
-    does for rigid motion and volume-preserving deformation); the part that
-    does not is not represented.  Solved, as :func:`bem.towed.solve_towed`, on the
-    surface moved so that its node mean is the origin, by ``method`` (:data:`bem.single_layer.METHODS`:
-    "auto" dense up to :data:`bem.hmatrix.CROSSOVER_ELEMENTS` elements, the hierarchical matrix
-    above), the memory checked first (:func:`bem.single_layer.single_layer_operator`).
+    solve did.  The single layer carries no net flux through a closed
+    surface, so the velocity's flux ``int_Sk u . n dS`` should vanish on
+    every body (it does for rigid motion and volume-preserving deformation);
+    the part that does not is not represented.  Solved, as
+    :func:`bem.towed.solve_towed`, on the surface moved so that its node
+    mean is the origin.
     """
     if viscosity <= 0 or not np.isfinite(viscosity):
         raise ValueError(f"viscosity must be positive and finite, got {viscosity}")
