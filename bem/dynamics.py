@@ -49,8 +49,9 @@ from typing import Callable, NamedTuple
 
 import numpy as np
 from numba import njit
-from scipy.integrate import solve_ivp
+from scipy.integrate import Radau, solve_ivp
 from scipy.linalg import eigh
+from scipy.linalg.lapack import dgetrf, dgetrs, zgetrf, zgetrs
 from scipy.spatial.transform import Rotation
 
 from bem import linalg
@@ -359,19 +360,43 @@ class TrigSeries:
         object.__setattr__(self, "_wave", 2j * np.pi / self.period * np.fft.fftfreq(k, 1.0 / k))
         object.__setattr__(self, "_stacks", {})
 
-    def jet(self, t: float | np.ndarray, order: int) -> list[np.ndarray]:
-        """Value and time derivatives up to ``order`` at ``t`` (one exponential evaluation and one
-        product with the derivatives' coefficients side by side); contiguous arrays."""
+    def stack(self, order: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """What :func:`_trig_sum` evaluates the value and derivatives up to ``order`` from: the angular
+        wavenumbers ``n omega`` (K,) and the real and imaginary parts (K, (order + 1) M) of the
+        coefficients of each derivative, ``(i n omega)^j c_n``, side by side (M values per sample)."""
         stack = self._stacks.get(order)
         if stack is None:
             c = self.coefficients.reshape(self.coefficients.shape[0], -1)
-            stack = np.concatenate([self._wave[:, None] ** j * c for j in range(order + 1)], axis=1)
+            both = np.concatenate([self._wave[:, None] ** j * c for j in range(order + 1)], axis=1)
+            stack = (np.ascontiguousarray(self._wave.imag), np.ascontiguousarray(both.real),
+                     np.ascontiguousarray(both.imag))
             self._stacks[order] = stack
+        return stack
+
+    def jet(self, t: float | np.ndarray, order: int) -> list[np.ndarray]:
+        """Value and time derivatives up to ``order`` at ``t`` (one compiled sum over the
+        wavenumbers of the derivatives' coefficients side by side, :func:`_trig_sum`); contiguous
+        arrays."""
         times = np.asarray(t, dtype=float)
-        values = (np.exp(np.multiply.outer(times, self._wave)) @ stack).real
+        values = _trig_sum(np.ascontiguousarray(times.reshape(-1)), *self.stack(order))
         values = values.reshape(times.shape + (order + 1, -1))
         shape = times.shape + self.coefficients.shape[1:]
         return [np.ascontiguousarray(values[..., j, :]).reshape(shape) for j in range(order + 1)]
+
+
+@njit(cache=True)
+def _trig_sum(times, wavenumbers, real, imaginary):
+    """``Re sum_n (real + i imaginary)[n, :] exp(i wavenumbers[n] t)`` (n_times, M) at each of ``times``:
+    the evaluation of :meth:`TrigSeries.jet` (its numpy form, a complex exponential and a product,
+    took 60 microseconds a time for a period's data, called some ten thousand times a period)."""
+    out = np.zeros((times.shape[0], real.shape[1]))
+    for a in range(times.shape[0]):
+        for n in range(wavenumbers.shape[0]):
+            angle = times[a] * wavenumbers[n]
+            c, s = math.cos(angle), math.sin(angle)
+            for j in range(real.shape[1]):
+                out[a, j] += c * real[n, j] - s * imaginary[n, j]
+    return out
 
 
 class _Instant(NamedTuple):
@@ -404,6 +429,11 @@ class _History:
     def _field(self, packed: np.ndarray, name: str) -> np.ndarray:
         where, shape = self._fields[name]
         return packed[..., where].reshape(packed.shape[:-1] + shape)
+
+    def offsets(self) -> np.ndarray:
+        """Where each field starts in a packed row of :meth:`at`'s values (R, F_d, xi, I, H) and the row's
+        length, for the compiled right-hand side (:func:`_inertial_rate`)."""
+        return np.array([self._fields[name][0].start for name, _ in self._layout] + [self._ends[-1]])
 
     def at(self, t: float | np.ndarray) -> _Instant:
         p0, p1, p2 = self.series.jet(t, 2)
@@ -578,6 +608,39 @@ def _acceleration(mass, buoyant_mass, R, Fd, xi, dxi, d2xi, inertia, d_inertia, 
     return _solve_spd(reduced, rhs)
 
 
+@njit(cache=True)
+def _inertial_rate(t, y, wavenumbers, real, imaginary, offsets, mass, buoyant_mass, E, gravity):
+    """``d/dt (v, r, Qb)`` of the finite-inertia ODE at ``t`` (:meth:`_Model.inertial_rhs`), in one call:
+    the shape data from the packed trigonometric series (``wavenumbers``, ``real``, ``imaginary``:
+    :meth:`TrigSeries.stack` of order 2; fields at ``offsets``, :meth:`_History.offsets`),
+    :func:`_acceleration`, and ``dr/dt = Qb U``, ``dQb/dt = Qb [Omega]x``."""
+    packed = _trig_sum(np.array([t]), wavenumbers, real, imaginary)[0]
+    r, fd, x, i, h, m = offsets
+
+    def field(order, start, size):
+        return packed[order * m + start:order * m + start + size].copy()
+
+    nf = E.shape[1]
+    v = y[:nf].copy()
+    Q = y[nf + 3:nf + 12].copy().reshape(3, 3)
+    g_body = np.zeros(3)
+    for a in range(3):
+        for b in range(3):
+            g_body[a] += Q[b, a] * gravity[b]
+    out = np.empty(nf + 12)
+    out[:nf] = _acceleration(mass, buoyant_mass, field(0, r, 36).reshape(6, 6), field(0, fd, 6), field(0, x, 3),
+                             field(1, x, 3), field(2, x, 3), field(0, i, 9).reshape(3, 3),
+                             field(1, i, 9).reshape(3, 3), field(0, h, 3), field(1, h, 3), E, v, g_body)
+    V = np.zeros(6)
+    _matvec_into(V, E, v)
+    W = np.array([[0.0, -V[5], V[4]], [V[5], 0.0, -V[3]], [-V[4], V[3], 0.0]])  # [Omega]x
+    for a in range(3):
+        out[nf + a] = Q[a, 0] * V[0] + Q[a, 1] * V[1] + Q[a, 2] * V[2]
+        for b in range(3):
+            out[nf + 3 + 3 * a + b] = Q[a, 0] * W[0, b] + Q[a, 1] * W[1, b] + Q[a, 2] * W[2, b]
+    return out
+
+
 def _rows(a: np.ndarray, lead: tuple[int, ...], core: tuple[int, ...]) -> np.ndarray:
     return np.ascontiguousarray(np.broadcast_to(a, lead + core), dtype=float).reshape((-1,) + core)
 
@@ -623,6 +686,8 @@ class _Model:
         self.E = np.ascontiguousarray(self.samples.free)
         self.nf = self.E.shape[1]
         self.history = _History(self.samples)
+        self._rate_data = (*self.history.series.stack(2), self.history.offsets(), float(self.samples.mass),
+                           float(self.samples.buoyant_mass), self.E, self.samples.gravity)
 
     def velocity_of_p(self, V: np.ndarray) -> np.ndarray:
         """``V_P = T^-1 V_W`` (..., 6)."""
@@ -671,11 +736,9 @@ class _Model:
                              Q.T @ self.samples.gravity)
 
     def inertial_rhs(self, t: float, y: np.ndarray) -> np.ndarray:
-        """``d/dt (v, r_P, Qb)`` of the finite-inertia ODE; ``y = (v (nf), r_P (3), Qb (9, row-major))``."""
-        s, nf = self.history.at(t), self.nf
-        v, Q = y[:nf], y[nf + 3:].reshape(3, 3)
-        V = self.E @ v
-        return np.concatenate([self._acceleration(s, v, Q), Q @ V[:3], (Q @ skew(V[3:])).ravel()])
+        """``d/dt (v, r_P, Qb)`` of the finite-inertia ODE; ``y = (v (nf), r_P (3), Qb (9, row-major))``
+        (:func:`_inertial_rate`)."""
+        return _inertial_rate(float(t), y, *self._rate_data)
 
     def inertial_jacobian(self, t: float, y: np.ndarray) -> np.ndarray:
         """Exact Jacobian of :meth:`inertial_rhs` (Radau's finite-difference one stalls on the r_P columns).
@@ -739,7 +802,32 @@ def _inverse_left_jacobian(phi: np.ndarray) -> np.ndarray:
     return np.eye(3) - 0.5 * x + c * x @ x
 
 
-def _solve(fun: Callable, y0: np.ndarray, t_eval: np.ndarray, method: str, rtol: float,
+class _Radau(Radau):
+    """scipy's Radau, its (nf + 12)-square LU factorizations and solves by the LAPACK routines
+    ``lu_factor`` and ``lu_solve`` call, without their checks of the arguments (finite entries,
+    shapes, batches), which took half of the integration's own time here; the same numbers."""
+
+    def __init__(self, *args, **kwargs) -> None:
+        super().__init__(*args, **kwargs)
+        self.lu, self.solve_lu = self._factor, self._solve_factored
+
+    def _factor(self, a: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        self.nlu += 1
+        lu, piv, info = (zgetrf if np.iscomplexobj(a) else dgetrf)(a, overwrite_a=True)
+        if info < 0:
+            raise NumericalFailure(f"the time integration (Radau) passed LAPACK getrf a bad argument {-info}")
+        return lu, piv
+
+    @staticmethod
+    def _solve_factored(factor: tuple[np.ndarray, np.ndarray], b: np.ndarray) -> np.ndarray:
+        lu, piv = factor
+        x, info = (zgetrs if np.iscomplexobj(lu) else dgetrs)(lu, piv, b, overwrite_b=True)
+        if info < 0:
+            raise NumericalFailure(f"the time integration (Radau) passed LAPACK getrs a bad argument {-info}")
+        return x
+
+
+def _solve(fun: Callable, y0: np.ndarray, t_eval: np.ndarray, method: str | type, rtol: float,
            atol: np.ndarray | float, **options) -> np.ndarray:
     """solve_ivp on ``[t_eval[0], t_eval[-1]]``, states at ``t_eval`` (n, len(y0))."""
     sol = solve_ivp(fun, (t_eval[0], t_eval[-1]), y0, method=method, t_eval=t_eval, rtol=rtol, atol=atol,
@@ -987,7 +1075,7 @@ def _inertial_setup(samples: PeriodSamples, initial_velocity, initial_orientatio
 def _inertial_segment(model: _Model, y0: np.ndarray, t_eval: np.ndarray, rtol: float, atol: np.ndarray):
     nf = model.nf
     y0 = np.concatenate([y0[:nf + 3], nearest_rotation(y0[nf + 3:].reshape(3, 3)).ravel()])
-    y = _solve(model.inertial_rhs, y0, t_eval, "Radau", rtol, atol, jac=model.inertial_jacobian)
+    y = _solve(model.inertial_rhs, y0, t_eval, _Radau, rtol, atol, jac=model.inertial_jacobian)
     return y[:, :nf] @ model.E.T, y[:, nf:nf + 3], y[:, nf + 3:].reshape(-1, 3, 3), y[-1]
 
 
