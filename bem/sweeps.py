@@ -10,7 +10,10 @@ table of flat records (or a pandas DataFrame).
 
 Unit of distribution: one parameter point, with all its K samples solved
 inside one Dask worker (``workers=1``: in the worker's own process, single
-threaded).  A point is tens of towed solves of seconds each, so scheduling
+threaded); points whose swimmers differ in their density alone (a sweep over
+Re_p) are one task, their period sampled once and the dynamics run for each
+(:func:`density_groups`, :func:`bem.swimming.swim_densities`): the towed
+solves do not depend on the density.  A point is tens of towed solves of seconds each, so scheduling
 costs a small fraction of it (``benchmarks/sweep.py`` measures it), only a
 swimmer and its result cross the network (no traction arrays), no towed solve of a point is ever repeated on two workers, and a worker
 loads the numba kernels once and stays warm for all the points it takes.
@@ -52,7 +55,7 @@ import signal
 import threading
 from collections.abc import Callable, Iterator, Mapping, Sequence
 from contextlib import closing, contextmanager
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -62,7 +65,7 @@ from bem.batch import compile_kernels, free_cores, put_back_environment
 from bem.sampling import rigid_stroke
 from bem.stroke_solver import ensure_factor
 from bem.swim_cache import read_swim, swim_key, write_swim
-from bem.swimming import PERIODS, SOLVER, SwimResult, swim
+from bem.swimming import PERIODS, SOLVER, SwimResult, swim_densities
 from bem.swimmer import DOF_NAMES, Swimmer
 
 
@@ -183,8 +186,10 @@ def local_client(workers: int | None = None) -> Iterator:
         put_back_environment(saved)
 
 
-def _swim_point(swimmer: Swimmer, samples: int, cache_dir: str | None) -> tuple[SwimResult, str]:
-    """Run on a Dask worker: one period of ``swimmer``, all its solves in this worker's process.
+def _swim_point(swimmers: tuple[Swimmer, ...], samples: int, cache_dir: str | None) -> tuple[list[SwimResult], str]:
+    """Run on a Dask worker: the points of one :func:`density_groups` group, swimmers that differ in
+    their density alone; one period sampled (:func:`bem.swimming.swim_densities`), all its solves in
+    this worker's process, then the dynamics of each.
 
     Single threaded: numba here, BLAS through the nanny's default environment
     (``OMP_NUM_THREADS=1`` etc., Dask's ``distributed.nanny.pre-spawn-environ``).
@@ -192,8 +197,28 @@ def _swim_point(swimmer: Swimmer, samples: int, cache_dir: str | None) -> tuple[
     import numba
     from distributed import get_worker
     numba.set_num_threads(1)
-    return (swim(swimmer, samples, workers=1, cache_dir=cache_dir, periods=PERIODS, solver=SOLVER),
-            get_worker().address)
+    return (swim_densities(swimmers[0], [s.density for s in swimmers], samples, workers=1, cache_dir=cache_dir,
+                           periods=PERIODS, solver=SOLVER), get_worker().address)
+
+
+def density_groups(swimmers: Sequence[Swimmer], samples: int) -> list[list[int]]:
+    """The indices of ``swimmers`` grouped into swimmers that differ in their density alone (so in Re_p,
+    or the density that sets it), which share their sampled period: equal :func:`bem.swim_cache.swim_key`
+    with the density set to 1, that of K = 1 sample (t = 0) first and that of all ``samples`` only
+    between swimmers equal at t = 0.  Groups in the order of their first index."""
+    def key(i: int, k: int) -> str:
+        return swim_key(replace(swimmers[i], density=1.0), k, SOLVER, PERIODS)
+
+    at_start: dict[str, list[int]] = {}
+    for i in range(len(swimmers)):
+        at_start.setdefault(key(i, 1), []).append(i)
+    groups = []
+    for members in at_start.values():
+        whole: dict[str, list[int]] = {}
+        for i in members:
+            whole.setdefault(key(i, samples) if len(members) > 1 else "", []).append(i)
+        groups.extend(whole.values())
+    return sorted(groups)
 
 
 def shared_factors(swimmers: Sequence[Swimmer], folder: str | Path) -> list[int]:
@@ -246,10 +271,12 @@ def run_points(builder: Callable[[dict], Swimmer], grid: Mapping[str, Sequence],
     keys = [None if cache is None else swim_key(swimmer, samples, SOLVER, PERIODS) for swimmer in swimmers]
     done = [None if key is None else read_swim(cache, key) for key in keys]
     cached = [d is not None for d in done]
-    todo = {i: swimmers[i] for i, d in enumerate(done) if d is None}
+    missing = [i for i, d in enumerate(done) if d is None]
+    groups = {missing[g[0]]: [missing[j] for j in g] for g in density_groups([swimmers[i] for i in missing], samples)}
+    todo = {first: tuple(swimmers[i] for i in group) for first, group in groups.items()}  # run as one task each
     made = [0] * len(points)
     if cache is not None and writable(cache):
-        for i, count in zip(todo, shared_factors(list(todo.values()), cache)):
+        for i, count in zip(todo, shared_factors([group[0] for group in todo.values()], cache)):
             made[i] = count
     bar = None
     if progress:
@@ -257,12 +284,13 @@ def run_points(builder: Callable[[dict], Swimmer], grid: Mapping[str, Sequence],
         bar = tqdm(total=len(points), initial=len(points) - len(todo), desc="sweep", unit="point")
     try:
         with closing(_run_missing(client, workers, todo, samples, cache)) as finished:
-            for i, result, address in finished:
-                if cache is not None and writable(cache):  # a read-only cache is read, not written
-                    write_swim(cache, keys[i], result, address)
-                done[i] = (result, address)
-                if bar is not None:
-                    bar.update()
+            for first, results, address in finished:
+                for i, result in zip(groups[first], results):
+                    if cache is not None and writable(cache):  # a read-only cache is read, not written
+                        write_swim(cache, keys[i], result, address)
+                    done[i] = (result, address)
+                    if bar is not None:
+                        bar.update()
     finally:
         if bar is not None:
             bar.close()

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import sys
 import time
+from collections.abc import Sequence
 from concurrent.futures import Executor
 from dataclasses import dataclass, replace
 from pathlib import Path
@@ -167,13 +168,68 @@ def swim(swimmer: Swimmer, samples: int = 32, workers: int | None = None,
     workers, cache_dir, progress, solver, executor : see :func:`bem.sampling.sample_period`.
     periods : most periods the finite-Re_p integration may take to reach the periodic state.
     """
+    (result,) = swim_densities(swimmer, [swimmer.density], samples, workers, cache_dir, progress, periods, solver,
+                               executor)
+    return result
+
+
+def swim_densities(swimmer: Swimmer, densities: Sequence[float], samples: int = 32, workers: int | None = None,
+                   cache_dir: str | Path | None = None, progress: bool = False, periods: int = PERIODS,
+                   solver: str = SOLVER, executor: Executor | None = None) -> list[SwimResult]:
+    """:func:`swim` of ``swimmer`` at each of ``densities`` (its ``density`` rho_p, so its Re_p),
+    the period sampled once.
+
+    The towed solves do not depend on the density: the period is sampled at the first density
+    (at Re_p = 1 if that is 0, as :func:`swim` does), and for each other density the mass, the
+    inertia and H' (proportional to rho_p) are scaled to it and the weight less the buoyancy
+    is ``(rho_p - rho_f) V``; then the dynamics of each.  The first result is :func:`swim`'s
+    own; the others are the same to round-off (the scaled mass properties against those
+    integrated at that density), their ``sampled.records`` are marked not solved (0 s, as a
+    shape read from the cache) with ``sampled.seconds`` and ``factorizations`` 0, and their
+    ``seconds`` are their dynamics alone.  The other arguments are :func:`swim`'s.
+    """
     start = time.perf_counter()
-    re_p = swimmer.re_p
-    # The inertial data (mass, inertia, H') are proportional to the density: sample at Re_p = 1
-    # when the swimmer has none, so that the first-order slope exists, and scale back.
-    reference = swimmer if re_p > 0 else swimmer.with_re_p(1.0)
-    sampled = sample_period(reference, samples, workers=workers, cache_dir=cache_dir, progress=progress,
+    swimmers = [replace(swimmer, density=float(density)) for density in densities]
+    if not swimmers:
+        raise ValueError("densities is empty: give at least one density")
+    first = _inertial_reference(swimmers[0])
+    sampled = sample_period(first, samples, workers=workers, cache_dir=cache_dir, progress=progress,
                             solver=solver, executor=executor)
+    results = []
+    for i, here in enumerate(swimmers):
+        reference = _inertial_reference(here)
+        at_density = sampled if i == 0 else _scaled_to(sampled, first, reference)
+        results.append(_motion(here, reference, at_density, samples, periods, progress, start))
+        start = time.perf_counter()
+    return results
+
+
+def _inertial_reference(swimmer: Swimmer) -> Swimmer:
+    """The swimmer :func:`swim` samples: the inertial data (mass, inertia, H') are proportional to the
+    density, so a swimmer without any is sampled at Re_p = 1 (the first-order slope exists) and
+    scaled back."""
+    return swimmer if swimmer.re_p > 0 else swimmer.with_re_p(1.0)
+
+
+def _scaled_to(sampled: SampledSwimmer, sampled_as: Swimmer, swimmer: Swimmer) -> SampledSwimmer:
+    """The period ``sampled`` of ``sampled_as`` with the mass properties of ``swimmer``, which differs from
+    it in its density alone (the towed solves marked reused: :func:`swim_densities`)."""
+    data = sampled.samples
+    scale = swimmer.density / sampled_as.density
+    volume = data.mass / sampled_as.density
+    data = replace(data, mass=data.mass * scale, inertia=data.inertia * scale,
+                   internal_momentum=data.internal_momentum * scale,
+                   buoyant_mass=(swimmer.density - swimmer.fluid_density) * volume)
+    records = tuple(replace(r, solved=False, seconds=0.0, assembly_seconds=0.0, solve_seconds=0.0, method="cache",
+                            iterations=0, residual=float("nan")) for r in sampled.records)
+    return replace(sampled, samples=data, records=records, seconds=0.0, factorizations=0)
+
+
+def _motion(swimmer: Swimmer, reference: Swimmer, sampled: SampledSwimmer, samples: int, periods: int,
+            progress: bool, start: float) -> SwimResult:
+    """The three solutions of :func:`swim` from the period ``sampled`` of ``reference`` (``swimmer``, or
+    it at Re_p = 1: :func:`_inertial_reference`); ``start``: the run's start on the performance counter."""
+    re_p = swimmer.re_p
     data = sampled.samples
     if re_p == 0:  # no inertia; the weight less the buoyancy is the swimmer's own, -rho_f V g
         volume = data.mass / reference.density
