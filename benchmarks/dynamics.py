@@ -2,16 +2,18 @@
 
     python benchmarks/dynamics.py [--subdivisions 1] [--samples 32] [--rounds 3]
 
-The two-sphere stroke (Re_p 0.01) is sampled once (untimed); then its
-dynamics phase alone, what :func:`bem.swimming.swim` runs after the towed
-solves (the Stokes limit, the first order and the finite-Re_p periodic
-state, :mod:`bem.dynamics`), is timed ``rounds`` times quiet and ``rounds``
-times with a second process beside it that keeps one core busy with numpy
+The two-sphere stroke (Re_p 0.01) is sampled once, as ``bem swim`` samples
+it (one process per core), and timed; then its dynamics phase alone, what
+:func:`bem.swimming.swim` runs after the towed solves (the Stokes limit, the
+first order and its sampling check, and the finite-Re_p periodic state,
+:mod:`bem.dynamics`), is timed ``rounds`` times quiet and ``rounds`` times
+with a second process beside it that keeps one core busy with numpy
 products (another user's job), alternating quiet, busy, quiet, ...  Both
 as the package runs it (the dynamics on one BLAS thread,
 :func:`bem.linalg.one_blas_thread`) and, for comparison, with that limit
 lifted (BLAS threaded over every core).  Printed: each time, the medians,
-and the ratio busy / quiet of each.
+the ratio busy / quiet of each, and the quiet median's share of the point
+(the sampling plus the dynamics; the sampling timed once, in this run).
 
 The dynamics evaluates the sampled data's interpolant (tiny matrix products)
 some ten thousand times a period; on a threaded BLAS each such product waits
@@ -41,12 +43,14 @@ while True:
 ONE_THREAD = {name: "1" for name in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")}
 
 
-def dynamics_phase(data, re_p: float) -> float:
-    """Seconds of the three solutions of :func:`bem.swimming.swim` on the sampled period ``data``."""
+def dynamics_phase(data, re_p: float, length: float) -> float:
+    """Seconds of the three solutions of :func:`bem.swimming.swim` and the check of its slope
+    (:func:`bem.swimming.slope_sampling_error`, Re_p's length a = ``length``) on the sampled period ``data``."""
     from bem import dynamics
+    from bem.swimming import slope_sampling_error
     start = time.perf_counter()
     dynamics.stokes_limit(data)
-    dynamics.first_order(data, re_p)
+    slope_sampling_error(data, dynamics.first_order(data, re_p), length)
     result = dynamics.finite_inertia(data, re_p)
     seconds = time.perf_counter() - start
     if not result.success:
@@ -74,8 +78,11 @@ def main() -> None:
     from bem.sampling import sample_period
     from validation.paper_swimmers import two_spheres
     swimmer = two_spheres(subdivisions=args.subdivisions, re_p=0.01).swimmer
-    data = sample_period(swimmer, args.samples, workers=1).samples
-    dynamics_phase(data, swimmer.re_p)  # untimed: the compiled mechanics loaded once
+    start = time.perf_counter()
+    data = sample_period(swimmer, args.samples).samples
+    sampling = time.perf_counter() - start
+    length = swimmer.reference_length
+    dynamics_phase(data, swimmer.re_p, length)  # untimed: the compiled mechanics loaded once
     print(f"two spheres, {args.samples} samples, Re_p {swimmer.re_p:g}; {os.cpu_count()} cores; load "
           f"{os.getloadavg()[0]:.2f}")
     from bem import linalg
@@ -87,10 +94,10 @@ def main() -> None:
         name = "BLAS threaded" if threaded else "one BLAS thread"
         quiet, busy = [], []
         for _ in range(args.rounds):
-            quiet.append(dynamics_phase(data, swimmer.re_p))
+            quiet.append(dynamics_phase(data, swimmer.re_p, length))
             spinner = busy_process()
             try:
-                busy.append(dynamics_phase(data, swimmer.re_p))
+                busy.append(dynamics_phase(data, swimmer.re_p, length))
             finally:
                 spinner.kill()
                 spinner.wait()
@@ -98,6 +105,9 @@ def main() -> None:
                   f"(load {os.getloadavg()[0]:.2f})", flush=True)
         print(f"{name}: median quiet {statistics.median(quiet):.2f} s, busy {statistics.median(busy):.2f} s: "
               f"ratio busy / quiet {statistics.median(busy) / statistics.median(quiet):.2f}", flush=True)
+        if not threaded:
+            share = statistics.median(quiet) / (sampling + statistics.median(quiet))
+            print(f"{name}: the dynamics phase is {share:.1%} of the point (sampling {sampling:.2f} s)", flush=True)
     linalg._OneBlasThread.__enter__, linalg._OneBlasThread.__exit__ = limited
 
 if __name__ == "__main__":
