@@ -13,8 +13,8 @@ inside one Dask worker (``workers=1``: in the worker's own process, single
 threaded); points whose swimmers differ in their density alone (a sweep over
 Re_p) are one task, their period sampled once and the dynamics run for each
 (:func:`density_groups`, :func:`bem.swimming.swim_densities`): the towed
-solves do not depend on the density.  A point is tens of towed solves of seconds each, so scheduling
-costs a small fraction of it (``benchmarks/sweep.py`` measures it), only a
+solves do not depend on the density.  A point is tens of towed solves of
+seconds each, so scheduling costs a small fraction of it (``benchmarks/sweep.py`` measures it), only a
 swimmer and its result cross the network (no traction arrays), no towed solve of a point is ever repeated on two workers, and a worker
 loads the numba kernels once and stays warm for all the points it takes.
 Splitting a point's shapes over workers instead would ship each shape's
