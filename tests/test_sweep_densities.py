@@ -48,6 +48,6 @@ def test_a_re_p_sweep_solves_the_towed_problems_once_and_equals_swim_at_each_poi
         alone = swim(build(point.parameters), SAMPLES, workers=1)
         assert summary(point.result)["Re_p"] == pytest.approx(point.parameters["re_p"], rel=1e-14)
         for key, value in summary(alone).items():
-            if isinstance(value, float) and key != "seconds":
+            if isinstance(value, float) and not key.endswith("seconds"):  # wall times differ
                 assert summary(point.result)[key] == pytest.approx(value, rel=SAME, abs=SAME * SPEED), key
         assert point.result.success == alone.success and point.result.message == alone.message
