@@ -103,7 +103,7 @@ class DenseOperator:
         return linalg.product(self.matrix, x)
 
     def solve(self, rhs: np.ndarray) -> tuple[np.ndarray, linalg.SolveInfo]:
-        """:func:`bem.linalg.solve` with :attr:`method`."""
+        """:func:`bem.linalg.solve` with ``method``."""
         return linalg.solve(self.matrix, rhs, method=self.method)
 
 
@@ -135,7 +135,7 @@ class HMatrixOperator:
         return self.matrix @ x
 
     def solve(self, rhs: np.ndarray) -> tuple[np.ndarray, linalg.SolveInfo]:
-        """:func:`bem.hmatrix.solve` (GMRES, block Jacobi) with :attr:`options`."""
+        """:func:`bem.hmatrix.solve` (GMRES, block Jacobi) with ``options``."""
         return hmatrix.solve(self.matrix, rhs, self.options)
 
 
