@@ -115,9 +115,9 @@ from bem.failures import NotConvergedWarning
 from bem.geometry import Surface
 from bem.low_rank import LowRankBlock, cross_block
 from bem.operator import Discretisation, QuadratureOptions, assemble, assemble_block, discretise, placed
+from bem.single_layer import DenseOperator, deflation
 from bem.swimmer import RigidPart
 from bem.symmetry import MATCH_TOLERANCE, MirrorGroup, mirrored_solve, similarity_match
-from bem.single_layer import DenseOperator, deflation
 from bem.towed import TowedSolution, local_origin, solved_near_origin, towed_solution
 
 FORMAT = "stroke-factor-5"
