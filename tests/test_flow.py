@@ -455,6 +455,15 @@ def test_the_memory_check_is_that_of_the_chosen_operator(capsys, monkeypatch, ar
     assert code == 2 and out == "" and len(lines) == 1 and phrase in lines[0], err
 
 
+def test_method_option_forces_the_operator(capsys, coarse_mesh) -> None:
+    records = {}
+    for method in ("dense", "hmatrix"):
+        code, out, err = run(capsys, coarse_mesh, *V, "--plane", "z=0", "--resolution", "9", "--json", "--method", method)
+        assert code == 0 and f"towed solve ({'lu' if method == 'dense' else method})" in err, err
+        records[method] = json.loads(out)
+    assert records["hmatrix"]["speed_max"] == pytest.approx(records["dense"]["speed_max"], rel=1e-8)
+
+
 def test_grid_too_large_for_memory(capsys, monkeypatch) -> None:
     monkeypatch.setattr(linalg, "available_memory", lambda: 64 * 2 ** 20)  # 64 MiB free
     code, _, err = run(capsys, *V, "--plane", "z=0", "--resolution", "300")
