@@ -227,7 +227,7 @@ class HMatrix:
     near_data: np.ndarray
     far: np.ndarray           # (F, 4) element ranges of the low-rank blocks
     far_rank: np.ndarray      # (F,)
-    u_offset: np.ndarray      # (F,) start of U (3m x r, C order) in u_data
+    u_offset: np.ndarray      # (F,) start of U (3m x r, Fortran order) in u_data
     v_offset: np.ndarray      # (F,) start of V (r x 3n, C order) in v_data
     u_data: np.ndarray
     v_data: np.ndarray
@@ -258,14 +258,23 @@ class HMatrix:
         """Bytes of the stored blocks: dense near blocks and the far blocks' factors."""
         return int(self.near_data.nbytes + self.u_data.nbytes + self.v_data.nbytes)
 
+    def factors(self, k: int) -> tuple[np.ndarray, np.ndarray]:
+        """Far block ``k``'s factors ``U`` (3m, r) and ``V`` (r, 3n), views of the storage (its dtype)."""
+        t0, t1, s0, s1 = self.far[k]
+        r = self.far_rank[k]
+        u = self.u_data[self.u_offset[k]:self.u_offset[k] + 3 * (t1 - t0) * r].reshape(r, -1).T
+        return u, self.v_data[self.v_offset[k]:self.v_offset[k] + 3 * (s1 - s0) * r].reshape(r, -1)
+
     def product_in_tree_order(self, x: np.ndarray) -> np.ndarray:
         """``A x`` for x (3N, C) in the tree's order (the GMRES of :func:`solve` works there)."""
-        x = np.ascontiguousarray(x, dtype=np.float64)
-        y = np.zeros_like(x)
-        t = np.empty(int(self.far_rank.clip(0).sum()) * x.shape[1])
-        _far_right(self.far, self.far_rank, self.v_offset, self.v_data, x, t)
+        x_t = np.ascontiguousarray(np.asarray(x, dtype=np.float64).T)
+        y_t = np.zeros_like(x_t)
+        t_offset = np.concatenate([[0], np.cumsum(self.far_rank * x_t.shape[0])]).astype(np.int64)
+        t = np.empty(int(t_offset[-1]))
+        _far_right(self.far, self.far_rank, t_offset, self.v_offset, self.v_data, x_t, t)
         _leaf_rows(self.leaf_ranges, self.pair_start, self.pair_block, self.near, self.near_offset, self.near_data,
-                   self.far, self.far_rank, self.u_offset, self.u_data, x, t, y)
+                   self.far, self.far_rank, t_offset, self.u_offset, self.u_data, x_t, t, y_t)
+        y = np.ascontiguousarray(y_t.T)
         if self.deflation is not None:
             row, col, body = self.deflation
             c = x.shape[1]
@@ -344,7 +353,7 @@ def _assemble(disc: Discretisation, options: HMatrixOptions,
         for k, b in enumerate(batch):
             r = rank[b]
             if r >= 0:
-                us.append(u_work[u_off[k]:u_off[k + 1]].reshape(3 * m[b], cap[b])[:, :r].astype(factor).ravel())
+                us.append(u_work[u_off[k]:u_off[k + 1]].reshape(3 * m[b], cap[b])[:, :r].T.astype(factor).ravel())
                 vs.append(v_work[v_off[k]:v_off[k + 1]][:3 * n[b] * r].astype(factor))
         first = last
     low = rank >= 0
@@ -457,38 +466,37 @@ def _near_blocks(blocks, offset, coll, nodes, far_pts, far_w, self_pts, self_w, 
             kernels._store_column(acc, 3 * (j - s0), out_t)
 
 
-@njit(cache=True, parallel=True)
-def _far_right(far, rank, v_offset, v_data, x, t):
-    """``t_b = V_b x[sources of b]`` for every far block (r_b x C each, packed in ``t``)."""
-    c = x.shape[1]
-    t_offset = np.zeros(far.shape[0] + 1, dtype=np.int64)
-    for b in range(far.shape[0]):
-        t_offset[b + 1] = t_offset[b] + rank[b] * c
+@njit(cache=True, parallel=True, fastmath=True)
+def _far_right(far, rank, t_offset, v_offset, v_data, x_t, t):
+    """``t_b = V_b x[sources of b]`` for every far block, each (C, r_b) at ``t[t_offset[b]:]``;
+    ``x_t`` (C, 3N) is ``x`` transposed, so that each entry is a contiguous dot product."""
+    c = x_t.shape[0]
     for b in prange(far.shape[0]):
         n3 = 3 * (far[b, 3] - far[b, 2])
         x0 = 3 * far[b, 2]
-        for k in range(rank[b]):
-            base = v_offset[b] + k * n3
+        r = rank[b]
+        for k in range(r):
+            v = v_data[v_offset[b] + k * n3:v_offset[b] + (k + 1) * n3]
             for cc in range(c):
-                t[t_offset[b] + k * c + cc] = 0.0
-            for j in range(n3):
-                vk = np.float64(v_data[base + j])
-                for cc in range(c):
-                    t[t_offset[b] + k * c + cc] += vk * x[x0 + j, cc]
+                x = x_t[cc, x0:x0 + n3]
+                total = 0.0
+                for j in range(n3):
+                    total += np.float64(v[j]) * x[j]
+                t[t_offset[b] + cc * r + k] = total
 
 
-@njit(cache=True, parallel=True)
-def _leaf_rows(leaf_ranges, pair_start, pair_block, near, near_offset, near_data, far, rank, u_offset, u_data, x, t,
-               y):
-    """``y[rows of each leaf] += `` the leaf's rows of every block whose targets hold it."""
-    c = x.shape[1]
+@njit(cache=True, parallel=True, fastmath=True)
+def _leaf_rows(leaf_ranges, pair_start, pair_block, near, near_offset, near_data, far, rank, t_offset, u_offset,
+               u_data, x_t, t, y_t):
+    """``y[rows of each leaf] += `` the leaf's rows of every block whose targets hold it, on the
+    transposes ``x_t``, ``y_t`` (C, 3N): the innermost loops run along a dense block's column
+    (Fortran order) and a far block's row of ``U^T`` (its storage), contiguous in both operands."""
+    c = x_t.shape[0]
     n_near = near.shape[0]
-    t_offset = np.zeros(far.shape[0] + 1, dtype=np.int64)
-    for b in range(far.shape[0]):
-        t_offset[b + 1] = t_offset[b] + rank[b] * c
     for leaf in prange(leaf_ranges.shape[0]):
         l0, l1 = leaf_ranges[leaf, 0], leaf_ranges[leaf, 1]
         rows = 3 * (l1 - l0)
+        y0 = 3 * l0
         for p in range(pair_start[leaf], pair_start[leaf + 1]):
             b = pair_block[p]
             if b < n_near:
@@ -497,21 +505,26 @@ def _leaf_rows(leaf_ranges, pair_start, pair_block, near, near_offset, near_data
                 a0 = 3 * (l0 - t0)
                 for j in range(3 * (s1 - s0)):
                     base = near_offset[b] + j * m3 + a0
+                    d = near_data[base:base + rows]
                     xj = 3 * s0 + j
-                    for a in range(rows):
-                        d = near_data[base + a]
-                        for cc in range(c):
-                            y[3 * l0 + a, cc] += d * x[xj, cc]
+                    for cc in range(c):
+                        xv = x_t[cc, xj]
+                        y = y_t[cc, y0:y0 + rows]
+                        for a in range(rows):
+                            y[a] += d[a] * xv
             else:
                 f = b - n_near
                 r = rank[f]
+                m3 = 3 * (far[f, 1] - far[f, 0])
                 a0 = 3 * (l0 - far[f, 0])
-                for a in range(rows):
-                    base = u_offset[f] + (a0 + a) * r
-                    for k in range(r):
-                        uk = np.float64(u_data[base + k])
-                        for cc in range(c):
-                            y[3 * l0 + a, cc] += uk * t[t_offset[f] + k * c + cc]
+                for k in range(r):
+                    base = u_offset[f] + k * m3 + a0
+                    u = u_data[base:base + rows]
+                    for cc in range(c):
+                        tv = t[t_offset[f] + cc * r + k]
+                        y = y_t[cc, y0:y0 + rows]
+                        for a in range(rows):
+                            y[a] += np.float64(u[a]) * tv
 
 
 @dataclass(frozen=True)
@@ -567,11 +580,9 @@ def block_jacobi(hmatrix: HMatrix, size: int) -> BlockJacobi:
         diagonal[c][3 * (t0 - p0):3 * (t1 - p0), 3 * (s0 - p0):3 * (s1 - p0)] += block.reshape(3 * (s1 - s0), -1).T
     for k in far_in:
         t0, t1, s0, s1 = hmatrix.far[k]
-        r = hmatrix.far_rank[k]
         c = owner[t0]
         p0 = ranges[c, 0]
-        u = hmatrix.u_data[hmatrix.u_offset[k]:hmatrix.u_offset[k] + 3 * (t1 - t0) * r].reshape(-1, r)
-        v = hmatrix.v_data[hmatrix.v_offset[k]:hmatrix.v_offset[k] + 3 * (s1 - s0) * r].reshape(r, -1)
+        u, v = hmatrix.factors(k)
         diagonal[c][3 * (t0 - p0):3 * (t1 - p0), 3 * (s0 - p0):3 * (s1 - p0)] += u.astype(float) @ v.astype(float)
     if hmatrix.deflation is not None:
         row, col, body = hmatrix.deflation

@@ -66,9 +66,7 @@ def test_each_far_block_and_the_product_agree_with_the_dense_matrix_to_the_toler
     order = h.tree.order
     errors = []
     for k, (t0, t1, s0, s1) in enumerate(h.far):
-        r = h.far_rank[k]
-        u = h.u_data[h.u_offset[k]:h.u_offset[k] + 3 * (t1 - t0) * r].reshape(-1, r)
-        v = h.v_data[h.v_offset[k]:h.v_offset[k] + 3 * (s1 - s0) * r].reshape(r, -1)
+        u, v = h.factors(k)
         rows = (3 * order[t0:t1, None] + np.arange(3)).ravel()
         cols = (3 * order[s0:s1, None] + np.arange(3)).ravel()
         # the deflation is in the product, not in the blocks
