@@ -23,18 +23,23 @@ Springer 2008):
   :func:`bem.low_rank.cross_block`) to the relative tolerance
   :attr:`HMatrixOptions.tolerance`, checked against exact sampled rows and columns it never
   pivoted on; a block whose check fails, or whose rank would not save memory, is stored dense.
-  The factors are stored in float64 or (:attr:`HMatrixOptions.factor_dtype`) float32.
+  The factors are stored in float32 (:attr:`HMatrixOptions.factor_dtype`; float64 on request):
+  their rounding, 6e-8, is below the tolerance, and tests/test_hmatrix.py shows R and the
+  tractions unchanged to it.  Products read them in float64 arithmetic.
 
 The null-space deflation of :mod:`bem.towed` (rank one per body) is added in the product, not
 stored.  :func:`solve` runs :func:`bem.linalg.gmres` on all right-hand sides at once,
-preconditioned by exact LUs of the diagonal blocks of the clusters of at most
-:attr:`HMatrixOptions.preconditioner_size` elements (block Jacobi).  :func:`required_memory` is
+preconditioned by the inverses of the diagonal blocks of the clusters of at most
+:attr:`HMatrixOptions.preconditioner_size` elements (block Jacobi) plus a coarse correction on
+the densities constant on each leaf (:func:`coarse_correction`).  :func:`required_memory` is
 the memory model, computed from the tree before any entry is; bem/DESIGN.md gives the measured
 ranks, iterations and errors behind the defaults.
 
 Assembly and product are numba loops, parallel over blocks: the ACAs and the near blocks in
 ``prange`` over blocks (each writes its own storage), the product in two passes, ``V x`` per far
-block, then the rows of each leaf cluster (``prange`` over leaves: no two threads write a row).
+block, then the rows of each leaf cluster (``prange`` over leaves: no two threads write a row),
+both on the transposed right-hand sides (C, 3N) so that every inner loop runs over contiguous
+memory in both operands: the product is bound by reading the stored entries once.
 
 Written by hand: there is no maintained hierarchical-matrix library on PyPI (H2Lib, HLIBpro and
 htool are C/C++ and need source builds; htool's Python bindings are not published), and none
@@ -66,6 +71,7 @@ class HMatrixOptions:
     admissibility : ``eta`` of ``min(diam) <= eta dist`` (larger: more, larger far blocks of higher rank).
     factor_dtype : "float64" or "float32", the storage of the far blocks' factors.
     preconditioner_size : most elements in a diagonal block of the block-Jacobi preconditioner.
+    coarse : add the coarse correction (:func:`coarse_correction`) to the block Jacobi.
     check_factor : the sampled rows and columns may differ from a far block by this times ``tolerance``.
     max_rank : largest rank (columns of U) an ACA may reach before its block is stored dense.
     """
@@ -73,8 +79,9 @@ class HMatrixOptions:
     tolerance: float = 1e-7
     leaf_size: int = 64
     admissibility: float = 1.0
-    factor_dtype: str = "float64"
+    factor_dtype: str = "float32"
     preconditioner_size: int = 512
+    coarse: bool = True
     check_factor: float = 10.0
     max_rank: int = 300
 
@@ -235,6 +242,7 @@ class HMatrix:
     pair_start: np.ndarray    # (L + 1,) CSR over leaves of the blocks whose targets hold the leaf
     pair_block: np.ndarray    # block index: < D dense, else D + far index
     deflation: tuple[np.ndarray, np.ndarray, np.ndarray] | None  # row, col (N, 3) and body (N,), tree order
+    area: np.ndarray          # (N,) element areas, tree order (the coarse correction's weights)
     rejected: int             # admissible blocks stored dense (ACA did not converge, pay or hold)
     assembly_seconds: float
 
@@ -350,11 +358,13 @@ def _assemble(disc: Discretisation, options: HMatrixOptions,
         u_work, v_work = np.empty(u_off[-1]), np.empty(v_off[-1])
         _aca_batch(far[first:last], cap[first:last] - 3, u_off, v_off, coll, nodes, far_pts, far_w, centers, radii,
                    *rule, options.tolerance, CHECK_ROWS, options.check_factor, u_work, v_work, rank[first:last])
-        for k, b in enumerate(batch):
-            r = rank[b]
-            if r >= 0:
-                us.append(u_work[u_off[k]:u_off[k + 1]].reshape(3 * m[b], cap[b])[:, :r].T.astype(factor).ravel())
-                vs.append(v_work[v_off[k]:v_off[k + 1]][:3 * n[b] * r].astype(factor))
+        kept = [(k, b) for k, b in enumerate(batch) if rank[b] >= 0]
+        # one array per batch (large enough to go back to the system when _packed frees it)
+        us.append(np.concatenate([u_work[u_off[k]:u_off[k + 1]].reshape(3 * m[b], cap[b])[:, :rank[b]].T.ravel()
+                                  for k, b in kept] or [np.empty(0)]).astype(factor))
+        vs.append(np.concatenate([v_work[v_off[k]:v_off[k + 1]][:3 * n[b] * rank[b]]
+                                  for k, b in kept] or [np.empty(0)]).astype(factor))
+        del u_work, v_work
         first = last
     low = rank >= 0
     dense_far = far[~low]
@@ -367,6 +377,7 @@ def _assemble(disc: Discretisation, options: HMatrixOptions,
     for a in range(0, near.shape[0], NEAR_BATCH):  # batches: Ctrl-C is seen between them
         _near_blocks(near[a:a + NEAR_BATCH], near_offset[a:a + NEAR_BATCH], coll, nodes, far_pts, far_w, self_pts,
                      self_w, centers, radii, *rule, near_data)
+    del self_pts, self_w, nodes, far_pts, far_w  # the tree-order copies of the discretisation, done with
     far, rank = far[low], rank[low]
     u_data, v_data = _packed(us, factor), _packed(vs, factor)
     u_offset = np.concatenate([[0], np.cumsum(3 * (far[:, 1] - far[:, 0]) * rank)[:-1]]).astype(np.int64)
@@ -377,7 +388,8 @@ def _assemble(disc: Discretisation, options: HMatrixOptions,
     if deflation is not None:
         defl = (perm(deflation[0]), perm(deflation[1]), perm(disc.surface.body))
     return HMatrix(tree, near, near_offset, near_data, far, rank, u_offset, v_offset, u_data, v_data, leaf_ranges,
-                   pair_start, pair_block, defl, int((~low).sum()), time.perf_counter() - begin)
+                   pair_start, pair_block, defl, perm(disc.moments.area), int((~low).sum()),
+                   time.perf_counter() - begin)
 
 
 def _packed(parts: list[np.ndarray], dtype: type) -> np.ndarray:
@@ -529,20 +541,41 @@ def _leaf_rows(leaf_ranges, pair_start, pair_block, near, near_offset, near_data
 
 @dataclass(frozen=True)
 class BlockJacobi:
-    """Exact LUs of the diagonal blocks of a partition of the tree's element order into clusters.
+    """The inverses of the diagonal blocks of a partition of the tree's element order into clusters.
 
     ranges : (P, 2) element ranges (tree order) of the clusters.
-    factors : scipy LU factors of each cluster's diagonal block of the matrix (with the deflation).
+    offset : (P,) start of each cluster's inverse (3n x 3n, C order) in ``inverse``.
+    inverse : the inverses of the clusters' diagonal blocks of the matrix (with the deflation),
+        rounded to float32 and applied in float64: the rounding makes it the exact inverse of a
+        slightly different matrix, a preconditioner as good, while the solution is held to the
+        true residual (half the bytes a product reads, which bound its time).
     """
 
     ranges: np.ndarray
-    factors: list
+    offset: np.ndarray
+    inverse: np.ndarray
 
     def __call__(self, r: np.ndarray) -> np.ndarray:
-        out = np.empty_like(r)
-        for (a, b), factor in zip(self.ranges, self.factors):
-            out[3 * a:3 * b] = sla.lu_solve(factor, r[3 * a:3 * b], check_finite=False)
-        return out
+        r_t = np.ascontiguousarray(r.T)
+        out = np.empty_like(r_t)
+        _diagonal_products(self.ranges, self.offset, self.inverse, r_t, out)
+        return np.ascontiguousarray(out.T)
+
+
+@njit(cache=True, parallel=True, fastmath=True)
+def _diagonal_products(ranges, offset, inverse, r_t, out):
+    """``out[:, cluster] = inverse_cluster r[:, cluster]`` on the transposes (C, 3N), each row of an
+    inverse a contiguous dot product."""
+    for p in prange(ranges.shape[0]):
+        a0, n3 = 3 * ranges[p, 0], 3 * (ranges[p, 1] - ranges[p, 0])
+        for a in range(n3):
+            row = inverse[offset[p] + a * n3:offset[p] + (a + 1) * n3]
+            for cc in range(r_t.shape[0]):
+                x = r_t[cc, a0:a0 + n3]
+                total = 0.0
+                for j in range(n3):
+                    total += np.float64(row[j]) * x[j]
+                out[cc, a0 + a] = total
 
 
 def _preconditioner_clusters(tree: ClusterTree, size: int) -> np.ndarray:
@@ -560,7 +593,7 @@ def _preconditioner_clusters(tree: ClusterTree, size: int) -> np.ndarray:
 
 def block_jacobi(hmatrix: HMatrix, size: int) -> BlockJacobi:
     """:class:`BlockJacobi` on the clusters of at most ``size`` elements: each diagonal block summed
-    from the dense and low-rank blocks inside it (and the deflation within it), then LU-factored."""
+    from the dense and low-rank blocks inside it (and the deflation within it), then inverted."""
     ranges = _preconditioner_clusters(hmatrix.tree, size)
     owner = np.repeat(np.arange(ranges.shape[0]), ranges[:, 1] - ranges[:, 0])  # element -> cluster
 
@@ -568,42 +601,121 @@ def block_jacobi(hmatrix: HMatrix, size: int) -> BlockJacobi:
         c = owner[blocks[:, 0]]
         return (c == owner[blocks[:, 1] - 1]) & (c == owner[blocks[:, 2]]) & (c == owner[blocks[:, 3] - 1])
 
-    diagonal = [np.zeros((3 * (b - a), 3 * (b - a))) for a, b in ranges]
     near_in = np.flatnonzero(inside(hmatrix.near))
     far_in = np.flatnonzero(inside(hmatrix.far)) if hmatrix.far.size else np.empty(0, dtype=np.int64)
-    for k in near_in:
-        t0, t1, s0, s1 = hmatrix.near[k]
-        c = owner[t0]
-        p0 = ranges[c, 0]
-        size_k = 9 * (t1 - t0) * (s1 - s0)
-        block = hmatrix.near_data[hmatrix.near_offset[k]:hmatrix.near_offset[k] + size_k]
-        diagonal[c][3 * (t0 - p0):3 * (t1 - p0), 3 * (s0 - p0):3 * (s1 - p0)] += block.reshape(3 * (s1 - s0), -1).T
-    for k in far_in:
-        t0, t1, s0, s1 = hmatrix.far[k]
-        c = owner[t0]
-        p0 = ranges[c, 0]
+    def by_cluster(found: np.ndarray, blocks: np.ndarray) -> list[np.ndarray]:
+        c = owner[blocks[found, 0]]
+        found = found[np.argsort(c, kind="stable")]
+        return np.split(found, np.searchsorted(np.sort(c), np.arange(1, ranges.shape[0])))
+
+    near_of, far_of = by_cluster(near_in, hmatrix.near), by_cluster(far_in, hmatrix.far)
+    size3 = 9 * (ranges[:, 1] - ranges[:, 0]) ** 2
+    offset = np.concatenate([[0], np.cumsum(size3)[:-1]]).astype(np.int64)
+    inverse = np.empty(int(size3.sum()), dtype=np.float32)
+    for c, (p0, p1) in enumerate(ranges):  # one cluster's float64 block at a time
+        diagonal = np.zeros((3 * (p1 - p0), 3 * (p1 - p0)))
+        for k in near_of[c]:
+            t0, t1, s0, s1 = hmatrix.near[k]
+            size_k = 9 * (t1 - t0) * (s1 - s0)
+            block = hmatrix.near_data[hmatrix.near_offset[k]:hmatrix.near_offset[k] + size_k]
+            diagonal[3 * (t0 - p0):3 * (t1 - p0), 3 * (s0 - p0):3 * (s1 - p0)] += block.reshape(3 * (s1 - s0), -1).T
+        for k in far_of[c]:
+            t0, t1, s0, s1 = hmatrix.far[k]
+            u, v = hmatrix.factors(k)
+            diagonal[3 * (t0 - p0):3 * (t1 - p0), 3 * (s0 - p0):3 * (s1 - p0)] += u.astype(float) @ v.astype(float)
+        if hmatrix.deflation is not None:
+            row, col, body = hmatrix.deflation
+            same = body[p0:p1, None] == body[None, p0:p1]
+            diagonal += (row[p0:p1, :, None, None] * col[None, None, p0:p1, :]
+                         * same[:, None, :, None]).reshape(3 * (p1 - p0), 3 * (p1 - p0))
+        # LU, then its solves of the identity: BLAS-3, 2.4x faster than LAPACK's getri (scipy's inv)
+        lu = sla.lu_factor(diagonal, overwrite_a=True, check_finite=False)
+        inverse[offset[c]:offset[c] + size3[c]] = sla.lu_solve(lu, np.eye(diagonal.shape[0]), check_finite=False).ravel()
+    return BlockJacobi(ranges, offset, inverse)
+
+
+@dataclass(frozen=True)
+class CoarseCorrection:
+    """``E A0^-1 W r``: the solve on the space of densities constant on each leaf cluster.
+
+    ``E`` (3N, 3L) copies a leaf's three values to its elements, ``W = E^T diag(area)`` integrates
+    over a leaf, and ``A0 = W A E`` (3L, 3L) is the Galerkin matrix of the leaf-constant densities
+    (with the deflation).  Added to the block Jacobi it carries the smooth, long-range part of the
+    density that the diagonal blocks do not see: the two-level additive Schwarz method for the
+    single layer (T. Tran and E. P. Stephan, Appl. Anal. 60, 1996), its coarse space the
+    piecewise constants on the leaves.
+
+    starts : (L,) first element (tree order) of each leaf; sizes : (L,) their element counts.
+    area : (N,) element areas, tree order.  factor : scipy LU of ``A0``.
+    """
+
+    starts: np.ndarray
+    sizes: np.ndarray
+    area: np.ndarray
+    factor: tuple
+
+    def __call__(self, r: np.ndarray) -> np.ndarray:
+        c = r.shape[1]
+        coarse = np.add.reduceat(r.reshape(-1, 3, c) * self.area[:, None, None], self.starts, axis=0)
+        z = sla.lu_solve(self.factor, coarse.reshape(-1, c), check_finite=False)
+        return np.repeat(z.reshape(-1, 3, c), self.sizes, axis=0).reshape(-1, c)
+
+
+def coarse_correction(hmatrix: HMatrix) -> CoarseCorrection:
+    """:class:`CoarseCorrection` of ``hmatrix``: ``A0 = W A E`` summed block by block from the stored
+    blocks (a far block through its factors, ``(W U)(V E)``) and the deflation."""
+    leaves = hmatrix.leaf_ranges
+    starts, sizes = leaves[:, 0], leaves[:, 1] - leaves[:, 0]
+    area = hmatrix.area
+    n_leaves = starts.size
+    coarse = np.zeros((n_leaves, 3, n_leaves, 3))
+
+    def span(a: int, b: int) -> tuple[int, int, np.ndarray]:
+        """The leaves of elements a..b (a union of leaves) and their starts relative to a."""
+        first, last = np.searchsorted(starts, a), np.searchsorted(starts, b)
+        return first, last, starts[first:last] - a
+
+    for k, (t0, t1, s0, s1) in enumerate(hmatrix.near):
+        ta, tb, tr = span(t0, t1)
+        sa, sb, sr = span(s0, s1)
+        m, n = t1 - t0, s1 - s0
+        size = 9 * m * n
+        block = hmatrix.near_data[hmatrix.near_offset[k]:hmatrix.near_offset[k] + size].reshape(3 * n, 3 * m).T
+        rows = np.add.reduceat(block.reshape(m, 3, 3 * n) * area[t0:t1, None, None], tr, axis=0)
+        coarse[ta:tb, :, sa:sb, :] += np.add.reduceat(rows.reshape(tb - ta, 3, n, 3), sr, axis=2)
+    for k, (t0, t1, s0, s1) in enumerate(hmatrix.far):
+        ta, tb, tr = span(t0, t1)
+        sa, sb, sr = span(s0, s1)
         u, v = hmatrix.factors(k)
-        diagonal[c][3 * (t0 - p0):3 * (t1 - p0), 3 * (s0 - p0):3 * (s1 - p0)] += u.astype(float) @ v.astype(float)
+        wu = np.add.reduceat(u.astype(float).reshape(t1 - t0, 3, -1) * area[t0:t1, None, None], tr, axis=0)
+        ve = np.add.reduceat(v.astype(float).reshape(-1, s1 - s0, 3), sr, axis=1)
+        coarse[ta:tb, :, sa:sb, :] += np.einsum("iak,kjb->iajb", wu, ve)
     if hmatrix.deflation is not None:
         row, col, body = hmatrix.deflation
-        for c, (a, b) in enumerate(ranges):
-            same = body[a:b, None] == body[None, a:b]
-            diagonal[c] += (row[a:b, :, None, None] * col[None, None, a:b, :]
-                            * same[:, None, :, None]).reshape(3 * (b - a), 3 * (b - a))
-    factors = []
-    for c in range(len(diagonal)):
-        factors.append(sla.lu_factor(diagonal[c], overwrite_a=True, check_finite=False))
-        diagonal[c] = None
-    return BlockJacobi(ranges, factors)
+        for k in np.unique(body):
+            on = (body == k)[:, None]
+            w_row = np.add.reduceat(np.where(on, row * area[:, None], 0.0), starts, axis=0)
+            e_col = np.add.reduceat(np.where(on, col, 0.0), starts, axis=0)
+            coarse += w_row[:, :, None, None] * e_col[None, None, :, :]
+    factor = sla.lu_factor(coarse.reshape(3 * n_leaves, 3 * n_leaves), overwrite_a=True, check_finite=False)
+    return CoarseCorrection(starts, sizes, area, factor)
 
 
 def solve(hmatrix: HMatrix, rhs: np.ndarray, options: HMatrixOptions | None = None, tol: float = linalg.TOLERANCE,
           max_iterations: int = 500) -> tuple[np.ndarray, linalg.SolveInfo]:
     """``hmatrix @ x = rhs`` for all columns of rhs (3N, C) by :func:`bem.linalg.gmres` with the
-    :func:`block_jacobi` preconditioner on clusters of ``options.preconditioner_size`` elements."""
+    :func:`block_jacobi` preconditioner on clusters of ``options.preconditioner_size`` elements,
+    plus the :func:`coarse_correction` where ``options.coarse``."""
     options = options or HMatrixOptions()
     index = _unknowns(hmatrix.tree.order)
-    precondition = block_jacobi(hmatrix, options.preconditioner_size)
+    jacobi = block_jacobi(hmatrix, options.preconditioner_size)
+    if options.coarse:
+        coarse = coarse_correction(hmatrix)
+
+        def precondition(r: np.ndarray) -> np.ndarray:
+            return jacobi(r) + coarse(r)
+    else:
+        precondition = jacobi
     x_tree, info = linalg.gmres(hmatrix.product_in_tree_order, precondition, np.ascontiguousarray(rhs[index]), tol,
                                 max_iterations)
     x = np.empty_like(x_tree)
@@ -647,7 +759,7 @@ copy in the tree's order that the assembly works on."""
 def required_memory(n_elements: int, options: HMatrixOptions | None = None, n_rhs: int = 6) -> int:
     """Bytes a hierarchical solve of ``n_elements`` needs (the memory model of bem/DESIGN.md),
     from N alone, before any work: the dense blocks (float64), the far factors (their dtype), the
-    preconditioner's diagonal blocks, the ACA work space, GMRES's Krylov basis for ``n_rhs``
+    preconditioner's inverse diagonal blocks and coarse matrix, the ACA work space, GMRES's Krylov basis for ``n_rhs``
     right-hand sides, and the discretisation."""
     options = options or HMatrixOptions()
     n = float(n_elements)
@@ -656,7 +768,11 @@ def required_memory(n_elements: int, options: HMatrixOptions | None = None, n_rh
     span = max(a * np.log2(max(n, 2.0)) + b, 0.0) * margin * n
     far = min(far_rank(options.tolerance) * span, 9 * n * n - near)
     factor = 4 if options.factor_dtype == "float32" else 8
-    preconditioner = 8 * 9 * min(options.preconditioner_size, n) * n
+    size = min(options.preconditioner_size, n)
+    # float32 inverses, one cluster's float64 block, identity and inverse at a time, and the coarse
+    # matrix of 3 unknowns per leaf (leaves hold 44 to 49 elements of 64 on the meshes measured: half
+    # the leaf size bounds it)
+    preconditioner = 4 * 9 * size * n + 3 * 8 * 9 * size ** 2 + 8 * (3 * n / (0.5 * options.leaf_size)) ** 2
     krylov = 8 * 3 * n * n_rhs * (80 + 1 + 6)  # linalg.gmres's restart 80, plus its work vectors
     return int(8 * near + factor * far + preconditioner + 8 * ACA_WORKSPACE + krylov + DISCRETISATION_BYTES * n)
 

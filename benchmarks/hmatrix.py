@@ -1,104 +1,150 @@
-"""The hierarchical-matrix towed solve against the dense one, each case in its own process.
+"""The hierarchical-matrix towed solve: time, memory and iterations against N, and the crossover.
 
-    python benchmarks/hmatrix.py [--levels 3 4 5] [--ellipsoid 20480] [--dense-max 5120]
+    python benchmarks/hmatrix.py [--quick] [--levels 4 5] [--ellipsoid 20480]
+                                 [--crossover 2560 5120 8000 10240]
 
-For curved unit spheres of ``20 * 4**level`` elements, and a curved (1, 0.7, 0.4) ellipsoid:
-assembly and solve time, peak resident memory (the child process's ``ru_maxrss``), GMRES
-iterations, compression (stored entries / (3N)^2), the memory model's estimate
-(:func:`bem.hmatrix.required_memory`), and for spheres the largest error of diag R against
-6 pi mu a and 8 pi mu a^3.  The dense path (LU) is timed in the same run up to ``--dense-max``
-elements, and each hierarchical time is also given as a ratio to a float64 LU of a random matrix
-of 3N = 3 x 1280 unknowns timed in the same run (the machine's speed drifts: compare ratios).
-Last, the growth exponent of the hierarchical total time fitted over the spheres.
+Each solve runs in its own process (``solve_towed``, the work of ``bem resistance`` after the mesh
+is read, six right-hand sides): its wall time, its peak resident memory (the child's
+``ru_maxrss``, the figure ``/usr/bin/time -v`` reports as its maximum resident set size), the
+memory model's estimate (:func:`bem.hmatrix.required_memory`), the GMRES iterations, the
+compression (stored entries / (3N)^2) and the relative error ``||R - R_exact|| / ||R_exact||``
+against the exact resistance (Stokes for the curved unit spheres of ``20 * 4**level`` elements,
+Oberbeck and Edwardes for the curved (1, 0.7, 0.4) ellipsoids).  The crossover sizes are solved
+both dense and hierarchical in the same run; the crossover is where the ratio of their times
+passes 1 (log-linear between the bracketing sizes).  Last, the growth exponent of the
+hierarchical time, a least-squares fit of log time against log N over the hierarchical rows of
+each body.  ``--quick``: spheres of 1280 and 5120, crossover sizes 2560 and 5120, no ellipsoid.
 """
 from __future__ import annotations
 
 import argparse
 import json
+import os
 import resource
 import subprocess
 import sys
 import time
 
 import numpy as np
-import scipy.linalg as sla
 
-EXACT = np.array([6 * np.pi] * 3 + [8 * np.pi] * 3)
+QUICK = {"levels": [3, 4], "ellipsoid": [], "crossover": [2560, 5120]}
+FULL = {"levels": [4, 5], "ellipsoid": [20480], "crossover": [2560, 5120, 8000, 10240]}
+SEMI_AXES = (1.0, 0.7, 0.4)
 
 
-def one(kind: str, n: int, method: str) -> dict:
-    """One solve in this process: its figures as a dict."""
+def one(kind: str, size: int, method: str) -> dict:
+    """One towed solve in this process: ``kind`` "sphere" (``size`` the subdivision level) or
+    "ellipsoid" (``size`` elements); its figures as a dict."""
     import meshes
     from bem import hmatrix
     from bem.towed import solve_towed
+    from validation.references import ellipsoid_resistance
 
-    surface = meshes.sphere(1.0, n) if kind == "sphere" else meshes.ellipsoid((1.0, 0.7, 0.4), elements=n)
+    if kind == "sphere":
+        surface, exact = meshes.sphere(1.0, size), ellipsoid_resistance((1.0, 1.0, 1.0))
+    else:
+        surface, exact = meshes.ellipsoid(SEMI_AXES, elements=size), ellipsoid_resistance(SEMI_AXES)
     start = time.perf_counter()
     sol = solve_towed(surface, method=method)
+    seconds = time.perf_counter() - start
     d = sol.diagnostics
-    out = {"kind": kind, "elements": surface.n_elements, "method": d.method, "assembly": d.assembly_seconds,
-           "solve": d.solve_seconds, "total": time.perf_counter() - start, "iterations": d.iterations,
-           "residual": d.residual, "compression": d.compression, "operator_gib": d.operator_bytes / 2**30,
-           "model_gib": hmatrix.required_memory(surface.n_elements) / 2**30,
-           "peak_gib": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024 / 2**30}
-    if kind == "sphere":
-        out["error"] = float(np.abs(np.diag(sol.resistance) / EXACT - 1).max())
-    return out
+    return {"kind": kind, "elements": surface.n_elements, "method": d.method, "seconds": seconds,
+            "iterations": d.iterations, "residual": d.residual, "compression": d.compression,
+            "model_gib": hmatrix.required_memory(surface.n_elements) / 2**30,
+            "peak_gib": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024 / 2**30,
+            "error": float(np.linalg.norm(sol.resistance - exact) / np.linalg.norm(exact)),
+            "load": os.getloadavg()[0]}
 
 
-def child(kind: str, n: int, method: str) -> dict:
-    out = subprocess.run([sys.executable, __file__, "--one", kind, str(n), method], capture_output=True, text=True)
+def child(kind: str, size: int, method: str) -> dict:
+    """:func:`one` in a fresh process (its peak memory is its own)."""
+    out = subprocess.run([sys.executable, __file__, "--one", kind, str(size), method], capture_output=True, text=True)
     if out.returncode != 0:
-        raise SystemExit(f"benchmarks/hmatrix.py: {kind} {n} {method} failed: {out.stderr.strip()[-400:]}")
+        raise SystemExit(f"benchmarks/hmatrix.py: {kind} {size} {method} failed: {out.stderr.strip()[-400:]}")
     return json.loads(out.stdout.strip().splitlines()[-1])
 
 
-def lu_seconds(n: int) -> float:
-    a = np.asfortranarray(np.random.default_rng(0).random((n, n)) + n * np.eye(n))
-    start = time.perf_counter()
-    sla.lu_factor(a, overwrite_a=True, check_finite=False)
-    return time.perf_counter() - start
+def growth_exponent(rows: list[dict]) -> float:
+    """Least-squares slope of log seconds against log elements."""
+    return float(np.polyfit(np.log([r["elements"] for r in rows]), np.log([r["seconds"] for r in rows]), 1)[0])
+
+
+def crossover(rows: list[dict]) -> str:
+    """Where the hierarchical solve's time falls below the dense one's, from the sizes solved both ways."""
+    pairs = []
+    for h in rows:
+        d = next((r for r in rows if r["method"] != "hmatrix" and r["kind"] == h["kind"]
+                  and r["elements"] == h["elements"]), None)
+        if h["method"] == "hmatrix" and d is not None:
+            pairs.append((h["elements"], h["seconds"] / d["seconds"]))
+    if not pairs:
+        return "not measured"
+    pairs.sort()
+    ratios = ", ".join(f"{n}: {q:.2f}" for n, q in pairs)
+    for (n0, q0), (n1, q1) in zip(pairs, pairs[1:]):
+        if q0 >= 1 > q1:
+            at = np.exp(np.log(n0) + np.log(q0) / (np.log(q0) - np.log(q1)) * (np.log(n1) - np.log(n0)))
+            return f"about {at:.0f} elements (hierarchical / dense time at {ratios})"
+    side = "below" if pairs[0][1] < 1 else "above"
+    return f"{side} the sizes measured (hierarchical / dense time at {ratios})"
+
+
+def measure(levels: list[int], ellipsoid: list[int], crossover_sizes: list[int]) -> list[dict]:
+    """The rows: the crossover sizes dense and hierarchical, then the spheres and ellipsoids hierarchical."""
+    child("sphere", 2, "dense")  # compile (or load) the numba kernels once, untimed
+    child("sphere", 3, "hmatrix")
+    cases = [("ellipsoid", n, m) for n in crossover_sizes for m in ("dense", "hmatrix")]
+    cases += [("sphere", level, "hmatrix") for level in levels]
+    cases += [("ellipsoid", n, "hmatrix") for n in ellipsoid if n not in crossover_sizes]
+    rows = []
+    for kind, size, method in cases:
+        rows.append(child(kind, size, method))
+        print(row_text(rows[-1]), flush=True)
+    return rows
+
+
+HEAD = (f"{'body':>9} {'N':>6} {'method':>7} {'seconds':>8} {'peak GiB':>8} {'model GiB':>9} {'iter':>5} "
+        f"{'compr':>6} {'R error':>8} {'load':>5}")
+
+
+def row_text(r: dict) -> str:
+    """One line of the table."""
+    model = f"{r['model_gib']:9.2f}" if r["method"] == "hmatrix" else f"{'':>9}"
+    return (f"{r['kind']:>9} {r['elements']:>6} {r['method']:>7} {r['seconds']:8.1f} {r['peak_gib']:8.2f} {model} "
+            f"{r['iterations']:>5} {r['compression']:6.3f} {r['error']:8.1e} {r['load']:5.1f}")
+
+
+def summary(rows: list[dict]) -> list[str]:
+    """The fitted growth exponents and the crossover."""
+    lines = []
+    for kind in ("sphere", "ellipsoid"):
+        fast = [r for r in rows if r["kind"] == kind and r["method"] == "hmatrix"]
+        if len(fast) >= 2:
+            lines.append(f"hierarchical time ~ N^{growth_exponent(fast):.2f} over {kind}s of {fast[0]['elements']} "
+                         f"to {max(r['elements'] for r in fast)} elements (least squares, log-log)")
+    lines.append(f"crossover with the dense solve: {crossover(rows)}")
+    return lines
 
 
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("--levels", type=int, nargs="*", default=[3, 4, 5], help="sphere subdivision levels")
-    p.add_argument("--ellipsoid", type=int, nargs="*", default=[20480], help="ellipsoid element counts")
-    p.add_argument("--dense-max", type=int, default=5120, help="largest mesh also solved dense")
+    p.add_argument("--quick", action="store_true", help="small meshes only")
+    p.add_argument("--levels", type=int, nargs="*", help="sphere subdivision levels solved hierarchical")
+    p.add_argument("--ellipsoid", type=int, nargs="*", help="ellipsoid element counts solved hierarchical")
+    p.add_argument("--crossover", type=int, nargs="*", help="ellipsoid element counts solved both ways")
     p.add_argument("--one", nargs=3, help=argparse.SUPPRESS)
     args = p.parse_args()
     if args.one:
         print(json.dumps(one(args.one[0], int(args.one[1]), args.one[2])))
         return
-    # compile (or load) the numba kernels once, untimed: 1280 elements is the smallest sphere with far blocks
-    child("sphere", 1, "dense")
-    child("sphere", 3, "hmatrix")
-    unit = lu_seconds(3 * 1280)
-    print(f"float64 LU of 3840 unknowns: {unit:.3f} s (the unit of the ratios)")
-    head = (f"{'body':>9} {'N':>6} {'method':>7} {'assembly s':>10} {'solve s':>8} {'total/LU':>9} {'iter':>5} "
-            f"{'residual':>9} {'compr':>6} {'op GiB':>7} {'model GiB':>9} {'peak GiB':>8} {'R error':>9}")
-    print(head)
-    rows = []
-    cases = [("sphere", level) for level in args.levels] + [("ellipsoid", n) for n in args.ellipsoid]
-    for kind, n in cases:
-        elements = 20 * 4 ** n if kind == "sphere" else n
-        for method in (["dense"] if elements <= args.dense_max else []) + ["hmatrix"]:
-            r = child(kind, n, method)
-            rows.append(r)
-            error = f"{r['error']:9.1e}" if "error" in r else f"{'':>9}"
-            print(f"{kind:>9} {r['elements']:>6} {r['method']:>7} {r['assembly']:10.1f} {r['solve']:8.1f} "
-                  f"{r['total'] / unit:9.0f} {r['iterations']:>5} {r['residual']:9.1e} {r['compression']:6.3f} "
-                  f"{r['operator_gib']:7.2f} {r['model_gib']:9.2f} {r['peak_gib']:8.2f} {error}", flush=True)
-    fast = [r for r in rows if r["kind"] == "sphere" and r["method"] == "hmatrix"]
-    if len(fast) >= 2:
-        slope = np.polyfit(np.log([r["elements"] for r in fast]), np.log([r["total"] for r in fast]), 1)[0]
-        print(f"hierarchical total time ~ N^{slope:.2f} over spheres of {fast[0]['elements']} to "
-              f"{fast[-1]['elements']} elements")
-    for r in rows:
-        if r["method"] != "hmatrix" and r["kind"] == "sphere":
-            h = next(f for f in fast if f["elements"] == r["elements"])
-            print(f"sphere {r['elements']}: hierarchical / dense total time {h['total'] / r['total']:.2f}, "
-                  f"peak memory {h['peak_gib'] / r['peak_gib']:.2f}")
+    chosen = QUICK if args.quick else FULL
+    levels = chosen["levels"] if args.levels is None else args.levels
+    ellipsoid = chosen["ellipsoid"] if args.ellipsoid is None else args.ellipsoid
+    sizes = chosen["crossover"] if args.crossover is None else args.crossover
+    print(f"load at start {os.getloadavg()[0]:.1f} on {os.cpu_count()} CPUs")
+    print(HEAD)
+    rows = measure(levels, ellipsoid, sizes)
+    print("\n".join(summary(rows)))
 
 
 if __name__ == "__main__":

@@ -8,11 +8,13 @@ LAPACK LU of a random matrix of its size (``benchmarks/towed.py``), one period
 of ``bem swim`` against the LU of the swimmer's whole matrix timed before and
 after it (``benchmarks/swim.py``), a sweep on the local Dask cluster against
 the same points run one after another in one process before and after it
-(``benchmarks/sweep.py``), and ``bem COMMAND --help`` against a bare
-interpreter's start (``benchmarks/cli_help.py``).  The page states the date,
+(``benchmarks/sweep.py``), the hierarchical-matrix towed solve of a curved
+ellipsoid against the dense solve of the same mesh (``benchmarks/hmatrix.py``,
+its crossover sizes), and ``bem COMMAND --help`` against a bare interpreter's
+start (``benchmarks/cli_help.py``).  The page states the date,
 the machine (CPU count, model, memory), its load when the run started and the
 commit measured.  Re-running replaces the page.  ``--quick`` leaves out the
-sweep and the scallop (about a minute less).
+sweep and the scallop and takes the hierarchical matrix at its quick sizes.
 """
 from __future__ import annotations
 
@@ -27,6 +29,7 @@ from pathlib import Path
 import psutil
 
 import cli_help
+import hmatrix as hmatrix_benchmark
 import sweep as sweep_benchmark
 import swim as swim_benchmark
 import towed as towed_benchmark
@@ -95,6 +98,21 @@ def sweep_rows() -> list[tuple]:
              serial, os.getloadavg()[0])]
 
 
+def hmatrix_rows(quick: bool) -> list[tuple]:
+    """The hierarchical towed solve of the crossover ellipsoids against their dense solve, each in
+    its own process (benchmarks/hmatrix.py)."""
+    sizes = (hmatrix_benchmark.QUICK if quick else hmatrix_benchmark.FULL)["crossover"]
+    rows = []
+    for n in sizes:
+        dense = hmatrix_benchmark.child("ellipsoid", n, "dense")
+        fast = hmatrix_benchmark.child("ellipsoid", n, "hmatrix")
+        rows.append(("hierarchical matrix", f"towed solve of a curved {hmatrix_benchmark.SEMI_AXES} ellipsoid, {n} "
+                     f"elements, {fast['iterations']} GMRES iterations, peak {fast['peak_gib']:.2f} GiB",
+                     fast["seconds"], f"the dense solve ({dense['method']}) of the same mesh, peak "
+                     f"{dense['peak_gib']:.2f} GiB", dense["seconds"], fast["load"]))
+    return rows
+
+
 def help_rows(repeat: int = 5) -> list[tuple]:
     """``bem --help`` and each ``bem COMMAND --help`` against a bare interpreter start."""
     bare = cli_help.best_of([sys.executable, "-c", "pass"], repeat)
@@ -133,7 +151,7 @@ def page(rows: list[tuple], started: dict) -> str:
               f"when the figure was taken, on {os.cpu_count()} CPUs: where it is well above the CPU count, other",
               "work shared the machine and a figure and its baseline may have met different loads.  Each",
               "benchmark's own script prints more detail: `python benchmarks/towed.py`, `swim.py`, `sweep.py`,",
-              "`cli_help.py`.", ""]
+              "`hmatrix.py` (time and memory against N, the growth exponent, the crossover), `cli_help.py`.", ""]
     return "\n".join(lines)
 
 
@@ -151,6 +169,7 @@ def main() -> None:
     rows += swim_rows(tuple(c for c in SWIM_CASES if not (args.quick and c == "scallop")))
     if not args.quick:
         rows += sweep_rows()
+    rows += hmatrix_rows(args.quick)
     rows += help_rows()
     text = page(rows, started)
     temporary = args.out.with_suffix(".tmp")

@@ -81,6 +81,33 @@ def test_each_far_block_and_the_product_agree_with_the_dense_matrix_to_the_toler
     assert np.allclose(h @ x[:, 0], (h @ x)[:, 0], rtol=0, atol=1e-12 * np.abs(h @ x).max())
 
 
+def test_the_preconditioner_inverts_the_diagonal_blocks_and_the_coarse_matrix(sphere_1280) -> None:
+    disc, dense = sphere_1280
+    h = hmatrix.assemble(disc, HMatrixOptions(leaf_size=32), deflation(disc))
+    index = hmatrix._unknowns(h.tree.order)
+    a = dense[np.ix_(index, index)]  # tree order
+    jacobi = hmatrix.block_jacobi(h, 256)
+    assert jacobi.ranges.shape[0] > 4
+    r = np.random.default_rng(2).standard_normal((h.size, 3))
+    z = jacobi(r)
+    for p0, p1 in jacobi.ranges:
+        rows = slice(3 * p0, 3 * p1)
+        # float32 inverses: measured 6e-8 of the largest residual entry
+        assert np.abs(a[rows, rows] @ z[rows] - r[rows]).max() < 1e-6 * np.abs(r).max()
+    # the coarse correction E A0^-1 W, A0 = W A E from the stored blocks, maps A E back to E (A the
+    # hierarchical matrix: the dense one differs by the compression, 7e-9 here)
+    coarse = hmatrix.coarse_correction(h)
+    e = np.zeros((h.size, 3 * coarse.starts.size))
+    for leaf, (start, size) in enumerate(zip(coarse.starts, coarse.sizes)):
+        for c in range(3):
+            e[3 * start + c:3 * (start + size):3, 3 * leaf + c] = 1.0
+    assert np.abs(coarse(h.product_in_tree_order(e)) - e).max() < 1e-12  # measured 1.3e-15
+    rhs = np.random.default_rng(3).standard_normal((h.size, 2))
+    plain = hmatrix.solve(h, rhs, HMatrixOptions(leaf_size=32, preconditioner_size=256, coarse=False))[1]
+    two_level = hmatrix.solve(h, rhs, HMatrixOptions(leaf_size=32, preconditioner_size=256))[1]
+    assert two_level.iterations < plain.iterations, (two_level.iterations, plain.iterations)  # 33 and 41
+
+
 def deflation_block(disc, targets: np.ndarray, sources: np.ndarray) -> np.ndarray:
     """The deflation term of the dense matrix between ``targets`` and ``sources`` (3m, 3n)."""
     row, col = deflation(disc)
@@ -142,16 +169,22 @@ def test_the_hierarchical_solve_gives_the_dense_resistance_and_tractions(name: s
     assert error_r < 1e-7 and error_f < 1e-6, (error_r, error_f)
 
 
-def test_float32_far_factors_leave_the_resistance_unchanged_to_the_tolerance() -> None:
+def test_float32_far_factors_leave_the_resistance_and_tractions_unchanged_to_the_tolerance() -> None:
     disc = discretise(meshes.ellipsoid((1.0, 0.7, 0.4), elements=2560))
     defl = deflation(disc)
     r = {}
     for dtype in ("float64", "float32"):
         options = HMatrixOptions(factor_dtype=dtype)
         r[dtype] = towed_solution(disc, 1.0, None, hmatrix.solver(disc, defl, options))
+    assert HMatrixOptions().factor_dtype == "float32"  # the default this test admits
     assert r["float32"].diagnostics.operator_bytes < r["float64"].diagnostics.operator_bytes
     a, b = r["float64"].resistance, r["float32"].resistance
-    assert np.linalg.norm(a - b) / np.linalg.norm(a) < 1e-7
+    error_r = np.linalg.norm(a - b) / np.linalg.norm(a)
+    f64, f32 = r["float64"].grand_traction, r["float32"].grand_traction
+    error_f = np.abs(f32 - f64).max() / np.abs(f64).max()
+    # measured: R to 8.6e-11 and the tractions to 1.4e-7 (float32 rounding, 6e-8, is below the ACA
+    # tolerance 1e-7; float64 factors against the dense solve: 5.4e-11 and 8.8e-8)
+    assert error_r < 1e-7 and error_f < 1e-6, (error_r, error_f)
 
 
 def test_the_memory_model_bounds_the_operator_and_a_problem_too_large_is_refused(monkeypatch) -> None:
