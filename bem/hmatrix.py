@@ -346,8 +346,8 @@ def _assemble(disc: Discretisation, options: HMatrixOptions,
     cap = _max_rank(m, n, options.max_rank) + 3
     rank = np.full(far.shape[0], -1, dtype=np.int64)
     factor = np.float32 if options.factor_dtype == "float32" else np.float64
-    us: list[np.ndarray] = []
-    vs: list[np.ndarray] = []
+    us: list[list] = []  # chunks [array, entries used] of the far factors
+    vs: list[list] = []
     work = 3 * (m + n) * cap
     first = 0
     while first < far.shape[0]:  # batches of blocks whose work space fits ACA_WORKSPACE
@@ -358,12 +358,11 @@ def _assemble(disc: Discretisation, options: HMatrixOptions,
         u_work, v_work = np.empty(u_off[-1]), np.empty(v_off[-1])
         _aca_batch(far[first:last], cap[first:last] - 3, u_off, v_off, coll, nodes, far_pts, far_w, centers, radii,
                    *rule, options.tolerance, CHECK_ROWS, options.check_factor, u_work, v_work, rank[first:last])
-        kept = [(k, b) for k, b in enumerate(batch) if rank[b] >= 0]
-        # one array per batch (large enough to go back to the system when _packed frees it)
-        us.append(np.concatenate([u_work[u_off[k]:u_off[k + 1]].reshape(3 * m[b], cap[b])[:, :rank[b]].T.ravel()
-                                  for k, b in kept] or [np.empty(0)]).astype(factor))
-        vs.append(np.concatenate([v_work[v_off[k]:v_off[k + 1]][:3 * n[b] * rank[b]]
-                                  for k, b in kept] or [np.empty(0)]).astype(factor))
+        for k, b in enumerate(batch):
+            r = rank[b]
+            if r >= 0:
+                _append(us, u_work[u_off[k]:u_off[k + 1]].reshape(3 * m[b], cap[b])[:, :r].T, factor)
+                _append(vs, v_work[v_off[k]:v_off[k + 1]][:3 * n[b] * r].reshape(r, 3 * n[b]), factor)
         del u_work, v_work
         first = last
     low = rank >= 0
@@ -379,7 +378,7 @@ def _assemble(disc: Discretisation, options: HMatrixOptions,
                      self_w, centers, radii, *rule, near_data)
     del self_pts, self_w, nodes, far_pts, far_w  # the tree-order copies of the discretisation, done with
     far, rank = far[low], rank[low]
-    u_data, v_data = _packed(us, factor), _packed(vs, factor)
+    u_data, v_data = _packed(_filled(us), factor), _packed(_filled(vs), factor)
     u_offset = np.concatenate([[0], np.cumsum(3 * (far[:, 1] - far[:, 0]) * rank)[:-1]]).astype(np.int64)
     v_offset = np.concatenate([[0], np.cumsum(3 * (far[:, 3] - far[:, 2]) * rank)[:-1]]).astype(np.int64)
     leaf_ranges = ranges[tree.leaves]
@@ -390,6 +389,29 @@ def _assemble(disc: Discretisation, options: HMatrixOptions,
     return HMatrix(tree, near, near_offset, near_data, far, rank, u_offset, v_offset, u_data, v_data, leaf_ranges,
                    pair_start, pair_block, defl, perm(disc.moments.area), int((~low).sum()),
                    time.perf_counter() - begin)
+
+
+FACTOR_CHUNK = 1 << 24
+"""Entries of each chunk the far factors are gathered in (64 MB in float32): above glibc's largest
+mmap threshold (32 MB), so the chunks are mapped memory that freeing them returns to the system
+(factors gathered in smaller arrays stayed resident after packing: 1 GiB at 20480 elements)."""
+
+
+def _append(chunks: list[list], values: np.ndarray, dtype: type) -> None:
+    """Copy the 2-D ``values`` (C order) into the last chunk with room, or a new one."""
+    size = values.size
+    if not chunks or chunks[-1][1] + size > chunks[-1][0].size:
+        chunks.append([np.empty(max(FACTOR_CHUNK, size), dtype=dtype), 0])
+    array, used = chunks[-1]
+    array[used:used + size].reshape(values.shape)[...] = values
+    chunks[-1][1] = used + size
+
+
+def _filled(chunks: list[list]) -> list[np.ndarray]:
+    """The used parts of ``chunks`` (the list emptied: the parts hold the only references)."""
+    parts = [array[:used] for array, used in chunks]
+    chunks.clear()
+    return parts
 
 
 def _packed(parts: list[np.ndarray], dtype: type) -> np.ndarray:
@@ -745,11 +767,15 @@ margin, from the same partitions (sphere 281, 601, 921 at 5120, 20480, 81920; th
 
 
 def far_rank(tolerance: float) -> float:
-    """Mean rank (columns of U) of the far blocks at an ACA ``tolerance``, an upper bound: the ACA's
-    own ranks before the truncation, measured 34 at 1e-6 and 48 at 1e-8 on a sphere of 5120
-    elements, log-linear between and beyond (after it: 28 at 1e-7, bem/DESIGN.md)."""
-    return 34.0 + 7.0 * np.log10(1e-6 / tolerance)
+    """Stored far-factor entries per unit of far span (the mean rank after the truncation) at an ACA
+    ``tolerance``: 22.0, 28.3 and 34.9 at 1e-6, 1e-7 and 1e-8 on a sphere of 5120 elements,
+    log-linear between and beyond (mean ranks 21.8, 27.8, 34.4; an ellipsoid of 20480: 27.2)."""
+    return 28.3 + 6.45 * np.log10(1e-7 / tolerance)
 
+
+PROCESS_BYTES = 2**28
+"""Resident bytes of the process before the matrix: the interpreter with numpy, scipy, numba and
+the compiled kernels (0.25 GiB measured after a 320-element hierarchical solve)."""
 
 DISCRETISATION_BYTES = 30_000
 """Bytes per element of the discretisation (18.8 kB, mostly the singular rule's points) and of its
@@ -759,8 +785,8 @@ copy in the tree's order that the assembly works on."""
 def required_memory(n_elements: int, options: HMatrixOptions | None = None, n_rhs: int = 6) -> int:
     """Bytes a hierarchical solve of ``n_elements`` needs (the memory model of bem/DESIGN.md),
     from N alone, before any work: the dense blocks (float64), the far factors (their dtype), the
-    preconditioner's inverse diagonal blocks and coarse matrix, the ACA work space, GMRES's Krylov basis for ``n_rhs``
-    right-hand sides, and the discretisation."""
+    preconditioner's inverse diagonal blocks and coarse matrix, the ACA work space, GMRES's Krylov
+    basis for ``n_rhs`` right-hand sides, the discretisation and the process itself."""
     options = options or HMatrixOptions()
     n = float(n_elements)
     a, b, margin = FAR_SPAN
@@ -774,7 +800,8 @@ def required_memory(n_elements: int, options: HMatrixOptions | None = None, n_rh
     # the leaf size bounds it)
     preconditioner = 4 * 9 * size * n + 3 * 8 * 9 * size ** 2 + 8 * (3 * n / (0.5 * options.leaf_size)) ** 2
     krylov = 8 * 3 * n * n_rhs * (80 + 1 + 6)  # linalg.gmres's restart 80, plus its work vectors
-    return int(8 * near + factor * far + preconditioner + 8 * ACA_WORKSPACE + krylov + DISCRETISATION_BYTES * n)
+    return int(8 * near + factor * far + preconditioner + 8 * ACA_WORKSPACE + krylov + DISCRETISATION_BYTES * n
+               + PROCESS_BYTES)
 
 
 METHODS = ("auto", "dense", "lu", "gmres", "hmatrix")
