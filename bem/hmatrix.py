@@ -750,9 +750,11 @@ def solve(hmatrix: HMatrix, rhs: np.ndarray, options: HMatrixOptions | None = No
     return x, info
 
 
-CROSSOVER_ELEMENTS = 8000
+CROSSOVER_ELEMENTS = 2900
 """``method="auto"`` solves with the dense matrix up to this many elements, the hierarchical matrix
-above (benchmarks/hmatrix.py times both)."""
+above: where ``benchmarks/hmatrix.py`` times the two equal.  Measured on curved (1, 0.7, 0.4)
+ellipsoids, six right-hand sides, both solves in one run: hierarchical / dense time 1.20 at 2560
+elements and 0.40 at 5120 (dense LU), crossing at about 2880 (log-linear between them)."""
 
 NEAR_ENTRIES_PER_ELEMENT = 15_000
 """Dense-block entries per element per 64 elements of leaf size: the near field's entries grow as

@@ -148,11 +148,13 @@ def test_swim_stops_during_the_dynamics_even_if_started_with_sigint_ignored() ->
 def test_resistance_stops_in_its_assembly_and_solve_and_names_no_cache(tmp_path) -> None:
     """SIGTERM to the process alone, while it assembles and factors (calls that do not return to
     Python for seconds on a large mesh); the line names no --cache, which this command has not.
-    5120 elements: the default 1280 could finish before the signal on a quiet machine."""
+    5120 elements: the default 1280 could finish before the signal on a quiet machine; the dense
+    LU forced, which "auto" leaves to the hierarchical matrix at this size."""
     import meshes
     from bem.mesh_io import write
     write(meshes.sphere(1.0, 4), str(tmp_path / "ball.vtu"))
-    run = interrupt(["resistance", str(tmp_path / "ball.vtu")], r"lu solve \.\.\.", signal.SIGTERM, group=False)
+    run = interrupt(["resistance", str(tmp_path / "ball.vtu"), "--method", "lu"], r"lu solve \.\.\.", signal.SIGTERM,
+                    group=False)
     assert_stopped(run, "bem resistance: interrupted")
 
 
