@@ -102,7 +102,8 @@ import tempfile
 import threading
 import time
 import warnings
-from collections.abc import Sequence
+from collections.abc import Iterator, Mapping, Sequence
+from contextlib import contextmanager
 from dataclasses import dataclass, replace
 from pathlib import Path
 
@@ -204,7 +205,7 @@ def factor_folder(cache_dir: str | Path | None, scratch: str, keys: Sequence[str
 def ensure_factor(surface: Surface, folder: str | Path, quadrature: QuadratureOptions | None = None,
                   dtype: type = np.float64) -> bool:
     """Assemble ``surface``'s matrix and store its LU in precision ``dtype`` into ``folder`` unless
-    it is already there, whole.
+    it is already there, whole, or handed to this process (:func:`handed_factors`).
 
     Written to a temporary folder and renamed, so an interrupted run leaves
     no half-written factor.  A stored factor that is not whole
@@ -212,6 +213,9 @@ def ensure_factor(surface: Surface, folder: str | Path, quadrature: QuadratureOp
     warning, rebuilt and replaced.  Returns True if a factorization was made.
     """
     key = factor_key(surface, quadrature, dtype)
+    with _HANDED_LOCK:
+        if key in _HANDED:  # built elsewhere and handed to this process
+            return False
     final = Path(folder) / f"factor-{key}"
     if final.is_dir():
         defect = factor_defect(folder, key)
@@ -231,7 +235,7 @@ def ensure_factor(surface: Surface, folder: str | Path, quadrature: QuadratureOp
         (tmp / "checksum").write_text(_files_checksum(tmp) + "\n")
         if final.is_dir():  # the corrupt one: out of the way first (a rename cannot replace a folder)
             shutil.rmtree(final)
-            load_factor.cache_clear()
+            _stored_factor.cache_clear()
         try:
             os.rename(tmp, final)
         except OSError:  # another process stored the same factor meanwhile
@@ -243,13 +247,76 @@ def ensure_factor(surface: Surface, folder: str | Path, quadrature: QuadratureOp
     return True
 
 
-@functools.lru_cache(maxsize=8)
-def load_factor(folder: str, key: str) -> PartFactor:
-    """The factor ``key`` from ``folder`` (memory-mapped, kept per process; :func:`ensure_factor`
-    checked it whole)."""
+def read_factor(folder: str | Path, key: str, mmap_mode: str | None = None) -> PartFactor:
+    """The factor ``key`` stored in ``folder`` (by :func:`ensure_factor`, which checked it whole), its LU
+    read into memory, or memory-mapped with ``mmap_mode="r"``."""
     path = Path(folder) / f"factor-{key}"
-    return PartFactor(np.load(path / "lu.npy", mmap_mode="r"), np.load(path / "piv.npy"),
+    return PartFactor(np.load(path / "lu.npy", mmap_mode=mmap_mode), np.load(path / "piv.npy"),
                       float(np.load(path / "condition.npy")))
+
+
+@functools.lru_cache(maxsize=8)
+def _stored_factor(folder: str, key: str) -> PartFactor:
+    return read_factor(folder, key, mmap_mode="r")
+
+
+def load_factor(folder: str, key: str) -> PartFactor:
+    """The factor ``key``: the one handed to this process (:func:`handed_factors`), else the one
+    stored in ``folder`` (memory-mapped, kept per process; :func:`ensure_factor` checked it whole)."""
+    with _HANDED_LOCK:
+        handed = _HANDED.get(key)
+    return handed if handed is not None else _stored_factor(folder, key)
+
+
+def factor_checksum(factor: PartFactor) -> str:
+    """sha256 (hex) of a factor in memory: the dtype, shape and bytes (C order) of ``lu`` and ``piv``,
+    and ``condition``; a copy of the factor sent to another process has the same."""
+    h = hashlib.sha256()
+    for array in (factor.lu, factor.piv, np.array(factor.condition)):
+        h.update(f"{array.dtype.str}{array.shape}".encode())
+        # a Fortran-ordered LU (LAPACK's) hashed through its C-ordered transpose: the same bytes, no copy
+        h.update(np.ascontiguousarray(array.T if array.flags.f_contiguous else array).data)
+    return h.hexdigest()
+
+
+_HANDED: dict[str, PartFactor] = {}
+"""Factors handed to this process (:func:`handed_factors`), by :func:`factor_key`."""
+
+_HANDED_HOLDERS: collections.Counter = collections.Counter()
+"""How many :func:`handed_factors` blocks open in this process hold each key of ``_HANDED``."""
+
+_HANDED_LOCK = threading.Lock()  # a worker with several threads runs points side by side
+
+
+@contextmanager
+def handed_factors(factors: Mapping[str, tuple[PartFactor, str]]) -> Iterator[list[str]]:
+    """Within the block, the factors ``key -> (factor, its factor_checksum)`` that another process
+    built and sent here (a sweep's Dask transfer, :func:`bem.sweeps.run_points`) serve the recycled
+    solves made in this process: :func:`ensure_factor` makes none for their keys and
+    :func:`load_factor` returns them from memory, whatever folder it is given.  (Solves sent to other
+    processes read the folder: :func:`bem.sampling.sample_period` with ``workers=1`` solves here.)
+
+    Each factor's checksum is computed again first: one that differs from the checksum sent with
+    it (a damaged transfer) is named in a warning and not used, so that the solve factors that
+    surface itself.  Yields the keys refused.
+    """
+    refused = [key for key, (factor, checksum) in factors.items() if factor_checksum(factor) != checksum]
+    for key in refused:
+        warnings.warn(f"factor {key} handed to this process fails its checksum: factoring it here instead",
+                      stacklevel=3)
+    taken = [key for key in factors if key not in refused]
+    with _HANDED_LOCK:
+        for key in taken:
+            _HANDED.setdefault(key, factors[key][0])
+            _HANDED_HOLDERS[key] += 1
+    try:
+        yield refused
+    finally:
+        with _HANDED_LOCK:
+            for key in taken:
+                _HANDED_HOLDERS[key] -= 1
+                if _HANDED_HOLDERS[key] == 0:
+                    del _HANDED_HOLDERS[key], _HANDED[key]
 
 
 @dataclass(frozen=True)

@@ -30,15 +30,18 @@ the cache is the result of the run that computed it (its ``seconds`` and
 per-sample records included), with the address of the worker that computed
 it and ``cached`` True.
 
-Factors shared across points.  With a writable ``cache_dir``, the rigid
-parts' self-block factors (:mod:`bem.stroke_solver`) of the points to run
-are built in the calling process before any point is sent, each once
-(:func:`shared_factors`), and stored there for the workers to read: a
+Factors shared across points.  The rigid parts' self-block factors
+(:mod:`bem.stroke_solver`) of the points to run are built in the calling
+process before any point is sent, each once (:func:`shared_factors`): a
 factor is keyed by its reference surface, with the scale of a similar part
 factored out (:func:`bem.symmetry.similarity_match`), so every beta of a
-two-sphere sweep reads the one factor of sphere a, where two workers
-starting their first points at once would each have built it.  Each
-:class:`SweepPoint` counts the factorizations made for it in this run.
+two-sphere sweep uses the one factor of sphere a, where each worker would
+have built it again.  With a writable ``cache_dir`` they are stored there
+for the workers to read; without one they are sent to every worker by
+Dask's own transfer (``Client.scatter``, broadcast: one copy a worker, its
+memory checked first) with their checksum, which the worker checks before
+it uses the factor from memory (:func:`bem.stroke_solver.handed_factors`).
+Each :class:`SweepPoint` counts the factorizations made for it in this run.
 
 Swimmers are built in the calling process, before any work is sent, so a
 point the builder refuses stops the sweep before it starts.
@@ -49,6 +52,7 @@ import itertools
 import logging
 import os
 import signal
+import tempfile
 import threading
 from collections.abc import Callable, Iterator, Mapping, Sequence
 from contextlib import closing, contextmanager
@@ -59,8 +63,9 @@ import numpy as np
 
 from bem.atomic import writable
 from bem.batch import compile_kernels, free_cores, put_back_environment
+from bem.linalg import check_fits
 from bem.sampling import rigid_stroke
-from bem.stroke_solver import ensure_factor
+from bem.stroke_solver import PartFactor, ensure_factor, factor_checksum, handed_factors, read_factor
 from bem.swim_cache import read_swim, swim_key, write_swim
 from bem.swimming import PERIODS, SOLVER, SwimResult, swim
 from bem.swimmer import DOF_NAMES, Swimmer
@@ -183,31 +188,47 @@ def local_client(workers: int | None = None) -> Iterator:
         put_back_environment(saved)
 
 
-def _swim_point(swimmer: Swimmer, samples: int, cache_dir: str | None) -> tuple[SwimResult, str]:
+def _swim_point(swimmer: Swimmer, samples: int, cache_dir: str | None,
+                factors: Mapping[str, tuple[PartFactor, str]] | None = None) -> tuple[SwimResult, str]:
     """Run on a Dask worker: one period of ``swimmer``, all its solves in this worker's process.
 
     Single threaded: numba here, BLAS through the nanny's default environment
-    (``OMP_NUM_THREADS=1`` etc., Dask's ``distributed.nanny.pre-spawn-environ``).
+    (``OMP_NUM_THREADS=1`` etc., Dask's ``distributed.nanny.pre-spawn-environ``).  ``factors``
+    (key -> (factor, checksum)): the rigid parts' factors the client built and Dask brought here,
+    used from memory (:func:`bem.stroke_solver.handed_factors`: checked against their checksums).
     """
     import numba
     from distributed import get_worker
     numba.set_num_threads(1)
-    return (swim(swimmer, samples, workers=1, cache_dir=cache_dir, periods=PERIODS, solver=SOLVER),
-            get_worker().address)
+    with handed_factors(factors or {}):
+        result = swim(swimmer, samples, workers=1, cache_dir=cache_dir, periods=PERIODS, solver=SOLVER)
+    return result, get_worker().address
 
 
-def shared_factors(swimmers: Sequence[Swimmer], folder: str | Path) -> list[int]:
+def shared_factors(swimmers: Sequence[Swimmer], folder: str | Path, copies: int = 0) -> list[int]:
     """Build in this process, once each, the rigid parts' factors of ``swimmers`` that the recycled
     solver reads (:func:`bem.sampling.rigid_stroke`, :func:`bem.stroke_solver.ensure_factor`) into
-    ``folder``, unless they are there already; each swimmer's memory is checked first
-    (:meth:`bem.stroke_solver.RigidStroke.check_memory`).  Returns per swimmer the factorizations
-    made here for it (a factor counts at the first swimmer that needs it)."""
-    made, seen = [], set()
-    for swimmer in swimmers:
-        stroke = rigid_stroke(swimmer) if SOLVER == "recycled" else None
-        count = 0
+    ``folder``, unless they are there already.  Before any is built, each swimmer's memory is
+    checked (:meth:`bem.stroke_solver.RigidStroke.check_memory`), and with ``copies`` > 0 that of
+    the factors held once here and once in each of ``copies`` processes they are sent to
+    (:func:`bem.linalg.check_fits`).  Returns per swimmer the factorizations made here for it (a
+    factor counts at the first swimmer that needs it)."""
+    strokes = [rigid_stroke(swimmer) if SOLVER == "recycled" else None for swimmer in swimmers]
+    distinct: dict[str, int] = {}  # key -> elements of its reference surface
+    for swimmer, stroke in zip(swimmers, strokes):
         if stroke is not None:
             stroke.check_memory(swimmer.parts)
+            distinct.update((key, r.n_elements) for key, r in zip(stroke.keys, stroke.references))
+    if copies > 0 and distinct:
+        largest = max(distinct.values())
+        check_fits(f"{len(distinct)} rigid-part factor(s) of up to {largest} elements, sent to {copies} "
+                   "Dask worker(s)", (copies + 1) * sum(8 * (3 * n) ** 2 for n in distinct.values()),
+                   lambda fraction: "give a cache folder (bem sweep --cache DIR) for the workers to read "
+                   "the factors from, or use coarser part meshes")
+    made, seen = [], set()
+    for stroke in strokes:
+        count = 0
+        if stroke is not None:
             for key, reference in zip(stroke.keys, stroke.references):
                 if key not in seen:
                     seen.add(key)
@@ -228,10 +249,14 @@ def run_points(builder: Callable[[dict], Swimmer], grid: Mapping[str, Sequence],
         ``workers`` processes (see :func:`local_client`) for this call.
     workers : local worker processes (only without ``client``).
     cache_dir : cache of finished points (:mod:`bem.swim_cache`, read and
-        written here), of the rigid parts' factors (built here when it is writable,
-        :func:`shared_factors`) and of towed solutions (:func:`bem.batch.solve_shapes`,
-        on the workers); on a cluster of several machines a folder all of
-        them and this process share.  Points found there are not run.
+        written here), of the rigid parts' factors and of towed solutions
+        (:func:`bem.batch.solve_shapes`, on the workers); on a cluster of
+        several machines a folder all of them and this process share.  Points
+        found there are not run.  The rigid parts' factors of the points to run
+        are built here first, each once (:func:`shared_factors`): into the cache
+        when it is writable, where the workers read them; else into a
+        temporary folder, from which they are sent to every worker by Dask
+        (``Client.scatter``, broadcast) and used there from memory.
     progress : a progress bar over points on stderr.
     """
     if client is not None and workers is not None:
@@ -248,43 +273,62 @@ def run_points(builder: Callable[[dict], Swimmer], grid: Mapping[str, Sequence],
     cached = [d is not None for d in done]
     todo = {i: swimmers[i] for i, d in enumerate(done) if d is None}
     made = [0] * len(points)
-    if cache is not None and writable(cache):
-        for i, count in zip(todo, shared_factors(list(todo.values()), cache)):
+    keep = cache is not None and writable(cache)  # a read-only cache is read, not written
+    with tempfile.TemporaryDirectory(prefix="bem-sweep-factors-") as scratch:
+        copies = 0
+        if todo and not keep:  # the factors go to every worker
+            copies = len(client.scheduler_info()["workers"]) if client is not None else (workers or free_cores())
+        for i, count in zip(todo, shared_factors(list(todo.values()), cache if keep else scratch, copies)):
             made[i] = count
-    bar = None
-    if progress:
-        from tqdm import tqdm
-        bar = tqdm(total=len(points), initial=len(points) - len(todo), desc="sweep", unit="point")
-    try:
-        with closing(_run_missing(client, workers, todo, samples, cache)) as finished:
-            for i, result, address in finished:
-                if cache is not None and writable(cache):  # a read-only cache is read, not written
-                    write_swim(cache, keys[i], result, address)
-                done[i] = (result, address)
-                if bar is not None:
-                    bar.update()
-    finally:
-        if bar is not None:
-            bar.close()
+        sent = {} if keep else _factors_in(scratch)
+        bar = None
+        if progress:
+            from tqdm import tqdm
+            bar = tqdm(total=len(points), initial=len(points) - len(todo), desc="sweep", unit="point")
+        try:
+            with closing(_run_missing(client, workers, todo, samples, cache, sent)) as finished:
+                for i, result, address in finished:
+                    if keep:
+                        write_swim(cache, keys[i], result, address)
+                    done[i] = (result, address)
+                    if bar is not None:
+                        bar.update()
+        finally:
+            if bar is not None:
+                bar.close()
     return [SweepPoint(point, swimmer, result, (address,), from_cache,
                        0 if from_cache else result.sampled.factorizations + before)
             for point, swimmer, (result, address), from_cache, before in zip(points, swimmers, done, cached, made)]
 
 
-def _run_missing(client, workers: int | None, todo: dict[int, Swimmer], samples: int,
-                 cache: str | None) -> Iterator[tuple[int, SwimResult, str]]:
+def _factors_in(folder: str) -> dict[str, tuple[PartFactor, str]]:
+    """The factors stored in ``folder`` (key -> (factor read into memory, its checksum)), to send."""
+    factors = {}
+    for path in sorted(Path(folder).glob("factor-*")):
+        key = path.name.removeprefix("factor-")
+        factor = read_factor(folder, key)
+        factors[key] = (factor, factor_checksum(factor))
+    return factors
+
+
+def _run_missing(client, workers: int | None, todo: dict[int, Swimmer], samples: int, cache: str | None,
+                 factors: Mapping[str, tuple[PartFactor, str]]) -> Iterator[tuple[int, SwimResult, str]]:
     """Run the swimmers of ``todo`` (point index -> swimmer) on ``client``, or on a local cluster of
     ``workers`` started only if there is anything to run; yield (index, result, worker) as each
-    finishes.  Points not yet finished are cancelled when the caller stops early."""
+    finishes.  ``factors`` (key -> (factor, checksum)) are sent to every worker first, once, and
+    handed to each point.  Points not yet finished are cancelled when the caller stops early."""
     if not todo:
         return
     if client is None:
         with local_client(workers) as local:
-            yield from _run_missing(local, None, todo, samples, cache)
+            yield from _run_missing(local, None, todo, samples, cache, factors)
         return
     from distributed import as_completed
+    # Dask's own transfer: one copy on every worker, the tasks take them as arguments (no copy there)
+    sent = dict(zip(factors, client.scatter(list(factors.values()), broadcast=True, hash=False))) if factors else {}
     # one graph: a group of tasks Dask queues on the scheduler and hands to workers as they free up
-    futures = client.map(_swim_point, list(todo.values()), samples=samples, cache_dir=cache, pure=False)
+    futures = client.map(_swim_point, list(todo.values()), samples=samples, cache_dir=cache, factors=sent,
+                         pure=False)
     index = {future.key: i for i, future in zip(todo, futures)}
     try:
         for future in as_completed(futures):

@@ -27,8 +27,9 @@ their finished towed solves).
 ``parameters``, the ``workers`` that computed it and ``cached`` (true: read
 from ``--cache``, computed by those workers in an earlier run, its
 ``seconds`` that run's); ``factorizations`` counts the LU factorizations the
-whole sweep made in this run, summed over points (with ``--cache`` the rigid
-parts' factors are built once for all points: :func:`bem.sweeps.shared_factors`);
+whole sweep made in this run, summed over points (the rigid parts' factors
+are built once for all points, :func:`bem.sweeps.shared_factors`, and read
+from ``--cache`` by the workers or, without it, sent to them by Dask);
 ``--out`` writes one CSV row per point (parameter columns first, vectors
 split into components); ``--plot`` draws
 the first-order slope of the net motion against the first varied parameter,

@@ -15,11 +15,13 @@ import subprocess
 import sys
 import threading
 import time
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 import pytest
 
+from bem.stroke_solver import ensure_factor, factor_checksum, factor_key, handed_factors, load_factor, read_factor
 from bem.sweeps import local_client, run_points, summary, sweep
 from bem.swimming import swim
 from cli.main import main
@@ -198,10 +200,11 @@ def dask_cluster():
 
 def test_a_beta_sweep_with_a_cache_makes_one_factorization_in_all(client, tmp_path, capsys) -> None:
     """Issue 26 point 2: sphere b is sphere a scaled, so every beta reads sphere a's factor, built once
-    in this process before the points are sent; without a cache each point factors it in its worker."""
+    in this process before the points are sent; without a cache it is sent to the workers by Dask."""
     grid = {"beta": [1.5, 2.0, 3.0]}
     alone = run_points(build, grid, SAMPLES, client=client)
-    assert [p.factorizations for p in alone] == [1, 1, 1]
+    assert [p.factorizations for p in alone] == [1, 0, 0]
+    assert [p.result.sampled.factorizations for p in alone] == [0, 0, 0]
     code = main(["sweep", "--vary", "beta=1.5,2,3", "--subdivisions", "1", "--samples", str(SAMPLES),
                  "--workers", "2", "--cache", str(tmp_path), "--json", "--quiet"])
     out, err = capsys.readouterr()
@@ -214,6 +217,69 @@ def test_a_beta_sweep_with_a_cache_makes_one_factorization_in_all(client, tmp_pa
             expected.result.net_velocity_per_re_p[2], rel=SAME)
     again = run_points(build, grid, SAMPLES, client=client, cache_dir=tmp_path)  # every point from the cache
     assert all(p.cached for p in again) and sum(p.factorizations for p in again) == 0
+
+
+MOTIONS = ((None, ("net_velocity", "net_angular_velocity")),
+           (None, ("stokes_net_velocity", "stokes_net_angular_velocity")),
+           ("first_order", ("net_velocity_per_Re_p", "net_angular_velocity_per_Re_p")))
+"""The net motions of a ``bem swim --json`` record (the part of the record that holds them, their
+translation and rotation): finite Re_p, Re_p = 0, first order."""
+
+AS_ALONE = 1e-9
+"""A sweep's point against ``bem swim`` of it (issue 26 point 6), relative to the largest component
+of the motion (translation and rotation together)."""
+
+
+def assert_as_alone(point: dict, alone: dict) -> None:
+    """The net motions of a sweep's point equal those of ``bem swim`` to AS_ALONE."""
+    for part, names in MOTIONS:
+        record, expected = (point, alone) if part is None else (point[part], alone[part])
+        scale = max(np.abs(expected[name]).max() for name in names)
+        for name in names:
+            assert np.abs(np.subtract(record[name], expected[name])).max() <= AS_ALONE * scale, name
+
+
+def test_a_sweep_without_a_cache_factors_once_and_sends_the_factor_to_every_worker(capsys) -> None:
+    """Issue 26 point 2 without --cache: a 2 x 2 beta x eps sweep on a local cluster of 2 workers builds
+    sphere a's factor once here and Dask sends it to both workers (none factors it again); every
+    point equals ``bem swim`` of it."""
+    code = main(["sweep", "--vary", "beta=1.5,3", "--vary", "eps=0.05,0.1", "--subdivisions", "1", "--samples",
+                 str(SAMPLES), "--workers", "2", "--json", "--quiet"])
+    out, err = capsys.readouterr()
+    assert code == 0, err
+    report = json.loads(out)
+    assert report["factorizations"] == 1
+    points = report["points"]
+    assert [p["linear_solver"]["factorizations"] for p in points] == [0, 0, 0, 0]  # the workers received it
+    assert len({w for p in points for w in p["workers"]}) == 2  # both workers solved points with it
+    for point in points:
+        beta, eps = point["parameters"]["beta"], point["parameters"]["eps"]
+        code = main(["swim", "--subdivisions", "1", "--samples", str(SAMPLES), "--beta", str(beta), "--eps", str(eps),
+                     "--workers", "1", "--json", "--quiet"])
+        out, err = capsys.readouterr()
+        assert code == 0, err
+        alone = json.loads(out)
+        assert alone["linear_solver"]["factorizations"] == 1
+        assert_as_alone(point, alone)
+
+
+def test_a_factor_damaged_in_transfer_is_refused_by_its_checksum(tmp_path) -> None:
+    """A handed factor (bem.stroke_solver.handed_factors) is used from memory only if its checksum
+    is the one sent with it; a damaged one is refused and the solve factors the surface itself."""
+    sphere = build({"beta": 2.0}).parts[0].surface
+    assert ensure_factor(sphere, tmp_path / "built")
+    key = factor_key(sphere)
+    factor = read_factor(tmp_path / "built", key)
+    checksum = factor_checksum(factor)
+    with handed_factors({key: (factor, checksum)}) as refused:
+        assert refused == [] and not ensure_factor(sphere, tmp_path / "worker")  # nothing built, nothing written
+        assert load_factor(str(tmp_path / "worker"), key) is factor
+    assert not (tmp_path / "worker").exists()
+    damaged = replace(factor, lu=factor.lu.copy())
+    damaged.lu[7, 3] *= 1 + 1e-12
+    with pytest.warns(UserWarning, match="fails its checksum"), handed_factors({key: (damaged, checksum)}) as refused:
+        assert refused == [key] and ensure_factor(sphere, tmp_path / "worker")  # factored here instead
+        assert load_factor(str(tmp_path / "worker"), key) is not damaged
 
 
 def test_cli_on_a_dask_scheduler_with_two_workers(dask_cluster, reference, tmp_path, capsys) -> None:
