@@ -102,7 +102,7 @@ import tempfile
 import threading
 import time
 import warnings
-from collections.abc import Iterator, Mapping, Sequence
+from collections.abc import Iterator, Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass, replace
 from pathlib import Path
@@ -269,14 +269,50 @@ def load_factor(folder: str, key: str) -> PartFactor:
 
 
 def factor_checksum(factor: PartFactor) -> str:
-    """sha256 (hex) of a factor in memory: the dtype, shape and bytes (C order) of ``lu`` and ``piv``,
-    and ``condition``; a copy of the factor sent to another process has the same."""
+    """sha256 (hex) of a factor in memory: the dtype, shape and bytes (in memory order) of ``lu`` and
+    ``piv``, and ``condition``; a copy of the factor sent to another process has the same."""
     h = hashlib.sha256()
     for array in (factor.lu, factor.piv, np.array(factor.condition)):
         h.update(f"{array.dtype.str}{array.shape}".encode())
         # a Fortran-ordered LU (LAPACK's) hashed through its C-ordered transpose: the same bytes, no copy
         h.update(np.ascontiguousarray(array.T if array.flags.f_contiguous else array).data)
     return h.hexdigest()
+
+
+@dataclass(frozen=True)
+class SentFactor:
+    """A factor on its way to another process (a sweep's Dask transfer, :func:`bem.sweeps.run_points`).
+
+    key : its :func:`factor_key`.
+    factor : the factor.
+    checksum : :func:`factor_checksum` of it where it was built.
+    intact : the factor's own checksum equals ``checksum``: computed again when the receiving process
+        unpickles it, once there; True where it was built.
+
+    Unpickled, the arrays are copied into this process's own memory first: Dask hands a received
+    array over at whatever byte offset its message put it (an odd address; LAPACK's solves with such
+    an LU took 1.6 to 1.8 times as long as with an aligned copy, measured at 3840 unknowns), and a
+    copy made once per process costs less than one point's solves lose.
+    """
+
+    key: str
+    factor: PartFactor
+    checksum: str
+    intact: bool = True
+
+    @classmethod
+    def of(cls, key: str, factor: PartFactor) -> "SentFactor":
+        return cls(key, factor, factor_checksum(factor))
+
+    def __reduce__(self):
+        return _received_factor, (self.key, self.factor.lu, self.factor.piv, self.factor.condition, self.checksum)
+
+
+def _received_factor(key: str, lu: np.ndarray, piv: np.ndarray, condition: float, checksum: str) -> SentFactor:
+    """A :class:`SentFactor` unpickled: its arrays copied (aligned, their memory order kept) and its
+    checksum checked."""
+    factor = PartFactor(np.array(lu, order="K"), np.array(piv, order="K"), condition)
+    return SentFactor(key, factor, checksum, factor_checksum(factor) == checksum)
 
 
 _HANDED: dict[str, PartFactor] = {}
@@ -289,34 +325,34 @@ _HANDED_LOCK = threading.Lock()  # a worker with several threads runs points sid
 
 
 @contextmanager
-def handed_factors(factors: Mapping[str, tuple[PartFactor, str]]) -> Iterator[list[str]]:
-    """Within the block, the factors ``key -> (factor, its factor_checksum)`` that another process
-    built and sent here (a sweep's Dask transfer, :func:`bem.sweeps.run_points`) serve the recycled
-    solves made in this process: :func:`ensure_factor` makes none for their keys and
-    :func:`load_factor` returns them from memory, whatever folder it is given.  (Solves sent to other
-    processes read the folder: :func:`bem.sampling.sample_period` with ``workers=1`` solves here.)
+def handed_factors(factors: Sequence[SentFactor]) -> Iterator[list[str]]:
+    """Within the block, the ``factors`` that another process built and sent here (a sweep's Dask
+    transfer, :func:`bem.sweeps.run_points`) serve the recycled solves made in this process:
+    :func:`ensure_factor` makes none for their keys and :func:`load_factor` returns them from
+    memory, whatever folder it is given.  (Solves sent to other processes read the folder:
+    :func:`bem.sampling.sample_period` with ``workers=1`` solves here.)
 
-    Each factor's checksum is computed again first: one that differs from the checksum sent with
-    it (a damaged transfer) is named in a warning and not used, so that the solve factors that
-    surface itself.  Yields the keys refused.
+    A factor whose checksum failed on arrival (:attr:`SentFactor.intact` False: a damaged transfer)
+    is named in a warning and not used, so that the solve factors that surface itself.  Yields the
+    keys refused.
     """
-    refused = [key for key, (factor, checksum) in factors.items() if factor_checksum(factor) != checksum]
+    refused = [sent.key for sent in factors if not sent.intact]
     for key in refused:
         warnings.warn(f"factor {key} handed to this process fails its checksum: factoring it here instead",
                       stacklevel=3)
-    taken = [key for key in factors if key not in refused]
+    taken = [sent for sent in factors if sent.intact]
     with _HANDED_LOCK:
-        for key in taken:
-            _HANDED.setdefault(key, factors[key][0])
-            _HANDED_HOLDERS[key] += 1
+        for sent in taken:
+            _HANDED.setdefault(sent.key, sent.factor)
+            _HANDED_HOLDERS[sent.key] += 1
     try:
         yield refused
     finally:
         with _HANDED_LOCK:
-            for key in taken:
-                _HANDED_HOLDERS[key] -= 1
-                if _HANDED_HOLDERS[key] == 0:
-                    del _HANDED_HOLDERS[key], _HANDED[key]
+            for sent in taken:
+                _HANDED_HOLDERS[sent.key] -= 1
+                if _HANDED_HOLDERS[sent.key] == 0:
+                    del _HANDED_HOLDERS[sent.key], _HANDED[sent.key]
 
 
 @dataclass(frozen=True)

@@ -65,7 +65,7 @@ from bem.atomic import writable
 from bem.batch import compile_kernels, free_cores, put_back_environment
 from bem.linalg import check_fits
 from bem.sampling import rigid_stroke
-from bem.stroke_solver import PartFactor, ensure_factor, factor_checksum, handed_factors, read_factor
+from bem.stroke_solver import SentFactor, ensure_factor, handed_factors, read_factor
 from bem.swim_cache import read_swim, swim_key, write_swim
 from bem.swimming import PERIODS, SOLVER, SwimResult, swim
 from bem.swimmer import DOF_NAMES, Swimmer
@@ -189,18 +189,18 @@ def local_client(workers: int | None = None) -> Iterator:
 
 
 def _swim_point(swimmer: Swimmer, samples: int, cache_dir: str | None,
-                factors: Mapping[str, tuple[PartFactor, str]] | None = None) -> tuple[SwimResult, str]:
+                factors: Sequence[SentFactor] = ()) -> tuple[SwimResult, str]:
     """Run on a Dask worker: one period of ``swimmer``, all its solves in this worker's process.
 
     Single threaded: numba here, BLAS through the nanny's default environment
-    (``OMP_NUM_THREADS=1`` etc., Dask's ``distributed.nanny.pre-spawn-environ``).  ``factors``
-    (key -> (factor, checksum)): the rigid parts' factors the client built and Dask brought here,
-    used from memory (:func:`bem.stroke_solver.handed_factors`: checked against their checksums).
+    (``OMP_NUM_THREADS=1`` etc., Dask's ``distributed.nanny.pre-spawn-environ``).  ``factors``:
+    the rigid parts' factors the client built and Dask brought here (checked on arrival), used from
+    memory (:func:`bem.stroke_solver.handed_factors`).
     """
     import numba
     from distributed import get_worker
     numba.set_num_threads(1)
-    with handed_factors(factors or {}):
+    with handed_factors(factors):
         result = swim(swimmer, samples, workers=1, cache_dir=cache_dir, periods=PERIODS, solver=SOLVER)
     return result, get_worker().address
 
@@ -210,8 +210,9 @@ def shared_factors(swimmers: Sequence[Swimmer], folder: str | Path, copies: int 
     solver reads (:func:`bem.sampling.rigid_stroke`, :func:`bem.stroke_solver.ensure_factor`) into
     ``folder``, unless they are there already.  Before any is built, each swimmer's memory is
     checked (:meth:`bem.stroke_solver.RigidStroke.check_memory`), and with ``copies`` > 0 that of
-    the factors held once here and once in each of ``copies`` processes they are sent to
-    (:func:`bem.linalg.check_fits`).  Returns per swimmer the factorizations made here for it (a
+    the factors held once here and, as they arrive, twice in each of ``copies`` processes they are
+    sent to (the message and the aligned copy, :class:`bem.stroke_solver.SentFactor`;
+    :func:`bem.linalg.check_fits`).  Returns per swimmer the factorizations made here for it (a
     factor counts at the first swimmer that needs it)."""
     strokes = [rigid_stroke(swimmer) if SOLVER == "recycled" else None for swimmer in swimmers]
     distinct: dict[str, int] = {}  # key -> elements of its reference surface
@@ -222,7 +223,7 @@ def shared_factors(swimmers: Sequence[Swimmer], folder: str | Path, copies: int 
     if copies > 0 and distinct:
         largest = max(distinct.values())
         check_fits(f"{len(distinct)} rigid-part factor(s) of up to {largest} elements, sent to {copies} "
-                   "Dask worker(s)", (copies + 1) * sum(8 * (3 * n) ** 2 for n in distinct.values()),
+                   "Dask worker(s)", (2 * copies + 1) * sum(8 * (3 * n) ** 2 for n in distinct.values()),
                    lambda fraction: "give a cache folder (bem sweep --cache DIR) for the workers to read "
                    "the factors from, or use coarser part meshes")
     made, seen = [], set()
@@ -280,13 +281,12 @@ def run_points(builder: Callable[[dict], Swimmer], grid: Mapping[str, Sequence],
             copies = len(client.scheduler_info()["workers"]) if client is not None else (workers or free_cores())
         for i, count in zip(todo, shared_factors(list(todo.values()), cache if keep else scratch, copies)):
             made[i] = count
-        sent = {} if keep else _factors_in(scratch)
         bar = None
         if progress:
             from tqdm import tqdm
             bar = tqdm(total=len(points), initial=len(points) - len(todo), desc="sweep", unit="point")
         try:
-            with closing(_run_missing(client, workers, todo, samples, cache, sent)) as finished:
+            with closing(_run_missing(client, workers, todo, samples, cache, None if keep else scratch)) as finished:
                 for i, result, address in finished:
                     if keep:
                         write_swim(cache, keys[i], result, address)
@@ -301,22 +301,18 @@ def run_points(builder: Callable[[dict], Swimmer], grid: Mapping[str, Sequence],
             for point, swimmer, (result, address), from_cache, before in zip(points, swimmers, done, cached, made)]
 
 
-def _factors_in(folder: str) -> dict[str, tuple[PartFactor, str]]:
-    """The factors stored in ``folder`` (key -> (factor read into memory, its checksum)), to send."""
-    factors = {}
-    for path in sorted(Path(folder).glob("factor-*")):
-        key = path.name.removeprefix("factor-")
-        factor = read_factor(folder, key)
-        factors[key] = (factor, factor_checksum(factor))
-    return factors
+def _factors_in(folder: str) -> list[SentFactor]:
+    """The factors stored in ``folder``, read into memory, to send."""
+    return [SentFactor.of(key, read_factor(folder, key))
+            for key in sorted(path.name.removeprefix("factor-") for path in Path(folder).glob("factor-*"))]
 
 
 def _run_missing(client, workers: int | None, todo: dict[int, Swimmer], samples: int, cache: str | None,
-                 factors: Mapping[str, tuple[PartFactor, str]]) -> Iterator[tuple[int, SwimResult, str]]:
+                 factors: str | None) -> Iterator[tuple[int, SwimResult, str]]:
     """Run the swimmers of ``todo`` (point index -> swimmer) on ``client``, or on a local cluster of
     ``workers`` started only if there is anything to run; yield (index, result, worker) as each
-    finishes.  ``factors`` (key -> (factor, checksum)) are sent to every worker first, once, and
-    handed to each point.  Points not yet finished are cancelled when the caller stops early."""
+    finishes.  The factors stored in the folder ``factors`` (if given) are sent to every worker first,
+    once, and handed to each point.  Points not yet finished are cancelled when the caller stops early."""
     if not todo:
         return
     if client is None:
@@ -324,8 +320,11 @@ def _run_missing(client, workers: int | None, todo: dict[int, Swimmer], samples:
             yield from _run_missing(local, None, todo, samples, cache, factors)
         return
     from distributed import as_completed
-    # Dask's own transfer: one copy on every worker, the tasks take them as arguments (no copy there)
-    sent = dict(zip(factors, client.scatter(list(factors.values()), broadcast=True, hash=False))) if factors else {}
+    # Dask's own transfer: one copy on every worker, which the tasks take as arguments (no copy there);
+    # none is kept here
+    read = _factors_in(factors) if factors is not None else []
+    sent = client.scatter(read, broadcast=True, hash=False) if read else []
+    del read
     # one graph: a group of tasks Dask queues on the scheduler and hands to workers as they free up
     futures = client.map(_swim_point, list(todo.values()), samples=samples, cache_dir=cache, factors=sent,
                          pure=False)

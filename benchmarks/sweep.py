@@ -37,6 +37,35 @@ samples: 10.2 s a point with two numba threads, 10.5 s with one).
 The results of both ways are compared (round-off only), and a speed-up above
 the cores the sweep ran on is refused (:mod:`speedup`: the baseline was stalled).  The machine's load
 (``os.getloadavg()``) is printed beside the figures.
+
+    python benchmarks/sweep.py --study [--quick] [--subdivisions N] [--samples 32] [--workers N]
+
+The beta x eps study of the default two-sphere point (issue 26): 8 x 5 = 40
+points, beta 1.25 to 4 and eps 0.025 to 0.15 (at beta = 4 an eps above
+about 0.16 makes the spheres touch, which the builder refuses), or
+``--quick`` 4 x 2 = 8 points over the same ranges.  In one run it measures
+
+* the cost of a point in LU-equivalents: the sweep on a fresh local
+  cluster (a fresh process, start-up and the one factorization included,
+  without a cache: the factor goes to the workers by Dask) over the points,
+  against one float64 LAPACK LU of one sample's 3N x 3N matrix in this
+  process (all its threads), timed before and after the rest (mean);
+* the factorizations the whole sweep made, and the study of 1000 points
+  extrapolated from it: its fixed part (the cluster's start-up, the
+  factor's build and transfer: the sweep's time outside the points' span,
+  from the first point's start to the last point's end) plus 1000 times the
+  span per point, beside the measured points;
+* the efficiency against the limit of this machine: the same points as two
+  independent single-threaded ``bem swim`` processes at a time (the points
+  halved, each half one ``bem swim`` after another, OMP, OpenBLAS, MKL and
+  numba at one thread), which read the factor from a cache folder that a
+  fresh process built first (the same work as the sweep's points; that build
+  counted in their time): efficiency = the sweep's throughput over theirs,
+  beside it the same with the processes' start-ups left out (their points'
+  own seconds only); the sweep's start-up once per worker, its idle worker
+  time per point, and the two processes' start-up per ``bem swim``.  The
+  speed-up of the sweep over one such process is checked against the cores
+  (:mod:`speedup`).
 """
 from __future__ import annotations
 
@@ -56,9 +85,11 @@ def _betas(points: int) -> list[float]:
     return np.linspace(1.5, 3.0, points).tolist()
 
 
-def _build(subdivisions: int):
+def _build(subdivisions: int | None):
+    """The two-sphere swimmer at a point (``subdivisions`` None: the built-in's default mesh)."""
     from validation.paper_swimmers import two_spheres
-    return lambda parameters: two_spheres(subdivisions=subdivisions, **parameters).swimmer
+    shape = {} if subdivisions is None else {"subdivisions": subdivisions}
+    return lambda parameters: two_spheres(**shape, **parameters).swimmer
 
 
 def _numbers(results: list) -> dict:
@@ -81,20 +112,42 @@ def _sweep(args: argparse.Namespace) -> dict:
     the sweep's start."""
     from distributed import get_task_stream
 
-    from bem.sweeps import local_client, run_points
+    from bem.sweeps import grid_points, local_client, run_points
     build = _build(args.subdivisions)
-    swimmers = {beta: build({"beta": beta}) for beta in _betas(args.points)}  # first, as `bem sweep` does
+    grid = _grid(args)
+    swimmers = {_key(point): build(point) for point in grid_points(grid)}  # first, as `bem sweep` does
     start = time.time()
     with local_client(args.workers) as client:
         started = time.time()
         with get_task_stream(client) as stream:
-            points = run_points(lambda point: swimmers[point["beta"]], {"beta": list(swimmers)}, args.samples,
-                                client=client)
+            points = run_points(lambda point: swimmers[_key(point)], grid, args.samples, client=client)
         finished = time.time()
     tasks = [{"worker": task["worker"], "start": part["start"] - started, "stop": part["stop"] - started}
              for task in stream.data for part in task["startstops"] if part["action"] == "compute"]
     return {**_numbers([p.result for p in points]), "startup": started - start, "wall": finished - started,
-            "worker": [p.workers[0] for p in points], "tasks": tasks}
+            "worker": [p.workers[0] for p in points], "tasks": tasks,
+            "factorizations": sum(p.factorizations for p in points),
+            "elements": points[0].result.sampled.records[0].elements}
+
+
+def _key(point: dict) -> tuple:
+    return tuple(point.items())
+
+
+def _grid(args: argparse.Namespace) -> dict[str, list[float]]:
+    """The points of a run: ``--study``'s beta x eps grid, else ``--points`` values of beta."""
+    if not getattr(args, "study", False):
+        return {"beta": _betas(args.points)}
+    betas, eps = (4, 2) if args.quick else (8, 5)
+    return {"beta": np.linspace(1.25, 4.0, betas).tolist(), "eps": np.linspace(0.025, 0.15, eps).tolist()}
+
+
+def _factor(args: argparse.Namespace) -> dict:
+    """The rigid parts' factors of the study's points, built into ``args.folder`` (the cache the
+    ``bem swim`` processes read)."""
+    from bem.sweeps import grid_points, shared_factors
+    build = _build(args.subdivisions)
+    return {"factorizations": sum(shared_factors([build(p) for p in grid_points(_grid(args))], args.folder))}
 
 
 def _idle(tasks: list[dict], wall: float) -> tuple[float, float, float]:
@@ -116,10 +169,11 @@ def _idle(tasks: list[dict], wall: float) -> tuple[float, float, float]:
 
 def _timed(args: argparse.Namespace, phase: str) -> tuple[float, dict]:
     """Run ``phase`` in a fresh interpreter; its wall time from start to exit, and what it printed."""
-    command = [sys.executable, __file__, "--phase", phase, "--subdivisions", str(args.subdivisions),
-               "--samples", str(args.samples), "--points", str(args.points)]
-    if args.workers is not None:
-        command += ["--workers", str(args.workers)]
+    command = [sys.executable, __file__, "--phase", phase, "--samples", str(args.samples), "--points", str(args.points)]
+    for name in ("subdivisions", "workers", "folder"):
+        if getattr(args, name, None) is not None:
+            command += [f"--{name}", str(getattr(args, name))]
+    command += [f"--{name}" for name in ("study", "quick") if getattr(args, name, False)]
     start = time.perf_counter()
     done = subprocess.run(command, stdout=subprocess.PIPE, text=True)  # its stderr (a traceback) shows
     seconds = time.perf_counter() - start
@@ -130,20 +184,151 @@ def _timed(args: argparse.Namespace, phase: str) -> tuple[float, dict]:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--subdivisions", type=int, default=2)
+    parser.add_argument("--subdivisions", type=int, default=None,
+                        help="sphere mesh (default 2; with --study the built-in's default, 3)")
     parser.add_argument("--samples", type=int, default=32)
     parser.add_argument("--points", type=int, default=8)
     parser.add_argument("--workers", type=int, default=None)
     parser.add_argument("--rounds", type=int, default=2, help="sweeps, each between two serial runs")
-    parser.add_argument("--phase", choices=("serial", "sweep"), help=argparse.SUPPRESS)  # one way, in a child
+    parser.add_argument("--study", action="store_true", help="the beta x eps study of 40 points (issue 26)")
+    parser.add_argument("--quick", action="store_true", help="with --study: 8 points instead of 40")
+    parser.add_argument("--phase", choices=("serial", "sweep", "factor"), help=argparse.SUPPRESS)  # in a child
+    parser.add_argument("--folder", help=argparse.SUPPRESS)  # the factor phase's folder
     args = parser.parse_args()
     for name in ("rounds", "points", "samples"):
         if getattr(args, name) < 1:
             parser.error(f"--{name} must be at least 1")
+    if args.quick and not args.study:
+        parser.error("--quick shortens --study: give --study too")
+    if args.subdivisions is None and not args.study:
+        args.subdivisions = 2
     if args.phase is not None:
-        print(json.dumps((_serial if args.phase == "serial" else _sweep)(args)))
+        print(json.dumps({"serial": _serial, "sweep": _sweep, "factor": _factor}[args.phase](args)))
         return
-    measure(args)
+    (study if args.study else measure)(args)
+
+
+THREADS = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "NUMBA_NUM_THREADS")
+"""Set to 1 for each ``bem swim`` process of the study's baseline."""
+
+
+def _lane(args: argparse.Namespace, points: list[dict], folder: str, out: list) -> None:
+    """One single-threaded ``bem swim`` process after another, one per point, each reading the factor
+    from ``folder``: appends (wall seconds from start to exit, its JSON record) per point to ``out``."""
+    env = {**os.environ, **{name: "1" for name in THREADS}}
+    for point in points:
+        command = [sys.executable, "-m", "cli.main", "swim", "--samples", str(args.samples), "--workers", "1",
+                   "--cache", folder, "--json", "--quiet", *(f"--{k}={v!r}" for k, v in point.items())]
+        if args.subdivisions is not None:
+            command += ["--subdivisions", str(args.subdivisions)]
+        start = time.perf_counter()
+        done = subprocess.run(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
+        seconds = time.perf_counter() - start
+        if done.returncode != 0:
+            out.append(RuntimeError(f"bem swim {point} failed (exit {done.returncode}): {done.stderr.strip()[-300:]}"))
+            return
+        out.append((seconds, json.loads(done.stdout)))
+
+
+def _lu_seconds(unknowns: int) -> float:
+    """One float64 LAPACK LU (scipy.linalg.lu_factor) of an ``unknowns``-square matrix, in this process
+    with all its threads: its seconds."""
+    import scipy.linalg as sla
+    matrix = np.random.default_rng(0).standard_normal((unknowns, unknowns)) + unknowns * np.eye(unknowns)
+    matrix = np.asfortranarray(matrix)
+    start = time.perf_counter()
+    sla.lu_factor(matrix, overwrite_a=True, check_finite=False)
+    return time.perf_counter() - start
+
+
+STUDY_POINTS = 1000
+"""The study the benchmark extrapolates to."""
+
+
+def study(args: argparse.Namespace) -> dict:
+    """The ``--study`` measurement (see the module's docstring), printed; returns its figures."""
+    import tempfile
+    import threading
+
+    from bem.batch import compile_kernels, free_cores
+    from bem.sweeps import grid_points
+    workers = free_cores() if args.workers is None else args.workers
+    compile_kernels()  # untimed, as in measure()
+    points = grid_points(_grid(args))
+    print(f"load before: {', '.join(f'{x:.2f}' for x in os.getloadavg())} (1, 5, 15 min) on {free_cores()} cores")
+    elements = _build(args.subdivisions)(points[0]).configuration(0.0).surface.n_elements
+    lu_before = _lu_seconds(3 * elements)
+    sweep_seconds, sweep = _timed(args, "sweep")
+    with tempfile.TemporaryDirectory(prefix="bem-study-") as folder:
+        factor_seconds, built = _timed(argparse.Namespace(**{**vars(args), "folder": folder}), "factor")
+        lanes: list[list] = [[] for _ in range(workers)]
+        threads = [threading.Thread(target=_lane, args=(args, points[i::workers], folder, lanes[i]))
+                   for i in range(workers)]
+        start = time.perf_counter()
+        for thread in threads:
+            thread.start()
+        for thread in threads:
+            thread.join()
+        lanes_seconds = time.perf_counter() - start
+    for lane in lanes:
+        for failure in (r for r in lane if isinstance(r, Exception)):
+            sys.exit(f"benchmarks/sweep.py: {failure}")
+    lu_after = _lu_seconds(3 * elements)
+    lu = 0.5 * (lu_before + lu_after)
+    # the lanes' records back in grid order
+    alone = [None] * len(points)
+    for i, lane in enumerate(lanes):
+        for j, record in zip(range(i, len(points), workers), lane):
+            alone[j] = record
+    for j, (_, record) in enumerate(alone):  # the same numbers both ways (issue 26 point 6: 1e-9; the
+        # Stokes net velocity is round-off about zero: 1e-12 of the stroke's speed, as in measure())
+        slope, stokes = record["first_order"]["net_velocity_per_Re_p"][2], record["stokes_net_velocity"][2]
+        if abs(slope - sweep["slopes"][j]) > 1e-9 * abs(slope) or abs(stokes - sweep["stokes"][j]) > 1e-12 * 0.5:
+            sys.exit(f"benchmarks/sweep.py: point {points[j]} differs between the sweep and bem swim: "
+                     f"{sweep['slopes'][j]} {slope}, {sweep['stokes'][j]} {stokes}")
+    n = len(points)
+    baseline = factor_seconds + lanes_seconds  # the factor first, then the two processes side by side
+    own = [record["seconds"] for _, record in alone]
+    lane_own = [sum(record["seconds"] for _, record in lane) for lane in lanes]
+    lane_walls = [sum(wall for wall, _ in lane) for lane in lanes]
+    # the speed-up over one such process doing every point's work one after another: at most the cores
+    check_speedup("benchmarks/sweep.py", [(factor_seconds + sum(lane_own)) / sweep_seconds], workers)
+    efficiency = baseline / sweep_seconds  # throughputs n / sweep_seconds against n / baseline
+    strict = (factor_seconds + max(lane_own)) / sweep_seconds
+    tasks = sweep["tasks"]
+    span = max(t["stop"] for t in tasks) - min(t["start"] for t in tasks)
+    fixed = sweep_seconds - span
+    extrapolated = fixed + STUDY_POINTS * span / n
+    compute = sum(sweep["compute"])
+    gaps, lead, tail = _idle(tasks, sweep["wall"])
+    idle = (workers * sweep["wall"] - compute) / n
+    grid = _grid(args)
+    print(f"two spheres, {sweep['elements']} elements, {args.samples} samples, {n} points (beta "
+          f"{grid['beta'][0]:g}..{grid['beta'][-1]:g} x {len(grid['beta'])}, eps {grid['eps'][0]:g}..{grid['eps'][-1]:g} "
+          f"x {len(grid['eps'])}), local cluster of {workers} workers, no cache")
+    print(f"  LU-equivalent: float64 LAPACK LU of one sample's {3 * elements} unknowns {lu:.2f} s "
+          f"({lu_before:.2f} s before, {lu_after:.2f} s after)")
+    print(f"  sweep {sweep_seconds:.1f} s (a fresh process, start-up included) = {sweep_seconds / n:.2f} s a point "
+          f"= {sweep_seconds / n / lu:.2f} LU-equivalents a point; {sweep['factorizations']} factorization(s) "
+          f"in the whole sweep")
+    print(f"  {n} points measured: {sweep_seconds:.1f} s; {STUDY_POINTS} points extrapolated: {extrapolated:.0f} s "
+          f"= {extrapolated / 3600:.2f} h ({fixed:.1f} s fixed: start-up, the factor's build and transfer; then "
+          f"{span / n:.2f} s a point, {span / n / lu:.2f} LU-equivalents)")
+    print(f"  two single-threaded bem swim processes side by side, half the points each, after a fresh process "
+          f"built the factor ({factor_seconds:.1f} s, {built['factorizations']} factorization(s)): "
+          f"{baseline:.1f} s; efficiency of the sweep {efficiency:.2f} (their points' own seconds only, "
+          f"start-ups left out: {strict:.2f})")
+    print(f"  a bem swim process: {np.mean(own):.2f} s a point of its own, start-up "
+          f"{(sum(lane_walls) - sum(lane_own)) / n:.2f} s a process; the lanes took "
+          f"{', '.join(f'{w:.1f}' for w in lane_walls)} s")
+    print(f"  sweep: start-up {sweep['startup']:.1f} s once per worker ({len(set(sweep['worker']))} workers ran "
+          f"{', '.join(str(c) for c in collections.Counter(sweep['worker']).values())} points), a point's own "
+          f"{compute / n:.2f} s on a worker; before a worker's first point {lead:.2f} s (the factor built and "
+          f"sent), hand-over {1e3 * gaps / max(n - workers, 1):.0f} ms a point, idle after a worker's last "
+          f"{tail:.2f} s; all idle worker time {idle:.2f} s a point = {idle / (compute / n):.1%}")
+    print(f"load after: {', '.join(f'{x:.2f}' for x in os.getloadavg())}")
+    return {"points": n, "sweep": sweep_seconds, "lu": lu, "factorizations": sweep["factorizations"],
+            "extrapolated": extrapolated, "baseline": baseline, "efficiency": efficiency, "strict": strict}
 
 
 def measure(args: argparse.Namespace) -> dict:

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import json
 import os
+import pickle
 import signal
 import subprocess
 import sys
@@ -21,7 +22,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from bem.stroke_solver import ensure_factor, factor_checksum, factor_key, handed_factors, load_factor, read_factor
+from bem.stroke_solver import SentFactor, ensure_factor, factor_key, handed_factors, load_factor, read_factor
 from bem.sweeps import local_client, run_points, summary, sweep
 from bem.swimming import swim
 from cli.main import main
@@ -264,22 +265,30 @@ def test_a_sweep_without_a_cache_factors_once_and_sends_the_factor_to_every_work
 
 
 def test_a_factor_damaged_in_transfer_is_refused_by_its_checksum(tmp_path) -> None:
-    """A handed factor (bem.stroke_solver.handed_factors) is used from memory only if its checksum
-    is the one sent with it; a damaged one is refused and the solve factors the surface itself."""
+    """A factor sent to another process (bem.stroke_solver.SentFactor) arrives as an aligned copy, and
+    is used from memory (handed_factors) only if its checksum is the one sent with it; a damaged
+    one is refused and the solve factors the surface itself."""
     sphere = build({"beta": 2.0}).parts[0].surface
     assert ensure_factor(sphere, tmp_path / "built")
     key = factor_key(sphere)
-    factor = read_factor(tmp_path / "built", key)
-    checksum = factor_checksum(factor)
-    with handed_factors({key: (factor, checksum)}) as refused:
+    sent = SentFactor.of(key, read_factor(tmp_path / "built", key))
+    # as Dask's messages deliver it: at an odd byte offset
+    raw = np.frombuffer(b"x" + sent.factor.lu.T.tobytes(), dtype=sent.factor.lu.dtype, offset=1)
+    odd = raw.reshape(sent.factor.lu.shape[::-1]).T
+    assert odd.ctypes.data % 8 != 0 and odd.flags.f_contiguous
+    arrived = pickle.loads(pickle.dumps(replace(sent, factor=replace(sent.factor, lu=odd)), protocol=5))
+    assert arrived.intact and arrived.factor.lu.ctypes.data % 8 == 0 and arrived.factor.lu.flags.f_contiguous
+    with handed_factors([arrived]) as refused:
         assert refused == [] and not ensure_factor(sphere, tmp_path / "worker")  # nothing built, nothing written
-        assert load_factor(str(tmp_path / "worker"), key) is factor
+        assert load_factor(str(tmp_path / "worker"), key) is arrived.factor
     assert not (tmp_path / "worker").exists()
-    damaged = replace(factor, lu=factor.lu.copy())
+    damaged = replace(sent.factor, lu=sent.factor.lu.copy(order="F"))
     damaged.lu[7, 3] *= 1 + 1e-12
-    with pytest.warns(UserWarning, match="fails its checksum"), handed_factors({key: (damaged, checksum)}) as refused:
+    arrived = pickle.loads(pickle.dumps(replace(sent, factor=damaged)))
+    assert not arrived.intact
+    with pytest.warns(UserWarning, match="fails its checksum"), handed_factors([arrived]) as refused:
         assert refused == [key] and ensure_factor(sphere, tmp_path / "worker")  # factored here instead
-        assert load_factor(str(tmp_path / "worker"), key) is not damaged
+        assert load_factor(str(tmp_path / "worker"), key) is not arrived.factor
 
 
 def test_cli_on_a_dask_scheduler_with_two_workers(dask_cluster, reference, tmp_path, capsys) -> None:
