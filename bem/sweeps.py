@@ -51,6 +51,7 @@ from __future__ import annotations
 import itertools
 import logging
 import os
+import shutil
 import signal
 import tempfile
 import threading
@@ -275,27 +276,28 @@ def run_points(builder: Callable[[dict], Swimmer], grid: Mapping[str, Sequence],
     todo = {i: swimmers[i] for i, d in enumerate(done) if d is None}
     made = [0] * len(points)
     keep = cache is not None and writable(cache)  # a read-only cache is read, not written
-    with tempfile.TemporaryDirectory(prefix="bem-sweep-factors-") as scratch:
-        copies = 0
-        if todo and not keep:  # the factors go to every worker
-            copies = len(client.scheduler_info()["workers"]) if client is not None else (workers or free_cores())
-        for i, count in zip(todo, shared_factors(list(todo.values()), cache if keep else scratch, copies)):
+    sent = None if keep or not todo else tempfile.mkdtemp(prefix="bem-sweep-factors-")  # to send by Dask
+    copies = 0 if sent is None else (len(client.scheduler_info()["workers"]) if client is not None
+                                     else workers or free_cores())
+    bar = None
+    try:
+        for i, count in zip(todo, shared_factors(list(todo.values()), cache if keep else sent, copies)):
             made[i] = count
-        bar = None
         if progress:
             from tqdm import tqdm
             bar = tqdm(total=len(points), initial=len(points) - len(todo), desc="sweep", unit="point")
-        try:
-            with closing(_run_missing(client, workers, todo, samples, cache, None if keep else scratch)) as finished:
-                for i, result, address in finished:
-                    if keep:
-                        write_swim(cache, keys[i], result, address)
-                    done[i] = (result, address)
-                    if bar is not None:
-                        bar.update()
-        finally:
-            if bar is not None:
-                bar.close()
+        with closing(_run_missing(client, workers, todo, samples, cache, sent)) as finished:
+            for i, result, address in finished:
+                if keep:
+                    write_swim(cache, keys[i], result, address)
+                done[i] = (result, address)
+                if bar is not None:
+                    bar.update()
+    finally:
+        if bar is not None:
+            bar.close()
+        if sent is not None:
+            shutil.rmtree(sent)
     return [SweepPoint(point, swimmer, result, (address,), from_cache,
                        0 if from_cache else result.sampled.factorizations + before)
             for point, swimmer, (result, address), from_cache, before in zip(points, swimmers, done, cached, made)]
