@@ -327,9 +327,15 @@ def _run_missing(client, workers: int | None, todo: dict[int, Swimmer], samples:
     read = _factors_in(factors) if factors is not None else []
     sent = client.scatter(read, broadcast=True, hash=False) if read else []
     del read
-    # one graph: a group of tasks Dask queues on the scheduler and hands to workers as they free up
-    futures = client.map(_swim_point, list(todo.values()), samples=samples, cache_dir=cache, factors=sent,
-                         pure=False)
+    # one graph: a group of tasks Dask queues on the scheduler and hands to workers as they free up.  Each
+    # task carries its swimmer (0.25 MB at the default two-sphere mesh), which the scheduler holds until a
+    # worker takes it: Dask's warning of a graph above 10 MB (a 40-point study: "Sending large graph ...
+    # Consider loading the data with Dask directly", shown by `bem sweep` as a warning line) is raised to
+    # a size the scheduler's memory does not notice
+    import dask
+    with dask.config.set({"distributed.admin.large-graph-warning-threshold": "1GB"}):
+        futures = client.map(_swim_point, list(todo.values()), samples=samples, cache_dir=cache, factors=sent,
+                             pure=False)
     index = {future.key: i for i, future in zip(todo, futures)}
     try:
         for future in as_completed(futures):

@@ -16,6 +16,7 @@ import subprocess
 import sys
 import threading
 import time
+import warnings
 from dataclasses import replace
 from pathlib import Path
 
@@ -262,6 +263,18 @@ def test_a_sweep_without_a_cache_factors_once_and_sends_the_factor_to_every_work
         alone = json.loads(out)
         assert alone["linear_solver"]["factorizations"] == 1
         assert_as_alone(point, alone)
+
+
+def test_a_study_larger_than_dask_s_graph_warning_sends_its_points_without_it(client) -> None:
+    """The swimmers travel in the sweep's graph (0.25 MB each at the default mesh): a 40-point study
+    passed Dask's 10 MB threshold and `bem sweep` printed Dask's "Sending large graph" as a warning
+    line.  Here the threshold stands at 1 kB, below two coarse points' graph."""
+    import dask
+    with dask.config.set({"distributed.admin.large-graph-warning-threshold": "1kB"}), \
+            warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        run_points(build, GRID, SAMPLES, client=client)
+    assert not [w for w in caught if "large graph" in str(w.message)]
 
 
 def test_a_factor_damaged_in_transfer_is_refused_by_its_checksum(tmp_path) -> None:
