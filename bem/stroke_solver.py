@@ -102,7 +102,8 @@ import tempfile
 import threading
 import time
 import warnings
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
+from contextlib import contextmanager
 from dataclasses import dataclass, replace
 from pathlib import Path
 
@@ -205,7 +206,7 @@ def factor_folder(cache_dir: str | Path | None, scratch: str, keys: Sequence[str
 def ensure_factor(surface: Surface, folder: str | Path, quadrature: QuadratureOptions | None = None,
                   dtype: type = np.float64) -> bool:
     """Assemble ``surface``'s matrix and store its LU in precision ``dtype`` into ``folder`` unless
-    it is already there, whole.
+    it is already there, whole, or handed to this process (:func:`handed_factors`).
 
     Written to a temporary folder and renamed, so an interrupted run leaves
     no half-written factor.  A stored factor that is not whole
@@ -213,6 +214,9 @@ def ensure_factor(surface: Surface, folder: str | Path, quadrature: QuadratureOp
     warning, rebuilt and replaced.  Returns True if a factorization was made.
     """
     key = factor_key(surface, quadrature, dtype)
+    with _HANDED_LOCK:
+        if key in _HANDED:  # built elsewhere and handed to this process
+            return False
     final = Path(folder) / f"factor-{key}"
     if final.is_dir():
         defect = factor_defect(folder, key)
@@ -232,7 +236,7 @@ def ensure_factor(surface: Surface, folder: str | Path, quadrature: QuadratureOp
         (tmp / "checksum").write_text(_files_checksum(tmp) + "\n")
         if final.is_dir():  # the corrupt one: out of the way first (a rename cannot replace a folder)
             shutil.rmtree(final)
-            load_factor.cache_clear()
+            _stored_factor.cache_clear()
         try:
             os.rename(tmp, final)
         except OSError:  # another process stored the same factor meanwhile
@@ -244,13 +248,112 @@ def ensure_factor(surface: Surface, folder: str | Path, quadrature: QuadratureOp
     return True
 
 
-@functools.lru_cache(maxsize=8)
-def load_factor(folder: str, key: str) -> PartFactor:
-    """The factor ``key`` from ``folder`` (memory-mapped, kept per process; :func:`ensure_factor`
-    checked it whole)."""
+def read_factor(folder: str | Path, key: str, mmap_mode: str | None = None) -> PartFactor:
+    """The factor ``key`` stored in ``folder`` (by :func:`ensure_factor`, which checked it whole), its LU
+    read into memory, or memory-mapped with ``mmap_mode="r"``."""
     path = Path(folder) / f"factor-{key}"
-    return PartFactor(np.load(path / "lu.npy", mmap_mode="r"), np.load(path / "piv.npy"),
+    return PartFactor(np.load(path / "lu.npy", mmap_mode=mmap_mode), np.load(path / "piv.npy"),
                       float(np.load(path / "condition.npy")))
+
+
+@functools.lru_cache(maxsize=8)
+def _stored_factor(folder: str, key: str) -> PartFactor:
+    return read_factor(folder, key, mmap_mode="r")
+
+
+def load_factor(folder: str, key: str) -> PartFactor:
+    """The factor ``key``: the one handed to this process (:func:`handed_factors`), else the one
+    stored in ``folder`` (memory-mapped, kept per process; :func:`ensure_factor` checked it whole)."""
+    with _HANDED_LOCK:
+        handed = _HANDED.get(key)
+    return handed if handed is not None else _stored_factor(folder, key)
+
+
+def factor_checksum(factor: PartFactor) -> str:
+    """sha256 (hex) of a factor in memory: the dtype, shape and bytes (in memory order) of ``lu`` and
+    ``piv``, and ``condition``; a copy of the factor sent to another process has the same."""
+    h = hashlib.sha256()
+    for array in (factor.lu, factor.piv, np.array(factor.condition)):
+        h.update(f"{array.dtype.str}{array.shape}".encode())
+        # a Fortran-ordered LU (LAPACK's) hashed through its C-ordered transpose: the same bytes, no copy
+        h.update(np.ascontiguousarray(array.T if array.flags.f_contiguous else array).data)
+    return h.hexdigest()
+
+
+@dataclass(frozen=True)
+class SentFactor:
+    """A factor on its way to another process (a sweep's Dask transfer, :func:`bem.sweeps.run_points`).
+
+    key : its :func:`factor_key`.
+    factor : the factor.
+    checksum : :func:`factor_checksum` of it where it was built.
+    intact : the factor's own checksum equals ``checksum``: computed again when the receiving process
+        unpickles it, once there; True where it was built.
+
+    Unpickled, the arrays are copied into this process's own memory first: Dask hands a received
+    array over at whatever byte offset its message put it (an odd address; LAPACK's solves with such
+    an LU took 1.6 to 1.8 times as long as with an aligned copy, measured at 3840 unknowns), and a
+    copy made once per process costs less than one point's solves lose.
+    """
+
+    key: str
+    factor: PartFactor
+    checksum: str
+    intact: bool = True
+
+    @classmethod
+    def of(cls, key: str, factor: PartFactor) -> "SentFactor":
+        return cls(key, factor, factor_checksum(factor))
+
+    def __reduce__(self):
+        return _received_factor, (self.key, self.factor.lu, self.factor.piv, self.factor.condition, self.checksum)
+
+
+def _received_factor(key: str, lu: np.ndarray, piv: np.ndarray, condition: float, checksum: str) -> SentFactor:
+    """A :class:`SentFactor` unpickled: its arrays copied (aligned, their memory order kept) and its
+    checksum checked."""
+    factor = PartFactor(np.array(lu, order="K"), np.array(piv, order="K"), condition)
+    return SentFactor(key, factor, checksum, factor_checksum(factor) == checksum)
+
+
+_HANDED: dict[str, PartFactor] = {}
+"""Factors handed to this process (:func:`handed_factors`), by :func:`factor_key`."""
+
+_HANDED_HOLDERS: collections.Counter = collections.Counter()
+"""How many :func:`handed_factors` blocks open in this process hold each key of ``_HANDED``."""
+
+_HANDED_LOCK = threading.Lock()  # a worker with several threads runs points side by side
+
+
+@contextmanager
+def handed_factors(factors: Sequence[SentFactor]) -> Iterator[list[str]]:
+    """Within the block, the ``factors`` that another process built and sent here (a sweep's Dask
+    transfer, :func:`bem.sweeps.run_points`) serve the recycled solves made in this process:
+    :func:`ensure_factor` makes none for their keys and :func:`load_factor` returns them from
+    memory, whatever folder it is given.  (Solves sent to other processes read the folder:
+    :func:`bem.sampling.sample_period` with ``workers=1`` solves here.)
+
+    A factor whose checksum failed on arrival (:attr:`SentFactor.intact` False: a damaged transfer)
+    is named in a warning and not used, so that the solve factors that surface itself.  Yields the
+    keys refused.
+    """
+    refused = [sent.key for sent in factors if not sent.intact]
+    for key in refused:
+        warnings.warn(f"factor {key} handed to this process fails its checksum: factoring it here instead",
+                      stacklevel=3)
+    taken = [sent for sent in factors if sent.intact]
+    with _HANDED_LOCK:
+        for sent in taken:
+            _HANDED.setdefault(sent.key, sent.factor)
+            _HANDED_HOLDERS[sent.key] += 1
+    try:
+        yield refused
+    finally:
+        with _HANDED_LOCK:
+            for sent in taken:
+                _HANDED_HOLDERS[sent.key] -= 1
+                if _HANDED_HOLDERS[sent.key] == 0:
+                    del _HANDED_HOLDERS[sent.key], _HANDED[sent.key]
 
 
 @dataclass(frozen=True)

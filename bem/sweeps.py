@@ -33,15 +33,18 @@ the cache is the result of the run that computed it (its ``seconds`` and
 per-sample records included), with the address of the worker that computed
 it and ``cached`` True.
 
-Factors shared across points.  With a writable ``cache_dir``, the rigid
-parts' self-block factors (:mod:`bem.stroke_solver`) of the points to run
-are built in the calling process before any point is sent, each once
-(:func:`shared_factors`), and stored there for the workers to read: a
+Factors shared across points.  The rigid parts' self-block factors
+(:mod:`bem.stroke_solver`) of the points to run are built in the calling
+process before any point is sent, each once (:func:`shared_factors`): a
 factor is keyed by its reference surface, with the scale of a similar part
 factored out (:func:`bem.symmetry.similarity_match`), so every beta of a
-two-sphere sweep reads the one factor of sphere a, where two workers
-starting their first points at once would each have built it.  Each
-:class:`SweepPoint` counts the factorizations made for it in this run.
+two-sphere sweep uses the one factor of sphere a, where each worker would
+have built it again.  With a writable ``cache_dir`` they are stored there
+for the workers to read; without one they are sent to every worker by
+Dask's own transfer (``Client.scatter``, broadcast: one copy a worker, its
+memory checked first) with their checksum, which the worker checks before
+it uses the factor from memory (:func:`bem.stroke_solver.handed_factors`).
+Each :class:`SweepPoint` counts the factorizations made for it in this run.
 
 Swimmers are built in the calling process, before any work is sent, so a
 point the builder refuses stops the sweep before it starts.
@@ -51,7 +54,9 @@ from __future__ import annotations
 import itertools
 import logging
 import os
+import shutil
 import signal
+import tempfile
 import threading
 from collections.abc import Callable, Iterator, Mapping, Sequence
 from contextlib import closing, contextmanager
@@ -61,8 +66,9 @@ from pathlib import Path
 from bem import results
 from bem.atomic import writable
 from bem.batch import compile_kernels, free_cores, put_back_environment
+from bem.linalg import check_fits
 from bem.sampling import rigid_stroke
-from bem.stroke_solver import ensure_factor
+from bem.stroke_solver import SentFactor, ensure_factor, handed_factors, read_factor
 from bem.swim_cache import read_swim, swim_key, write_swim
 from bem.swimming import PERIODS, SOLVER, SwimResult, swim_densities
 from bem.swimmer import Swimmer
@@ -185,19 +191,24 @@ def local_client(workers: int | None = None) -> Iterator:
         put_back_environment(saved)
 
 
-def _swim_point(swimmers: tuple[Swimmer, ...], samples: int, cache_dir: str | None) -> tuple[list[SwimResult], str]:
+def _swim_point(swimmers: tuple[Swimmer, ...], samples: int, cache_dir: str | None,
+                factors: Sequence[SentFactor] = ()) -> tuple[list[SwimResult], str]:
     """Run on a Dask worker: the points of one :func:`density_groups` group, swimmers that differ in
     their density alone; one period sampled (:func:`bem.swimming.swim_densities`), all its solves in
     this worker's process, then the dynamics of each.
 
     Single threaded: numba here, BLAS through the nanny's default environment
-    (``OMP_NUM_THREADS=1`` etc., Dask's ``distributed.nanny.pre-spawn-environ``).
+    (``OMP_NUM_THREADS=1`` etc., Dask's ``distributed.nanny.pre-spawn-environ``).  ``factors``:
+    the rigid parts' factors the client built and Dask brought here (checked on arrival), used from
+    memory (:func:`bem.stroke_solver.handed_factors`).
     """
     import numba
     from distributed import get_worker
     numba.set_num_threads(1)
-    return (swim_densities(swimmers[0], [s.density for s in swimmers], samples, workers=1, cache_dir=cache_dir,
-                           periods=PERIODS, solver=SOLVER), get_worker().address)
+    with handed_factors(factors):
+        swum = swim_densities(swimmers[0], [s.density for s in swimmers], samples, workers=1,
+                              cache_dir=cache_dir, periods=PERIODS, solver=SOLVER)
+    return swum, get_worker().address
 
 
 def density_groups(swimmers: Sequence[Swimmer], samples: int) -> list[list[int]]:
@@ -220,18 +231,31 @@ def density_groups(swimmers: Sequence[Swimmer], samples: int) -> list[list[int]]
     return sorted(groups)
 
 
-def shared_factors(swimmers: Sequence[Swimmer], folder: str | Path) -> list[int]:
+def shared_factors(swimmers: Sequence[Swimmer], folder: str | Path, copies: int = 0) -> list[int]:
     """Build in this process, once each, the rigid parts' factors of ``swimmers`` that the recycled
     solver reads (:func:`bem.sampling.rigid_stroke`, :func:`bem.stroke_solver.ensure_factor`) into
-    ``folder``, unless they are there already; each swimmer's memory is checked first
-    (:meth:`bem.stroke_solver.RigidStroke.check_memory`).  Returns per swimmer the factorizations
-    made here for it (a factor counts at the first swimmer that needs it)."""
-    made, seen = [], set()
-    for swimmer in swimmers:
-        stroke = rigid_stroke(swimmer) if SOLVER == "recycled" else None
-        count = 0
+    ``folder``, unless they are there already.  Before any is built, each swimmer's memory is
+    checked (:meth:`bem.stroke_solver.RigidStroke.check_memory`), and with ``copies`` > 0 that of
+    the factors held once here and, as they arrive, twice in each of ``copies`` processes they are
+    sent to (the message and the aligned copy, :class:`bem.stroke_solver.SentFactor`;
+    :func:`bem.linalg.check_fits`).  Returns per swimmer the factorizations made here for it (a
+    factor counts at the first swimmer that needs it)."""
+    strokes = [rigid_stroke(swimmer) if SOLVER == "recycled" else None for swimmer in swimmers]
+    distinct: dict[str, int] = {}  # key -> elements of its reference surface
+    for swimmer, stroke in zip(swimmers, strokes):
         if stroke is not None:
             stroke.check_memory(swimmer.parts)
+            distinct.update((key, r.n_elements) for key, r in zip(stroke.keys, stroke.references))
+    if copies > 0 and distinct:
+        largest = max(distinct.values())
+        check_fits(f"{len(distinct)} rigid-part factor(s) of up to {largest} elements, sent to {copies} "
+                   "Dask worker(s)", (2 * copies + 1) * sum(8 * (3 * n) ** 2 for n in distinct.values()),
+                   lambda fraction: "give a cache folder (bem sweep --cache DIR) for the workers to read "
+                   "the factors from, or use coarser part meshes")
+    made, seen = [], set()
+    for stroke in strokes:
+        count = 0
+        if stroke is not None:
             for key, reference in zip(stroke.keys, stroke.references):
                 if key not in seen:
                     seen.add(key)
@@ -252,10 +276,14 @@ def run_points(builder: Callable[[dict], Swimmer], grid: Mapping[str, Sequence],
         ``workers`` processes (see :func:`local_client`) for this call.
     workers : local worker processes (only without ``client``).
     cache_dir : cache of finished points (:mod:`bem.swim_cache`, read and
-        written here), of the rigid parts' factors (built here when it is writable,
-        :func:`shared_factors`) and of towed solutions (:func:`bem.batch.solve_shapes`,
-        on the workers); on a cluster of several machines a folder all of
-        them and this process share.  Points found there are not run.
+        written here), of the rigid parts' factors and of towed solutions
+        (:func:`bem.batch.solve_shapes`, on the workers); on a cluster of
+        several machines a folder all of them and this process share.  Points
+        found there are not run.  The rigid parts' factors of the points to run
+        are built here first, each once (:func:`shared_factors`): into the cache
+        when it is writable, where the workers read them; else into a
+        temporary folder, from which they are sent to every worker by Dask
+        (``Client.scatter``, broadcast) and used there from memory.
     progress : a progress bar over points on stderr.
     """
     if client is not None and workers is not None:
@@ -274,18 +302,22 @@ def run_points(builder: Callable[[dict], Swimmer], grid: Mapping[str, Sequence],
     groups = {missing[g[0]]: [missing[j] for j in g] for g in density_groups([swimmers[i] for i in missing], samples)}
     todo = {first: tuple(swimmers[i] for i in group) for first, group in groups.items()}  # run as one task each
     made = [0] * len(points)
-    if cache is not None and writable(cache):
-        for i, count in zip(todo, shared_factors([group[0] for group in todo.values()], cache)):
-            made[i] = count
+    keep = cache is not None and writable(cache)  # a read-only cache is read, not written
+    sent = None if keep or not todo else tempfile.mkdtemp(prefix="bem-sweep-factors-")  # to send by Dask
+    copies = 0 if sent is None else (len(client.scheduler_info()["workers"]) if client is not None
+                                     else workers or free_cores())
     bar = None
-    if progress:
-        from tqdm import tqdm
-        bar = tqdm(total=len(points), initial=len(points) - len(todo), desc="sweep", unit="point")
     try:
-        with closing(_run_missing(client, workers, todo, samples, cache)) as finished:
-            for first, results, address in finished:
-                for i, result in zip(groups[first], results):
-                    if cache is not None and writable(cache):  # a read-only cache is read, not written
+        for i, count in zip(todo, shared_factors([group[0] for group in todo.values()], cache if keep else sent,
+                                                 copies)):
+            made[i] = count
+        if progress:
+            from tqdm import tqdm
+            bar = tqdm(total=len(points), initial=len(points) - len(missing), desc="sweep", unit="point")
+        with closing(_run_missing(client, workers, todo, samples, cache, sent)) as finished:
+            for first, group_results, address in finished:
+                for i, result in zip(groups[first], group_results):
+                    if keep:
                         write_swim(cache, keys[i], result, address)
                     done[i] = (result, address)
                     if bar is not None:
@@ -293,25 +325,46 @@ def run_points(builder: Callable[[dict], Swimmer], grid: Mapping[str, Sequence],
     finally:
         if bar is not None:
             bar.close()
+        if sent is not None:
+            shutil.rmtree(sent)
     return [SweepPoint(point, swimmer, result, (address,), from_cache,
                        0 if from_cache else result.sampled.factorizations + before)
             for point, swimmer, (result, address), from_cache, before in zip(points, swimmers, done, cached, made)]
 
 
-def _run_missing(client, workers: int | None, todo: dict[int, Swimmer], samples: int,
-                 cache: str | None) -> Iterator[tuple[int, SwimResult, str]]:
-    """Run the swimmers of ``todo`` (point index -> swimmer) on ``client``, or on a local cluster of
-    ``workers`` started only if there is anything to run; yield (index, result, worker) as each
-    finishes.  Points not yet finished are cancelled when the caller stops early."""
+def _factors_in(folder: str) -> list[SentFactor]:
+    """The factors stored in ``folder``, read into memory, to send."""
+    return [SentFactor.of(key, read_factor(folder, key))
+            for key in sorted(path.name.removeprefix("factor-") for path in Path(folder).glob("factor-*"))]
+
+
+def _run_missing(client, workers: int | None, todo: dict[int, tuple[Swimmer, ...]], samples: int,
+                 cache: str | None, factors: str | None) -> Iterator[tuple[int, list[SwimResult], str]]:
+    """Run the groups of ``todo`` (index of a group's first point -> its swimmers, :func:`density_groups`)
+    on ``client``, one task each, or on a local cluster of ``workers`` started only if there is anything
+    to run; yield (first index, the group's results, worker) as each finishes.  The factors stored in the folder ``factors`` (if given) are sent to every worker first,
+    once, and handed to each point.  Points not yet finished are cancelled when the caller stops early."""
     if not todo:
         return
     if client is None:
         with local_client(workers) as local:
-            yield from _run_missing(local, None, todo, samples, cache)
+            yield from _run_missing(local, None, todo, samples, cache, factors)
         return
     from distributed import as_completed
-    # one graph: a group of tasks Dask queues on the scheduler and hands to workers as they free up
-    futures = client.map(_swim_point, list(todo.values()), samples=samples, cache_dir=cache, pure=False)
+    # Dask's own transfer: one copy on every worker, which the tasks take as arguments (no copy there);
+    # none is kept here
+    read = _factors_in(factors) if factors is not None else []
+    sent = client.scatter(read, broadcast=True, hash=False) if read else []
+    del read
+    # one graph: a group of tasks Dask queues on the scheduler and hands to workers as they free up.  Each
+    # task carries its swimmer (0.25 MB at the default two-sphere mesh), which the scheduler holds until a
+    # worker takes it: Dask's warning of a graph above 10 MB (a 40-point study: "Sending large graph ...
+    # Consider loading the data with Dask directly", shown by `bem sweep` as a warning line) is raised to
+    # a size the scheduler's memory does not notice
+    import dask
+    with dask.config.set({"distributed.admin.large-graph-warning-threshold": "1GB"}):
+        futures = client.map(_swim_point, list(todo.values()), samples=samples, cache_dir=cache, factors=sent,
+                             pure=False)
     index = {future.key: i for i, future in zip(todo, futures)}
     try:
         for future in as_completed(futures):
