@@ -10,8 +10,9 @@ it takes) and ``Re_p``; a time-series spec varies ``Re_p``.  The other
 options fix the rest as in ``bem swim``: the scallop's hinge ``gap`` stays at
 its value (default 8.14 a) while theta0 varies, unless it is varied too.
 
-Every point is one ``bem swim`` run (K samples, one towed solve per
-distinct shape) computed on a Dask cluster: by default a local one of one
+Every point gives what ``bem swim`` of it gives (K samples, one towed solve
+per distinct shape; points that differ in Re_p alone share one sampled
+period, run as one task), computed on a Dask cluster: by default a local one of one
 single-threaded worker process per core (``--workers N`` to choose), started
 for the sweep and closed at its end; with ``--scheduler tcp://HOST:PORT`` an
 existing cluster (``dask scheduler``; ``dask worker tcp://HOST:PORT
