@@ -184,11 +184,30 @@ def local_client(workers: int | None = None) -> Iterator:
                                    silence_logs=logging.ERROR)
         finally:
             put_back_environment(saved)
+    levels: dict[str, int] = {}
     try:
         with cluster, Client(cluster) as client:
-            yield client
+            try:
+                yield client
+            except BaseException:
+                levels = _quiet_teardown()
+                raise
     finally:
+        for name, level in levels.items():
+            logging.getLogger(name).setLevel(level)
         put_back_environment(saved)
+
+
+def _quiet_teardown() -> dict[str, int]:
+    """Silence the scheduler's and the event loop's logs for the teardown of a local cluster left by an
+    exception (Ctrl-C, a failure), and return their levels to put back after it: the scheduler, in
+    this process, would log the work the closing cluster cuts short (a broadcast of the factors to a
+    worker already gone) as errors with their tracebacks, after the exception has its own line."""
+    levels = {}
+    for name in ("distributed", "asyncio"):
+        levels[name] = logging.getLogger(name).level
+        logging.getLogger(name).setLevel(logging.CRITICAL + 1)
+    return levels
 
 
 def _swim_point(swimmers: tuple[Swimmer, ...], samples: int, cache_dir: str | None,

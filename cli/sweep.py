@@ -87,6 +87,7 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
 
 def run(args: argparse.Namespace) -> int:
     from distributed import KilledWorker
+    from distributed.comm import CommClosedError
 
     from bem.failures import NumericalFailure
     from bem.sampling import check_stroke
@@ -134,7 +135,8 @@ def run(args: argparse.Namespace) -> int:
     except (NumericalFailure, KilledWorker) as failure:
         print(f"bem sweep: failed: {failure}", file=sys.stderr)
         return 1
-    except CancelledError:  # the cluster's scheduler stopped answering: its futures are cancelled
+    except (CancelledError, CommClosedError):  # the scheduler stopped answering: its futures are cancelled,
+        # or the factors' broadcast to the workers (bem.sweeps._run_missing) lost its connection
         print(f"bem sweep: failed: {scheduler_lost(scheduler, args.cache)}", file=sys.stderr)
         return 1
     records = [_point_record(point, *built[_key(point.parameters)], args) for point in points]

@@ -176,11 +176,11 @@ def test_the_hierarchical_operator_gives_the_dense_flow() -> None:
     """The flow of a towed ellipsoid of 2560 elements, and that of a given surface velocity
     (single_layer_density, a swimmer's solve), by the hierarchical matrix against the dense matrix.
 
-    Measured: the towed field's velocity 3.1e-10 and pressure 1.6e-9 of their largest apart, the
-    given velocity's density 7.9e-8 and its field 6.4e-10 and 2.4e-9.  The density is held to the
-    1e-6 the hierarchical solve guarantees the tractions (tests/test_hmatrix.py); the fields, which
-    average the density's error over the surface, to 1e-8: four times the largest measured (2.4e-9),
-    a tenth of the 1e-7 of ||R|| the solve guarantees."""
+    Measured with the default float32 far factors: the towed field's velocity 8.9e-10 and pressure
+    2.3e-8 of their largest apart (1.6e-9 for the pressure with float64 factors), the given
+    velocity's density 7.9e-8.  The density is held to the 1e-6 the hierarchical solve guarantees
+    the tractions (tests/test_hmatrix.py); the fields, which average the density's error over the
+    surface, to the 1e-7 of ||R|| it guarantees (four times the largest measured)."""
     surface = meshes.ellipsoid((1.0, 0.7, 0.4), elements=2560)
     rng = np.random.default_rng(3)
     directions = rng.normal(size=(100, 3))
@@ -194,7 +194,7 @@ def test_the_hierarchical_operator_gives_the_dense_flow() -> None:
     assert (dense.diagnostics.method, fast.diagnostics.method) == ("lu", "hmatrix")
     exact, field = (towed_flow(s, v, x) for s in (dense, fast))
     assert not exact.inside.any()
-    assert apart(field.velocity, exact.velocity) < 1e-8 and apart(field.pressure, exact.pressure) < 1e-8
+    assert apart(field.velocity, exact.velocity) < 1e-7 and apart(field.pressure, exact.pressure) < 1e-7
 
     strain = np.array([[0.0, 1.0, 0.3], [1.0, 0.0, -0.2], [0.3, -0.2, 0.0]])  # symmetric, traceless: no flux
     velocity = centroids(surface)[0] @ strain.T
@@ -203,7 +203,7 @@ def test_the_hierarchical_operator_gives_the_dense_flow() -> None:
     assert info_dense.method == "lu" and info_fast.method == "hmatrix" and info_fast.compression < 1.0
     assert info_fast.success and apart(q_fast, q_dense) < 1e-6
     exact, field = (single_layer_flow(surface, q, x, 1.0) for q in (q_dense, q_fast))
-    assert apart(field.velocity, exact.velocity) < 1e-8 and apart(field.pressure, exact.pressure) < 1e-8
+    assert apart(field.velocity, exact.velocity) < 1e-7 and apart(field.pressure, exact.pressure) < 1e-7
 
 
 def test_body_frame_moves_with_the_towed_body(coarse_sphere) -> None:

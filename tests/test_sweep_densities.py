@@ -43,7 +43,8 @@ def test_a_re_p_sweep_solves_the_towed_problems_once_and_equals_swim_at_each_poi
     towed_seconds = [sum(r.seconds for r in p.result.sampled.records) for p in points]
     assert solved == [SHAPES, 0, 0] and towed_seconds[0] > 0 and towed_seconds[1:] == [0.0, 0.0]
     assert len({p.workers for p in points}) == 1  # one task
-    assert [p.factorizations for p in points] == [points[0].result.sampled.factorizations, 0, 0]
+    # the one factor of the two equal spheres, built in the client and sent to the worker
+    assert [p.factorizations for p in points] == [1, 0, 0]
     for point in points:
         alone = swim(build(point.parameters), SAMPLES, workers=1)
         assert summary(point.result)["Re_p"] == pytest.approx(point.parameters["re_p"], rel=1e-14)
