@@ -303,6 +303,7 @@ class SentFactor:
 
     @classmethod
     def of(cls, key: str, factor: PartFactor) -> "SentFactor":
+        """``factor`` of the part ``key`` to send, with the checksum its receiver checks."""
         return cls(key, factor, factor_checksum(factor))
 
     def __reduce__(self):
