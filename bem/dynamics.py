@@ -641,6 +641,28 @@ def _inertial_rate(t, y, wavenumbers, real, imaginary, offsets, mass, buoyant_ma
     return out
 
 
+@njit(cache=True)
+def _tangent_rate(t, y, wavenumbers, real, imaginary):
+    """``d/dt (r, Qb, dr, dQb)`` of :func:`first_order`'s kinematics and their tangent at ``t``:
+    ``Qb U0``, ``Qb [Omega0]x``, ``dQb U0 + Qb U1``, ``dQb [Omega0]x + Qb [Omega1]x`` (``Qb``, ``dQb``
+    row-major), ``(V0, V1)`` (12,) from their trigonometric series (:meth:`TrigSeries.stack` of order 0)."""
+    V = _trig_sum(np.array([t]), wavenumbers, real, imaginary)[0]
+    Q = y[3:12].copy().reshape(3, 3)
+    dQ = y[15:24].copy().reshape(3, 3)
+    W0 = np.array([[0.0, -V[5], V[4]], [V[5], 0.0, -V[3]], [-V[4], V[3], 0.0]])  # [Omega0]x
+    W1 = np.array([[0.0, -V[11], V[10]], [V[11], 0.0, -V[9]], [-V[10], V[9], 0.0]])
+    out = np.empty(24)
+    for a in range(3):
+        out[a] = Q[a, 0] * V[0] + Q[a, 1] * V[1] + Q[a, 2] * V[2]
+        out[12 + a] = (dQ[a, 0] * V[0] + dQ[a, 1] * V[1] + dQ[a, 2] * V[2]) + (
+            Q[a, 0] * V[6] + Q[a, 1] * V[7] + Q[a, 2] * V[8])
+        for b in range(3):
+            out[3 + 3 * a + b] = Q[a, 0] * W0[0, b] + Q[a, 1] * W0[1, b] + Q[a, 2] * W0[2, b]
+            out[15 + 3 * a + b] = (dQ[a, 0] * W0[0, b] + dQ[a, 1] * W0[1, b] + dQ[a, 2] * W0[2, b]) + (
+                Q[a, 0] * W1[0, b] + Q[a, 1] * W1[1, b] + Q[a, 2] * W1[2, b])
+    return out
+
+
 def _rows(a: np.ndarray, lead: tuple[int, ...], core: tuple[int, ...]) -> np.ndarray:
     return np.ascontiguousarray(np.broadcast_to(a, lead + core), dtype=float).reshape((-1,) + core)
 
@@ -1023,13 +1045,10 @@ def first_order(samples: PeriodSamples, re_p: float, rtol: float = 1e-11) -> Fir
     V0 = model.stokes_velocity(s, np.zeros(3))
     dV0 = TrigSeries.from_samples(V0, T)(times, 1)
     V1 = model.restricted_solve(s.R, -_momentum_rate(samples.mass, s, V0, dV0))
-    series0, series1 = TrigSeries.from_samples(V0, T), TrigSeries.from_samples(V1, T)
+    velocities = TrigSeries.from_samples(np.concatenate([V0, V1], axis=1), T).stack(0)
 
     def rhs(t, y):
-        (U0, W0), (U1, W1) = np.split(series0(t), 2), np.split(series1(t), 2)
-        Q, dQ = y[3:12].reshape(3, 3), y[15:].reshape(3, 3)
-        return np.concatenate([Q @ U0, (Q @ skew(W0)).ravel(),
-                               dQ @ U0 + Q @ U1, (dQ @ skew(W0) + Q @ skew(W1)).ravel()])
+        return _tangent_rate(float(t), y, *velocities)
 
     scale0 = model.velocity_scale()
     scale1 = float(np.abs(V1).max()) or scale0
