@@ -633,11 +633,8 @@ def _inertial_rate(t, y, wavenumbers, real, imaginary, offsets, mass, buoyant_ma
                              field(1, i, 9).reshape(3, 3), field(0, h, 3), field(1, h, 3), E, v, g_body)
     V = np.zeros(6)
     _matvec_into(V, E, v)
-    W = np.array([[0.0, -V[5], V[4]], [V[5], 0.0, -V[3]], [-V[4], V[3], 0.0]])  # [Omega]x
-    for a in range(3):
-        out[nf + a] = Q[a, 0] * V[0] + Q[a, 1] * V[1] + Q[a, 2] * V[2]
-        for b in range(3):
-            out[nf + 3 + 3 * a + b] = Q[a, 0] * W[0, b] + Q[a, 1] * W[1, b] + Q[a, 2] * W[2, b]
+    out[nf:] = 0.0
+    _pose_rate_into(out[nf:], Q, V)
     return out
 
 
@@ -649,18 +646,22 @@ def _tangent_rate(t, y, wavenumbers, real, imaginary):
     V = _trig_sum(np.array([t]), wavenumbers, real, imaginary)[0]
     Q = y[3:12].copy().reshape(3, 3)
     dQ = y[15:24].copy().reshape(3, 3)
-    W0 = np.array([[0.0, -V[5], V[4]], [V[5], 0.0, -V[3]], [-V[4], V[3], 0.0]])  # [Omega0]x
-    W1 = np.array([[0.0, -V[11], V[10]], [V[11], 0.0, -V[9]], [-V[10], V[9], 0.0]])
-    out = np.empty(24)
-    for a in range(3):
-        out[a] = Q[a, 0] * V[0] + Q[a, 1] * V[1] + Q[a, 2] * V[2]
-        out[12 + a] = (dQ[a, 0] * V[0] + dQ[a, 1] * V[1] + dQ[a, 2] * V[2]) + (
-            Q[a, 0] * V[6] + Q[a, 1] * V[7] + Q[a, 2] * V[8])
-        for b in range(3):
-            out[3 + 3 * a + b] = Q[a, 0] * W0[0, b] + Q[a, 1] * W0[1, b] + Q[a, 2] * W0[2, b]
-            out[15 + 3 * a + b] = (dQ[a, 0] * W0[0, b] + dQ[a, 1] * W0[1, b] + dQ[a, 2] * W0[2, b]) + (
-                Q[a, 0] * W1[0, b] + Q[a, 1] * W1[1, b] + Q[a, 2] * W1[2, b])
+    out = np.zeros(24)
+    _pose_rate_into(out[:12], Q, V[:6])
+    _pose_rate_into(out[12:], dQ, V[:6])
+    _pose_rate_into(out[12:], Q, V[6:])
     return out
+
+
+@njit(cache=True)
+def _pose_rate_into(out, Q, V):
+    """``out[:3] += Q U`` and ``out[3:12] += Q [Omega]x`` (row-major) for ``V = (U, Omega)``: the rate
+    of a pose ``(r, Qb)`` moving with body-frame V, or of its tangent."""
+    S = np.array([[0.0, -V[5], V[4]], [V[5], 0.0, -V[3]], [-V[4], V[3], 0.0]])  # [Omega]x
+    for a in range(3):
+        out[a] += Q[a, 0] * V[0] + Q[a, 1] * V[1] + Q[a, 2] * V[2]
+        for b in range(3):
+            out[3 + 3 * a + b] += Q[a, 0] * S[0, b] + Q[a, 1] * S[1, b] + Q[a, 2] * S[2, b]
 
 
 def _rows(a: np.ndarray, lead: tuple[int, ...], core: tuple[int, ...]) -> np.ndarray:
