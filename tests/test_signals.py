@@ -1,7 +1,7 @@
 """Ctrl-C and SIGTERM stop every phase of every long command (cli/interrupts.py); a Dask scheduler
 that dies under a run ends it with one line.
 
-Each test starts a real ``bem`` command in a session of its own (a terminal's Ctrl-C reaches the
+Each test starts a real ``bem`` command in a process group of its own (a terminal's Ctrl-C reaches the
 whole process group: ``os.killpg``), waits for the line that marks the phase, sends the signal and
 asserts: exit 130 within :data:`STOP_SECONDS`, the command's one interrupted line (naming only
 options it has), no traceback from any process, no process it started left alive, nothing
