@@ -15,7 +15,7 @@ layer on a closed surface.  Two representations satisfy :class:`SingleLayerOpera
 :func:`single_layer_operator` is the one place that picks between them: it checks the memory of
 the chosen method before any work (:func:`check_memory`), discretises the surface and assembles.
 The towed solve (:func:`bem.towed.solve_towed`) and the flow of a given surface velocity
-(:func:`bem.towed.single_layer_density`, behind :func:`bem.flow.swimmer_flow`) solve through it.
+(:func:`bem.flow.single_layer_density`, behind :func:`bem.flow.swimmer_flow`) solve through it.
 """
 from __future__ import annotations
 
