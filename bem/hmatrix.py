@@ -71,6 +71,8 @@ class HMatrixOptions:
     leaf_size : most elements in a leaf cluster.
     admissibility : ``eta`` of ``min(diam) <= eta dist`` (larger: more, larger far blocks of higher rank).
     factor_dtype : "float64" or "float32", the storage of the far blocks' factors.
+    near_dtype : "float64" or "float32", the storage of the dense blocks between two different leaves
+        (and of far blocks stored dense); each leaf's own block is always float64.
     preconditioner_size : most elements in a diagonal block of the block-Jacobi preconditioner.
     coarse : add the coarse correction (:func:`coarse_correction`) to the block Jacobi.
     check_factor : the sampled rows and columns may differ from a far block by this times ``tolerance``.
@@ -81,6 +83,7 @@ class HMatrixOptions:
     leaf_size: int = 64
     admissibility: float = 1.0
     factor_dtype: str = "float32"
+    near_dtype: str = "float32"
     preconditioner_size: int = 512
     coarse: bool = True
     check_factor: float = 10.0
@@ -92,8 +95,9 @@ class HMatrixOptions:
         if self.leaf_size < 1 or self.preconditioner_size < self.leaf_size:
             raise ValueError(f"need 1 <= leaf_size <= preconditioner_size, got {self.leaf_size} and "
                              f"{self.preconditioner_size}")
-        if self.factor_dtype not in ("float64", "float32"):
-            raise ValueError(f"factor_dtype must be 'float64' or 'float32', not {self.factor_dtype!r}")
+        for name in ("factor_dtype", "near_dtype"):
+            if getattr(self, name) not in ("float64", "float32"):
+                raise ValueError(f"{name} must be 'float64' or 'float32', not {getattr(self, name)!r}")
         if self.admissibility <= 0 or self.check_factor < 1 or self.max_rank < 3:
             raise ValueError("admissibility must be positive, check_factor >= 1 and max_rank >= 3")
 
@@ -226,13 +230,17 @@ class HMatrix:
     """The single-layer matrix (plus the deflation, where given) as a hierarchical matrix.
 
     ``hmatrix @ x`` for x (3N,) or (3N, C) in the element order of the discretisation.
-    Attributes are in the tree's order; ``ranks`` (F,) the far blocks' ranks, -1 where stored dense.
+    Attributes are in the tree's order; ``far_rank`` (F,) the far blocks' ranks.  The dense blocks
+    are each leaf's own block (``diagonal_data``, float64: the singular entries) and the near blocks
+    between two leaves (``near_data``, :attr:`HMatrixOptions.near_dtype`).
     """
 
     tree: ClusterTree
-    near: np.ndarray          # (D, 4) element ranges t0, t1, s0, s1 of the dense blocks
+    near: np.ndarray          # (D, 4) element ranges t0, t1, s0, s1 of the dense blocks between two leaves
     near_offset: np.ndarray   # (D,) start of each in near_data (Fortran order, 3m x 3n)
-    near_data: np.ndarray
+    near_data: np.ndarray     # HMatrixOptions.near_dtype
+    diagonal_offset: np.ndarray  # (L,) start of each leaf's own block (3m x 3m, Fortran order) in diagonal_data
+    diagonal_data: np.ndarray    # float64
     far: np.ndarray           # (F, 4) element ranges of the low-rank blocks
     far_rank: np.ndarray      # (F,)
     u_offset: np.ndarray      # (F,) start of U (3m x r, Fortran order) in u_data
@@ -255,7 +263,7 @@ class HMatrix:
     @property
     def stored_entries(self) -> int:
         """Numbers stored: the dense blocks' entries and the far factors' (the deflation's 6N not counted)."""
-        return int(self.near_data.size + self.u_data.size + self.v_data.size)
+        return int(self.diagonal_data.size + self.near_data.size + self.u_data.size + self.v_data.size)
 
     @property
     def compression(self) -> float:
@@ -264,8 +272,27 @@ class HMatrix:
 
     @property
     def nbytes(self) -> int:
-        """Bytes of the stored blocks: dense near blocks and the far blocks' factors."""
-        return int(self.near_data.nbytes + self.u_data.nbytes + self.v_data.nbytes)
+        """Bytes of the stored blocks: the dense blocks and the far blocks' factors."""
+        return int(self.diagonal_data.nbytes + self.near_data.nbytes + self.u_data.nbytes + self.v_data.nbytes)
+
+    @property
+    def dense_ranges(self) -> np.ndarray:
+        """(L + D, 4) element ranges t0, t1, s0, s1 of every dense block: the leaves' own blocks, then
+        the near blocks (the index of :meth:`dense_block`)."""
+        return np.concatenate([np.column_stack([self.leaf_ranges, self.leaf_ranges]), self.near])
+
+    def dense_block(self, k: int) -> np.ndarray:
+        """Dense block ``k`` of :attr:`dense_ranges` as a float64 (3m, 3n) array (a view where stored
+        in float64)."""
+        leaves = self.leaf_ranges.shape[0]
+        if k < leaves:
+            (t0, t1), (s0, s1) = self.leaf_ranges[k], self.leaf_ranges[k]
+            data, at = self.diagonal_data, self.diagonal_offset[k]
+        else:
+            t0, t1, s0, s1 = self.near[k - leaves]
+            data, at = self.near_data, self.near_offset[k - leaves]
+        block = data[at:at + 9 * (t1 - t0) * (s1 - s0)].reshape(3 * (s1 - s0), 3 * (t1 - t0)).T
+        return block.astype(np.float64, copy=False)
 
     def factors(self, k: int) -> tuple[np.ndarray, np.ndarray]:
         """Far block ``k``'s factors ``U`` (3m, r) and ``V`` (r, 3n), views of the storage (its dtype)."""
@@ -281,7 +308,8 @@ class HMatrix:
         t_offset = np.concatenate([[0], np.cumsum(self.far_rank * x_t.shape[0])]).astype(np.int64)
         t = np.empty(int(t_offset[-1]))
         _far_right(self.far, self.far_rank, t_offset, self.v_offset, self.v_data, x_t, t)
-        _leaf_rows(self.leaf_ranges, self.pair_start, self.pair_block, self.near, self.near_offset, self.near_data,
+        _leaf_rows(self.leaf_ranges, self.diagonal_offset, self.diagonal_data, self.pair_start, self.pair_block,
+                   self.near, self.near_offset, self.near_data,
                    self.far, self.far_rank, t_offset, self.u_offset, self.u_data, x_t, t, y_t)
         y = np.ascontiguousarray(y_t.T)
         if self.deflation is not None:
@@ -367,28 +395,35 @@ def _assemble(disc: Discretisation, options: HMatrixOptions,
         del u_work, v_work
         first = last
     low = rank >= 0
-    dense_far = far[~low]
-    near = np.concatenate([np.column_stack([ranges[near_nodes[:, 0]], ranges[near_nodes[:, 1]]]).reshape(-1, 4),
-                           dense_far])
-    near_size = 9 * (near[:, 1] - near[:, 0]) * (near[:, 3] - near[:, 2])
-    near_offset = np.concatenate([[0], np.cumsum(near_size)[:-1]]).astype(np.int64)
-    near_data = np.empty(int(near_size.sum()))
+    near_pairs = near_nodes[near_nodes[:, 0] != near_nodes[:, 1]]  # a leaf's own block: diagonal_data
+    near = np.concatenate([np.column_stack([ranges[near_pairs[:, 0]], ranges[near_pairs[:, 1]]]).reshape(-1, 4),
+                           far[~low]])
+    leaf_ranges = ranges[tree.leaves]
+    diagonal = np.column_stack([leaf_ranges, leaf_ranges])
     self_pts, self_w = perm(disc.singular.points), perm(disc.singular.weights)
-    for a in range(0, near.shape[0], NEAR_BATCH):  # batches: Ctrl-C is seen between them
-        _near_blocks(near[a:a + NEAR_BATCH], near_offset[a:a + NEAR_BATCH], coll, nodes, far_pts, far_w, self_pts,
-                     self_w, centers, radii, *rule, near_data)
+
+    def dense_blocks(blocks: np.ndarray, dtype: type) -> tuple[np.ndarray, np.ndarray]:
+        size = 9 * (blocks[:, 1] - blocks[:, 0]) * (blocks[:, 3] - blocks[:, 2])
+        offset = np.concatenate([[0], np.cumsum(size)[:-1]]).astype(np.int64)
+        data = np.empty(int(size.sum()), dtype=dtype)
+        for a in range(0, blocks.shape[0], NEAR_BATCH):  # batches: Ctrl-C is seen between them
+            _near_blocks(blocks[a:a + NEAR_BATCH], offset[a:a + NEAR_BATCH], coll, nodes, far_pts, far_w, self_pts,
+                         self_w, centers, radii, *rule, data)
+        return offset, data
+
+    diagonal_offset, diagonal_data = dense_blocks(diagonal, np.float64)
+    near_offset, near_data = dense_blocks(near, np.float32 if options.near_dtype == "float32" else np.float64)
     del self_pts, self_w, nodes, far_pts, far_w  # the tree-order copies of the discretisation, done with
     far, rank = far[low], rank[low]
     u_data, v_data = _packed(_filled(us), factor), _packed(_filled(vs), factor)
     u_offset = np.concatenate([[0], np.cumsum(3 * (far[:, 1] - far[:, 0]) * rank)[:-1]]).astype(np.int64)
     v_offset = np.concatenate([[0], np.cumsum(3 * (far[:, 3] - far[:, 2]) * rank)[:-1]]).astype(np.int64)
-    leaf_ranges = ranges[tree.leaves]
     pair_start, pair_block = _leaf_pairs(leaf_ranges, np.concatenate([near[:, :2], far[:, :2]]))
     defl = None
     if deflation is not None:
         defl = (perm(deflation[0]), perm(deflation[1]), perm(disc.surface.body))
-    return HMatrix(tree, near, near_offset, near_data, far, rank, u_offset, v_offset, u_data, v_data, leaf_ranges,
-                   pair_start, pair_block, defl, perm(disc.moments.area), int((~low).sum()),
+    return HMatrix(tree, near, near_offset, near_data, diagonal_offset, diagonal_data, far, rank, u_offset, v_offset,
+                   u_data, v_data, leaf_ranges, pair_start, pair_block, defl, perm(disc.moments.area), int((~low).sum()),
                    time.perf_counter() - begin)
 
 
@@ -520,33 +555,39 @@ def _far_right(far, rank, t_offset, v_offset, v_data, x_t, t):
                 t[t_offset[b] + cc * r + k] = total
 
 
+@njit(cache=True, inline="always")
+def _dense_rows(data, base, m3, a0, rows, x0, n3, x_t, y_t, y0):
+    """``y_t[:, y0:y0 + rows] +=`` rows ``a0..a0 + rows`` of the dense (m3 x n3, Fortran order) block
+    at ``data[base:]`` times ``x_t[:, x0:x0 + n3]``: each column's part contiguous."""
+    for j in range(n3):
+        d = data[base + j * m3 + a0:base + j * m3 + a0 + rows]
+        for cc in range(x_t.shape[0]):
+            xv = x_t[cc, x0 + j]
+            y = y_t[cc, y0:y0 + rows]
+            for a in range(rows):
+                y[a] += np.float64(d[a]) * xv
+
+
 @njit(cache=True, parallel=True, fastmath=True)
-def _leaf_rows(leaf_ranges, pair_start, pair_block, near, near_offset, near_data, far, rank, t_offset, u_offset,
-               u_data, x_t, t, y_t):
-    """``y[rows of each leaf] += `` the leaf's rows of every block whose targets hold it, on the
-    transposes ``x_t``, ``y_t`` (C, 3N): the innermost loops run along a dense block's column
-    (Fortran order) and a far block's row of ``U^T`` (its storage), contiguous in both operands."""
+def _leaf_rows(leaf_ranges, diagonal_offset, diagonal_data, pair_start, pair_block, near, near_offset, near_data,
+               far, rank, t_offset, u_offset, u_data, x_t, t, y_t):
+    """``y[rows of each leaf] += `` the leaf's own block and the leaf's rows of every block whose
+    targets hold it, on the transposes ``x_t``, ``y_t`` (C, 3N): the innermost loops run along a
+    dense block's column (Fortran order) and a far block's row of ``U^T`` (its storage), contiguous
+    in both operands."""
     c = x_t.shape[0]
     n_near = near.shape[0]
     for leaf in prange(leaf_ranges.shape[0]):
         l0, l1 = leaf_ranges[leaf, 0], leaf_ranges[leaf, 1]
         rows = 3 * (l1 - l0)
         y0 = 3 * l0
+        _dense_rows(diagonal_data, diagonal_offset[leaf], rows, 0, rows, y0, rows, x_t, y_t, y0)
         for p in range(pair_start[leaf], pair_start[leaf + 1]):
             b = pair_block[p]
             if b < n_near:
-                t0, t1, s0, s1 = near[b, 0], near[b, 1], near[b, 2], near[b, 3]
-                m3 = 3 * (t1 - t0)
-                a0 = 3 * (l0 - t0)
-                for j in range(3 * (s1 - s0)):
-                    base = near_offset[b] + j * m3 + a0
-                    d = near_data[base:base + rows]
-                    xj = 3 * s0 + j
-                    for cc in range(c):
-                        xv = x_t[cc, xj]
-                        y = y_t[cc, y0:y0 + rows]
-                        for a in range(rows):
-                            y[a] += d[a] * xv
+                t0, s0, s1 = near[b, 0], near[b, 2], near[b, 3]
+                _dense_rows(near_data, near_offset[b], 3 * (near[b, 1] - t0), 3 * (l0 - t0), rows, 3 * s0,
+                            3 * (s1 - s0), x_t, y_t, y0)
             else:
                 f = b - n_near
                 r = rank[f]
@@ -624,24 +665,23 @@ def block_jacobi(hmatrix: HMatrix, size: int) -> BlockJacobi:
         c = owner[blocks[:, 0]]
         return (c == owner[blocks[:, 1] - 1]) & (c == owner[blocks[:, 2]]) & (c == owner[blocks[:, 3] - 1])
 
-    near_in = np.flatnonzero(inside(hmatrix.near))
+    dense = hmatrix.dense_ranges
+    dense_in = np.flatnonzero(inside(dense))
     far_in = np.flatnonzero(inside(hmatrix.far)) if hmatrix.far.size else np.empty(0, dtype=np.int64)
     def by_cluster(found: np.ndarray, blocks: np.ndarray) -> list[np.ndarray]:
         c = owner[blocks[found, 0]]
         found = found[np.argsort(c, kind="stable")]
         return np.split(found, np.searchsorted(np.sort(c), np.arange(1, ranges.shape[0])))
 
-    near_of, far_of = by_cluster(near_in, hmatrix.near), by_cluster(far_in, hmatrix.far)
+    dense_of, far_of = by_cluster(dense_in, dense), by_cluster(far_in, hmatrix.far)
     size3 = 9 * (ranges[:, 1] - ranges[:, 0]) ** 2
     offset = np.concatenate([[0], np.cumsum(size3)[:-1]]).astype(np.int64)
     inverse = np.empty(int(size3.sum()), dtype=np.float32)
     for c, (p0, p1) in enumerate(ranges):  # one cluster's float64 block at a time
         diagonal = np.zeros((3 * (p1 - p0), 3 * (p1 - p0)))
-        for k in near_of[c]:
-            t0, t1, s0, s1 = hmatrix.near[k]
-            size_k = 9 * (t1 - t0) * (s1 - s0)
-            block = hmatrix.near_data[hmatrix.near_offset[k]:hmatrix.near_offset[k] + size_k]
-            diagonal[3 * (t0 - p0):3 * (t1 - p0), 3 * (s0 - p0):3 * (s1 - p0)] += block.reshape(3 * (s1 - s0), -1).T
+        for k in dense_of[c]:
+            t0, t1, s0, s1 = dense[k]
+            diagonal[3 * (t0 - p0):3 * (t1 - p0), 3 * (s0 - p0):3 * (s1 - p0)] += hmatrix.dense_block(k)
         for k in far_of[c]:
             t0, t1, s0, s1 = hmatrix.far[k]
             u, v = hmatrix.factors(k)
@@ -698,12 +738,11 @@ def coarse_correction(hmatrix: HMatrix) -> CoarseCorrection:
         first, last = np.searchsorted(starts, a), np.searchsorted(starts, b)
         return first, last, starts[first:last] - a
 
-    for k, (t0, t1, s0, s1) in enumerate(hmatrix.near):
+    for k, (t0, t1, s0, s1) in enumerate(hmatrix.dense_ranges):
         ta, tb, tr = span(t0, t1)
         sa, sb, sr = span(s0, s1)
         m, n = t1 - t0, s1 - s0
-        size = 9 * m * n
-        block = hmatrix.near_data[hmatrix.near_offset[k]:hmatrix.near_offset[k] + size].reshape(3 * n, 3 * m).T
+        block = hmatrix.dense_block(k)
         rows = np.add.reduceat(block.reshape(m, 3, 3 * n) * area[t0:t1, None, None], tr, axis=0)
         coarse[ta:tb, :, sa:sb, :] += np.add.reduceat(rows.reshape(tb - ta, 3, n, 3), sr, axis=2)
     for k, (t0, t1, s0, s1) in enumerate(hmatrix.far):
