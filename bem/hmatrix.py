@@ -11,13 +11,16 @@ Springer 2008):
   element order.
 * **Admissibility** (:func:`block_partition`): a pair of clusters ``(t, s)`` is stored in low rank
   when ``min(diam t, diam s) <= eta dist(t, s)`` on bounding boxes grown by the elements' bounding
-  radii (:attr:`HMatrixOptions.admissibility` ``= eta``), and, so that every entry of the block is
-  the dense matrix's fixed 7-point rule entry, the point boxes are farther apart than the
-  quadrature's far threshold, ``QuadratureOptions.eta`` times the largest element radius of
+  radii (:attr:`HMatrixOptions.admissibility` ``= eta``, default 2), and, so that every entry of
+  the block is the dense matrix's fixed 7-point rule entry, the point boxes are farther apart than
+  the quadrature's far threshold, ``QuadratureOptions.eta`` times the largest element radius of
   either cluster.  Pairs that are not admissible are split (both clusters, or the one that is not
   a leaf); pairs of leaves that are not admissible are near blocks.
 * **Near blocks**: dense, from the same quadrature as the dense matrix (singular, near-singular
   adaptive and far rules, :func:`bem.kernels._source_column`): equal to the dense matrix's entries.
+  Each leaf's own block (its elements' singular entries) is stored in float64, the blocks between
+  two leaves in float32 (:attr:`HMatrixOptions.near_dtype`; float64 on request), read in float64
+  arithmetic: tests/test_hmatrix.py shows R and the tractions unchanged by it to the tolerance.
 * **Far blocks**: adaptive cross approximation with partial pivoting
   (:func:`bem.kernels.aca_block`, the one ACA of the code base, also behind
   :func:`bem.low_rank.cross_block`) to the relative tolerance
@@ -34,8 +37,9 @@ runs :func:`bem.linalg.gmres` on all right-hand sides at once, preconditioned by
 diagonal blocks of the clusters of at most :attr:`HMatrixOptions.preconditioner_size` elements (block
 Jacobi) plus a coarse correction on the densities constant on each leaf (:func:`coarse_correction`).
 :func:`required_memory` is
-the memory model, computed from the tree before any entry is; bem/DESIGN.md gives the measured
-ranks, iterations and errors behind the defaults.
+the memory model, from the number of elements and the options before any work, fitted to measured
+partitions and peaks; bem/DESIGN.md gives the measured ranks, iterations and errors behind the
+defaults.
 
 Assembly and product are numba loops, parallel over blocks: the ACAs and the near blocks in
 ``prange`` over blocks (each writes its own storage), the product in two passes, ``V x`` per far
@@ -81,7 +85,7 @@ class HMatrixOptions:
 
     tolerance: float = 1e-7
     leaf_size: int = 64
-    admissibility: float = 1.0
+    admissibility: float = 2.0
     factor_dtype: str = "float32"
     near_dtype: str = "float32"
     preconditioner_size: int = 512
@@ -98,8 +102,11 @@ class HMatrixOptions:
         for name in ("factor_dtype", "near_dtype"):
             if getattr(self, name) not in ("float64", "float32"):
                 raise ValueError(f"{name} must be 'float64' or 'float32', not {getattr(self, name)!r}")
-        if self.admissibility <= 0 or self.check_factor < 1 or self.max_rank < 3:
-            raise ValueError("admissibility must be positive, check_factor >= 1 and max_rank >= 3")
+        if not MODEL_ADMISSIBILITY[0] <= self.admissibility <= MODEL_ADMISSIBILITY[-1]:
+            raise ValueError(f"admissibility must lie in [{MODEL_ADMISSIBILITY[0]:g}, {MODEL_ADMISSIBILITY[-1]:g}] "
+                             f"(the range the memory model is measured on), got {self.admissibility}")
+        if self.check_factor < 1 or self.max_rank < 3:
+            raise ValueError("check_factor must be >= 1 and max_rank >= 3")
 
 
 @dataclass(frozen=True)
@@ -402,17 +409,11 @@ def _assemble(disc: Discretisation, options: HMatrixOptions,
     diagonal = np.column_stack([leaf_ranges, leaf_ranges])
     self_pts, self_w = perm(disc.singular.points), perm(disc.singular.weights)
 
-    def dense_blocks(blocks: np.ndarray, dtype: type) -> tuple[np.ndarray, np.ndarray]:
-        size = 9 * (blocks[:, 1] - blocks[:, 0]) * (blocks[:, 3] - blocks[:, 2])
-        offset = np.concatenate([[0], np.cumsum(size)[:-1]]).astype(np.int64)
-        data = np.empty(int(size.sum()), dtype=dtype)
-        for a in range(0, blocks.shape[0], NEAR_BATCH):  # batches: Ctrl-C is seen between them
-            _near_blocks(blocks[a:a + NEAR_BATCH], offset[a:a + NEAR_BATCH], coll, nodes, far_pts, far_w, self_pts,
-                         self_w, centers, radii, *rule, data)
-        return offset, data
-
-    diagonal_offset, diagonal_data = dense_blocks(diagonal, np.float64)
-    near_offset, near_data = dense_blocks(near, np.float32 if options.near_dtype == "float32" else np.float64)
+    quadrature = (coll, nodes, far_pts, far_w, self_pts, self_w, centers, radii, *rule)
+    diagonal_offset, diagonal_data = _dense_blocks(diagonal, np.float64, quadrature)
+    near_offset, near_data = _dense_blocks(near, np.float32 if options.near_dtype == "float32" else np.float64,
+                                           quadrature)
+    del quadrature
     del self_pts, self_w, nodes, far_pts, far_w  # the tree-order copies of the discretisation, done with
     far, rank = far[low], rank[low]
     u_data, v_data = _packed(_filled(us), factor), _packed(_filled(vs), factor)
@@ -425,6 +426,17 @@ def _assemble(disc: Discretisation, options: HMatrixOptions,
     return HMatrix(tree, near, near_offset, near_data, diagonal_offset, diagonal_data, far, rank, u_offset, v_offset,
                    u_data, v_data, leaf_ranges, pair_start, pair_block, defl, perm(disc.moments.area), int((~low).sum()),
                    time.perf_counter() - begin)
+
+
+def _dense_blocks(blocks: np.ndarray, dtype: type, quadrature: tuple) -> tuple[np.ndarray, np.ndarray]:
+    """The dense blocks (B, 4) by :func:`_near_blocks` with the tree-order ``quadrature`` arrays and
+    rule, stored in ``dtype``: their offsets (B,) and the storage."""
+    size = 9 * (blocks[:, 1] - blocks[:, 0]) * (blocks[:, 3] - blocks[:, 2])
+    offset = np.concatenate([[0], np.cumsum(size)[:-1]]).astype(np.int64)
+    data = np.empty(int(size.sum()), dtype=dtype)
+    for a in range(0, blocks.shape[0], NEAR_BATCH):  # batches: Ctrl-C is seen between them
+        _near_blocks(blocks[a:a + NEAR_BATCH], offset[a:a + NEAR_BATCH], *quadrature, data)
+    return offset, data
 
 
 FACTOR_CHUNK = 1 << 24
@@ -796,51 +808,81 @@ above: where ``benchmarks/hmatrix.py`` times the two equal.  Measured on curved 
 ellipsoids, six right-hand sides, both solves in one run: hierarchical / dense time 1.20 at 2560
 elements and 0.40 at 5120 (dense LU), crossing at about 2880 (log-linear between them)."""
 
-NEAR_ENTRIES_PER_ELEMENT = 15_000
-"""Dense-block entries per element per 64 elements of leaf size: the near field's entries grow as
-N times the leaf size (each leaf has a fixed number of near neighbours on a surface).  Counted from
-the block partitions of spheres of 5120 to 81920 elements (14 200 to 14 600) and an ellipsoid of
-20480 (14 700)."""
+MODEL_ADMISSIBILITY = (1.0, 2.0, 3.0)
+"""The admissibilities ``eta`` the memory model is measured at (leaf size 64); between them it is
+interpolated linearly, and :class:`HMatrixOptions` takes ``eta`` in this range only."""
 
-FAR_SPAN = (160.0, -1690.0, 1.15)
-"""Sum over far blocks of 3 (m + n) (rows plus columns) per element: ``a log2 N + b``, times a
-margin, from the same partitions (sphere 281, 601, 921 at 5120, 20480, 81920; the ellipsoid of
-20480 elements 12 % above the sphere)."""
+DIAGONAL_ENTRIES_PER_ELEMENT = 7.0
+"""Entries of the leaves' own blocks per element per element of leaf size (9 m^2 summed over the
+leaves: 429 to 451 per element at leaf size 64, 215 to 222 at 32, on spheres of 5120 to 81920 elements)."""
+
+NEAR_ENTRIES_PER_ELEMENT = (14_500.0, 8_600.0, 6_200.0)
+"""Entries of the dense blocks between two leaves (and of far blocks stored dense) per element per
+64 elements of leaf size, at each :data:`MODEL_ADMISSIBILITY`: the near field grows as N times the
+leaf size (a leaf on a surface has a fixed number of near neighbours).  Counted from the block
+partitions of spheres of 5120 to 81920 elements (eta 1, 2, 3: 13 900, 6 640 to 6 850, 5 650 to 5 980)
+and the assembled (1, 0.7, 0.4) ellipsoid of 20480 elements, the largest (14 380, 8 480, 6 120:
+more admissible blocks stored dense)."""
+
+FAR_SPAN = ((160.0, -1690.0), (77.5, -717.0), (55.0, -488.0))
+"""Sum over far blocks of 3 (m + n) (rows plus columns) per element, ``a log2 N + b`` at each
+:data:`MODEL_ADMISSIBILITY`, from the same partitions (spheres of 5120, 20480, 81920 elements:
+283, 599, 923 at eta 1; 238, 392, 548 at eta 2; 190, 322, 410 at eta 3), times :data:`FAR_MARGIN`."""
+
+FAR_MARGIN = 1.15
+"""The far span of the ellipsoid of 20480 elements against the sphere's: 1.12 at eta 1, 1.02 at 2."""
+
+FAR_RANK_GROWTH = (1.0, 1.33, 1.62)
+"""Mean rank after truncation at each :data:`MODEL_ADMISSIBILITY` over that at eta 1 (the ellipsoid
+of 20480 elements: stored entries per unit of far span 28.4, 37.5, 45.9; the sphere of 5120: 28.1,
+36.1, 41.4): larger eta admits blocks closer together, of higher rank."""
 
 
-def far_rank(tolerance: float) -> float:
+def far_rank(tolerance: float, admissibility: float = 1.0) -> float:
     """Stored far-factor entries per unit of far span (the mean rank after the truncation) at an ACA
-    ``tolerance``: 22.0, 28.3 and 34.9 at 1e-6, 1e-7 and 1e-8 on a sphere of 5120 elements,
-    log-linear between and beyond (mean ranks 21.8, 27.8, 34.4; an ellipsoid of 20480: 27.2)."""
-    return 28.3 + 6.45 * np.log10(1e-7 / tolerance)
+    ``tolerance``: 22.0, 28.3 and 34.9 at 1e-6, 1e-7 and 1e-8 on a sphere of 5120 elements at eta 1,
+    log-linear between and beyond (mean ranks 21.8, 27.8, 34.4; an ellipsoid of 20480: 27.2), times
+    :data:`FAR_RANK_GROWTH` at ``admissibility``."""
+    return (28.3 + 6.45 * np.log10(1e-7 / tolerance)) * float(np.interp(admissibility, MODEL_ADMISSIBILITY,
+                                                                         FAR_RANK_GROWTH))
 
 
 PROCESS_BYTES = 2**28
 """Resident bytes of the process before the matrix: the interpreter with numpy, scipy, numba and
 the compiled kernels (0.25 GiB measured after a 320-element hierarchical solve)."""
 
-DISCRETISATION_BYTES = 30_000
-"""Bytes per element of the discretisation (18.8 kB, mostly the singular rule's points) and of its
-copy in the tree's order that the assembly works on."""
+DISCRETISATION_BYTES = 18_816
+"""Bytes per element of the discretisation (the singular rule's points and weights 10.4 kB, the far
+rule and the element data the rest; counted on a sphere of 5120 elements).  The assembly holds a
+copy of it in the tree's order, freed before the blocks are packed."""
 
 
 def required_memory(n_elements: int, options: HMatrixOptions | None = None, n_rhs: int = 6) -> int:
     """Bytes a hierarchical solve of ``n_elements`` needs (the memory model of bem/DESIGN.md),
-    from N alone, before any work: the dense blocks (float64), the far factors (their dtype), the
-    preconditioner's inverse diagonal blocks and coarse matrix, the ACA work space, GMRES's Krylov
-    basis for ``n_rhs`` right-hand sides, the discretisation and the process itself."""
+    from N and the options alone, before any work: the process itself, the stored operator (the
+    leaves' own blocks in float64, the near blocks between leaves and the far factors in their
+    dtypes) and the larger of the two phases around it, the assembly (the discretisation, its copy
+    in the tree's order and the ACA work space) and the solve (the discretisation, the
+    preconditioner's inverse diagonal blocks and coarse matrix, and GMRES's Krylov basis for
+    ``n_rhs`` right-hand sides)."""
     options = options or HMatrixOptions()
     n = float(n_elements)
-    a, b, margin = FAR_SPAN
-    near = min(NEAR_ENTRIES_PER_ELEMENT * options.leaf_size / 64 * n, 9 * n * n)
-    span = max(a * np.log2(max(n, 2.0)) + b, 0.0) * margin * n
-    far = min(far_rank(options.tolerance) * span, 9 * n * n - near)
-    factor = 4 if options.factor_dtype == "float32" else 8
+    eta = options.admissibility
+    near_per_element = float(np.interp(eta, MODEL_ADMISSIBILITY, NEAR_ENTRIES_PER_ELEMENT))
+    diagonal = min(DIAGONAL_ENTRIES_PER_ELEMENT * options.leaf_size * n, 9 * n * n)
+    near = min(near_per_element * options.leaf_size / 64 * n, 9 * n * n - diagonal)
+    a = float(np.interp(eta, MODEL_ADMISSIBILITY, [c[0] for c in FAR_SPAN]))
+    b = float(np.interp(eta, MODEL_ADMISSIBILITY, [c[1] for c in FAR_SPAN]))
+    span = max(a * np.log2(max(n, 2.0)) + b, 0.0) * FAR_MARGIN * n
+    far = min(far_rank(options.tolerance, eta) * span, 9 * n * n - near - diagonal)
+    stored = (8 * diagonal + (4 if options.near_dtype == "float32" else 8) * near
+              + (4 if options.factor_dtype == "float32" else 8) * far)
     size = min(options.preconditioner_size, n)
     # float32 inverses, one cluster's float64 block, identity and inverse at a time, and the coarse
     # matrix of 3 unknowns per leaf (leaves hold 44 to 49 elements of 64 on the meshes measured: half
     # the leaf size bounds it)
     preconditioner = 4 * 9 * size * n + 3 * 8 * 9 * size ** 2 + 8 * (3 * n / (0.5 * options.leaf_size)) ** 2
     krylov = 8 * 3 * n * n_rhs * (80 + 1 + 6)  # linalg.gmres's restart 80, plus its work vectors
-    return int(8 * near + factor * far + preconditioner + 8 * ACA_WORKSPACE + krylov + DISCRETISATION_BYTES * n
-               + PROCESS_BYTES)
+    assembly = 2 * DISCRETISATION_BYTES * n + 8 * ACA_WORKSPACE
+    solve = DISCRETISATION_BYTES * n + preconditioner + krylov
+    return int(PROCESS_BYTES + stored + max(assembly, solve))

@@ -51,6 +51,7 @@ def one(kind: str, size: int, method: str) -> dict:
     return {"kind": kind, "elements": surface.n_elements, "method": d.method, "seconds": seconds,
             "iterations": d.iterations, "residual": d.residual, "compression": d.compression,
             "model_gib": hmatrix.required_memory(surface.n_elements) / 2**30,
+            "stored_gib": d.operator_bytes / 2**30,
             "peak_gib": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024 / 2**30,
             "error": float(np.linalg.norm(sol.resistance - exact) / np.linalg.norm(exact)),
             "load": os.getloadavg()[0]}
@@ -90,11 +91,12 @@ def crossover(rows: list[dict]) -> str:
 
 
 def measure(levels: list[int], ellipsoid: list[int], crossover_sizes: list[int]) -> list[dict]:
-    """The rows: the crossover sizes dense and hierarchical, then the spheres and ellipsoids hierarchical."""
+    """The rows: the spheres hierarchical, the crossover sizes dense and hierarchical, then the ellipsoids
+    hierarchical."""
     child("sphere", 2, "dense")  # compile (or load) the numba kernels once, untimed
     child("sphere", 3, "hmatrix")
-    cases = [("ellipsoid", n, m) for n in crossover_sizes for m in ("dense", "hmatrix")]
-    cases += [("sphere", level, "hmatrix") for level in levels]
+    cases = [("sphere", level, "hmatrix") for level in levels]
+    cases += [("ellipsoid", n, m) for n in crossover_sizes for m in ("dense", "hmatrix")]
     cases += [("ellipsoid", n, "hmatrix") for n in ellipsoid if n not in crossover_sizes]
     rows = []
     for kind, size, method in cases:
@@ -103,7 +105,7 @@ def measure(levels: list[int], ellipsoid: list[int], crossover_sizes: list[int])
     return rows
 
 
-HEAD = (f"{'body':>9} {'N':>6} {'method':>7} {'seconds':>8} {'peak GiB':>8} {'model GiB':>9} {'iter':>5} "
+HEAD = (f"{'body':>9} {'N':>6} {'method':>7} {'seconds':>8} {'peak GiB':>8} {'model GiB':>9} {'stored':>6} {'iter':>5} "
         f"{'compr':>6} {'R error':>8} {'load':>5}")
 
 
@@ -111,6 +113,7 @@ def row_text(r: dict) -> str:
     """One line of the table."""
     model = f"{r['model_gib']:9.2f}" if r["method"] == "hmatrix" else f"{'':>9}"
     return (f"{r['kind']:>9} {r['elements']:>6} {r['method']:>7} {r['seconds']:8.1f} {r['peak_gib']:8.2f} {model} "
+            f"{r['stored_gib']:6.2f} "
             f"{r['iterations']:>5} {r['compression']:6.3f} {r['error']:8.1e} {r['load']:5.1f}")
 
 

@@ -166,27 +166,31 @@ def test_the_hierarchical_solve_gives_the_dense_resistance_and_tractions(name: s
     error_r = np.linalg.norm(solution.resistance - reference.resistance) / np.linalg.norm(reference.resistance)
     scale = np.abs(reference.grand_traction).max()
     error_f = np.abs(solution.grand_traction - reference.grand_traction).max() / scale
-    # measured at the default tolerance 1e-7: R to 1e-10 and tractions to 1e-7 (sphere of 1280 elements:
-    # 7e-10 and 1.2e-6 at tolerance 1e-6, 2e-12 and 7e-9 at 1e-8)
+    # measured at the defaults (tolerance 1e-7, eta 2, float32 far factors and near blocks between leaves):
+    # R to 1.7e-10, 2.9e-10, 1.9e-10, 1.1e-9 and the tractions to 5.3e-7, 2.4e-7, 8.1e-8, 2.6e-7 (sphere,
+    # ellipsoid, two spheres, flat cube); the sphere's 4e-7 is there with float64 factors, at eta 1 and
+    # at tolerance 5e-8 alike (sphere of 1280 elements, eta 1: 7e-10 and 1.2e-6 at tolerance 1e-6)
     assert error_r < 1e-7 and error_f < 1e-6, (error_r, error_f)
 
 
-def test_float32_far_factors_leave_the_resistance_and_tractions_unchanged_to_the_tolerance() -> None:
+def test_float32_far_factors_and_near_blocks_leave_the_resistance_and_tractions_unchanged_to_the_tolerance() -> None:
     disc = discretise(meshes.ellipsoid((1.0, 0.7, 0.4), elements=2560))
     defl = deflation(disc)
     r = {}
-    for dtype in ("float64", "float32"):
-        options = HMatrixOptions(factor_dtype=dtype)
+    for name, options in (("float64", HMatrixOptions(factor_dtype="float64", near_dtype="float64")),
+                          ("float32", HMatrixOptions())):
         operator = HMatrixOperator(disc, defl, options)
-        r[dtype] = towed_solution(disc, 1.0, None, lambda rhs: (*operator.solve(rhs), operator.assembly_seconds))
-    assert HMatrixOptions().factor_dtype == "float32"  # the default this test admits
-    assert r["float32"].diagnostics.operator_bytes < r["float64"].diagnostics.operator_bytes
+        if name == "float32":  # the defaults this test admits: a leaf's own block stays float64
+            h = operator.matrix
+            assert h.u_data.dtype == h.near_data.dtype == np.float32 and h.diagonal_data.dtype == np.float64
+        r[name] = towed_solution(disc, 1.0, None, lambda rhs: (*operator.solve(rhs), operator.assembly_seconds))
+    assert r["float32"].diagnostics.operator_bytes < 0.7 * r["float64"].diagnostics.operator_bytes
     a, b = r["float64"].resistance, r["float32"].resistance
     error_r = np.linalg.norm(a - b) / np.linalg.norm(a)
     f64, f32 = r["float64"].grand_traction, r["float32"].grand_traction
     error_f = np.abs(f32 - f64).max() / np.abs(f64).max()
-    # measured: R to 8.6e-11 and the tractions to 1.4e-7 (float32 rounding, 6e-8, is below the ACA
-    # tolerance 1e-7; float64 factors against the dense solve: 5.4e-11 and 8.8e-8)
+    # measured: R to 1.4e-10 and the tractions to 2.2e-7 (float32 near blocks alone: 2.8e-11 and 8.1e-8);
+    # float32 rounding, 6e-8, is below the ACA tolerance 1e-7; stored 144 MB against 280 MB
     assert error_r < 1e-7 and error_f < 1e-6, (error_r, error_f)
 
 
@@ -199,6 +203,11 @@ def test_the_memory_model_bounds_the_operator_and_a_problem_too_large_is_refused
     monkeypatch.setattr(linalg, "available_memory", lambda: 2 * 2**30)
     with pytest.raises(ProblemTooLarge, match="20480 elements for the hierarchical-matrix solve need about"):
         check_memory(20480, "hmatrix")
+    # float64 near blocks between leaves cost 4 bytes an entry more; the model is measured at eta 1 to 3 only
+    assert hmatrix.required_memory(20480, HMatrixOptions(near_dtype="float64")) - hmatrix.required_memory(20480) \
+        == pytest.approx(4 * hmatrix.NEAR_ENTRIES_PER_ELEMENT[1] * 20480, rel=1e-6)
+    with pytest.raises(ValueError, match="admissibility must lie in"):
+        HMatrixOptions(admissibility=0.5)
     one_body = hmatrix.required_memory(20480)  # GMRES keeps a Krylov basis for each of the 6K columns
     assert hmatrix.required_memory(20480, n_rhs=12) - one_body == pytest.approx(8 * 3 * 20480 * 6 * 87, abs=2)
     with pytest.raises(ValueError, match="method must be one of"):
