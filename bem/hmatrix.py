@@ -51,6 +51,7 @@ from __future__ import annotations
 
 import time
 import warnings
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -165,6 +166,62 @@ def cluster_tree(points: np.ndarray, radii: np.ndarray, leaf_size: int) -> Clust
                        lower, upper, radius)
 
 
+def joined_tree(points: np.ndarray, radii: np.ndarray, leaf_size: int,
+                parts: Sequence[slice]) -> tuple[ClusterTree, list[int]]:
+    """A cluster tree whose top levels split the elements into ``parts`` (contiguous slices covering
+    them in order), each part's subtree its own :func:`cluster_tree`; node 0 is the root.  Returns the
+    tree and each part's root node (for :func:`block_partition` ``roots``: the blocks between parts).
+
+    points (N, 3), radii (N,) : as :func:`cluster_tree`.
+    """
+    start: list[int] = []
+    stop: list[int] = []
+    left: list[int] = []
+    right: list[int] = []
+    lower: list[np.ndarray] = []
+    upper: list[np.ndarray] = []
+    radius: list[float] = []
+    order: list[np.ndarray] = []
+    roots = [0] * len(parts)
+
+    def node(a: int, b: int) -> int:
+        start.append(a), stop.append(b), left.append(-1), right.append(-1)
+        lower.append(np.zeros(3)), upper.append(np.zeros(3)), radius.append(0.0)
+        return len(start) - 1
+
+    def join(first: int, last: int) -> int:
+        """Node over parts first..last - 1."""
+        k = node(parts[first].start, parts[last - 1].stop)
+        if last - first > 1:
+            mid = (first + last) // 2
+            a, b = join(first, mid), join(mid, last)
+            left[k], right[k] = a, b
+            lower[k], upper[k] = np.minimum(lower[a], lower[b]), np.maximum(upper[a], upper[b])
+            radius[k] = max(radius[a], radius[b])
+            return k
+        part = parts[first]
+        sub = cluster_tree(points[part], radii[part], leaf_size)
+        order.append(sub.order + part.start)
+        start[k], stop[k] = int(sub.start[0]) + part.start, int(sub.stop[0]) + part.start
+        lower[k], upper[k], radius[k] = sub.lower[0], sub.upper[0], float(sub.radius[0])
+        base = len(start) - 1  # the part's root is node k; node i > 0 of its subtree becomes base + i
+        for i in range(1, sub.start.size):
+            node(int(sub.start[i]) + part.start, int(sub.stop[i]) + part.start)
+            lower[-1], upper[-1], radius[-1] = sub.lower[i], sub.upper[i], float(sub.radius[i])
+        for i in range(sub.start.size):
+            j = k if i == 0 else base + i
+            if sub.left[i] >= 0:  # a child is never the subtree's root
+                left[j], right[j] = base + int(sub.left[i]), base + int(sub.right[i])
+        roots[first] = k
+        return k
+
+    join(0, len(parts))
+    tree = ClusterTree(np.concatenate(order), np.array(start, dtype=np.int64), np.array(stop, dtype=np.int64),
+                       np.array(left, dtype=np.int64), np.array(right, dtype=np.int64), np.array(lower),
+                       np.array(upper), np.array(radius))
+    return tree, roots
+
+
 def _box_distance(lo1: np.ndarray, hi1: np.ndarray, lo2: np.ndarray, hi2: np.ndarray) -> float:
     gap = np.maximum(0.0, np.maximum(lo1 - hi2, lo2 - hi1))
     return float(np.sqrt(gap @ gap))
@@ -184,13 +241,16 @@ def admissible(tree: ClusterTree, t: int, s: int, eta: float, quadrature_eta: fl
     return bool(diam <= eta * dist)
 
 
-def block_partition(tree: ClusterTree, eta: float, quadrature_eta: float) -> tuple[np.ndarray, np.ndarray]:
+def block_partition(tree: ClusterTree, eta: float, quadrature_eta: float,
+                    roots: Sequence[tuple[int, int]] = ((0, 0),)) -> tuple[np.ndarray, np.ndarray]:
     """The blocks of the matrix: ``(near, far)``, each (B, 2) of (target node, source node); the
     near blocks are pairs of leaves, the far blocks :func:`admissible`.  Together they cover every
-    (target element, source element) pair once."""
+    (target element, source element) pair of the node pairs ``roots`` once (default the root with
+    itself: the whole matrix; the pairs of distinct parts of a :func:`joined_tree`: the blocks
+    between parts)."""
     near: list[tuple[int, int]] = []
     far: list[tuple[int, int]] = []
-    stack = [(0, 0)]
+    stack = [(int(t), int(s)) for t, s in roots]
     while stack:
         t, s = stack.pop()
         if admissible(tree, t, s, eta, quadrature_eta):
@@ -311,26 +371,38 @@ def _unknowns(order: np.ndarray) -> np.ndarray:
 
 
 def assemble(disc: Discretisation, options: HMatrixOptions | None = None,
-             deflation: tuple[np.ndarray, np.ndarray] | None = None) -> HMatrix:
+             deflation: tuple[np.ndarray, np.ndarray] | None = None,
+             parts: Sequence[slice] | None = None) -> HMatrix:
     """The hierarchical matrix of :func:`bem.operator.assemble`'s matrix (module doc).
 
     deflation : optional ``(row, col)``, each (N, 3): the rank-one term per body of
         :func:`bem.operator.assemble`, added in the product.
+    parts : optional contiguous element slices covering the surface in order: then only the blocks
+        between different parts are stored (:func:`joined_tree`; the blocks within a part are zero
+        in the product), which need no singular rule, and ``deflation`` (within a body, so within a
+        part) must be None.  The cross blocks of the recycled stroke solver (:mod:`bem.stroke_solver`).
     """
     options = options or HMatrixOptions()
-    if disc.singular.weights.shape[1] == 0 and disc.surface.n_elements > 0:
+    if parts is None and disc.singular.weights.shape[1] == 0 and disc.surface.n_elements > 0:
         raise ValueError("this discretisation has no singular rule (discretise with singular=True)")
+    if parts is not None and deflation is not None:
+        raise ValueError("the blocks between parts carry no deflation (it acts within a body)")
     # the truncations' QR and SVD call LAPACK from numba's threads: a threaded BLAS under them made the
     # assembly of a 5120-element sphere more than eight times slower
     with linalg.one_blas_thread():
-        return _assemble(disc, options, deflation)
+        return _assemble(disc, options, deflation, parts)
 
 
 def _assemble(disc: Discretisation, options: HMatrixOptions,
-              deflation: tuple[np.ndarray, np.ndarray] | None) -> HMatrix:
+              deflation: tuple[np.ndarray, np.ndarray] | None, parts: Sequence[slice] | None = None) -> HMatrix:
     begin = time.perf_counter()
-    tree = cluster_tree(disc.collocation, disc.radii, options.leaf_size)
-    near_nodes, far_nodes = block_partition(tree, options.admissibility, disc.options.eta)
+    if parts is None:
+        tree = cluster_tree(disc.collocation, disc.radii, options.leaf_size)
+        near_nodes, far_nodes = block_partition(tree, options.admissibility, disc.options.eta)
+    else:
+        tree, roots = joined_tree(disc.collocation, disc.radii, options.leaf_size, parts)
+        near_nodes, far_nodes = block_partition(tree, options.admissibility, disc.options.eta,
+                                                [(t, s) for t in roots for s in roots if t != s])
     o = disc.options
     order = tree.order
 

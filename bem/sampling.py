@@ -120,11 +120,14 @@ class SampledSwimmer:
 
     @property
     def solver_summary(self) -> dict:
-        """solver, factorizations, iterations (min, max) and the worst relative residual over the
-        samples solved in this run (None for both when every shape came from the cache)."""
+        """solver, factorizations, the methods of the samples solved in this run (their
+        :attr:`bem.linalg.SolveInfo.method`, sorted and joined by commas: "gmres" for the recycled
+        solve with LU factors, "hmatrix" with hierarchical self blocks), iterations (min, max) and the
+        worst relative residual over them (None for these three when every shape came from the cache)."""
         solved = [r for r in self.records if r.solved]
         its = [r.iterations for r in solved]
         return {"solver": self.solver, "factorizations": self.factorizations,
+                "method": ", ".join(sorted({r.method for r in solved})) if solved else None,
                 "iterations": [min(its), max(its)] if its else None,
                 "worst_residual": max(r.residual for r in solved) if solved else None}
 
@@ -162,7 +165,7 @@ def check_stroke(swimmer: Swimmer, samples: int) -> tuple[np.ndarray, list[Confi
 
 def sample_period(swimmer: Swimmer, samples: int = 32, workers: int | None = None,
                   cache_dir: str | Path | None = None, progress: bool = False,
-                  solver: str = "recycled", executor: Executor | None = None) -> SampledSwimmer:
+                  solver: str = "recycled", executor: Executor | None = None, method: str = "auto") -> SampledSwimmer:
     """Solve the towed problem on K = ``samples`` equispaced configurations of one period.
 
     workers, cache_dir, progress, executor : the towed solves' engine,
@@ -186,6 +189,12 @@ def sample_period(swimmer: Swimmer, samples: int = 32, workers: int | None = Non
         :data:`bem.stroke_solver.DEFORMING_ITERATIONS` is factored itself).
         "direct": every distinct shape is assembled and LU-solved whole
         (:func:`bem.towed.solve_towed`).
+    method : the rigid parts' self blocks in the recycled solve
+        (:data:`bem.stroke_solver.STROKE_METHODS`, :meth:`bem.stroke_solver.RigidStroke.of`):
+        "auto" makes them hierarchical matrices when a part has more than
+        :data:`bem.hmatrix.CROSSOVER_ELEMENTS` elements.  A hierarchical stroke is solved in this
+        process (its kernels threaded; ``workers`` unused), where its self blocks are built once
+        and kept for every sample; with an ``executor`` each of its processes builds its own.
     """
     if samples < 4:
         raise ValueError(f"samples must be at least 4, got {samples}")
@@ -197,14 +206,18 @@ def sample_period(swimmer: Swimmer, samples: int = 32, workers: int | None = Non
     distinct = list(dict.fromkeys(keys))
     first_of = {k: keys.index(k) for k in distinct}
     recycled = solver == "recycled"
-    stroke = rigid_stroke(swimmer) if recycled else None
+    stroke = rigid_stroke(swimmer, method) if recycled else None
     factorizations = 0
     engine = workers
     with tempfile.TemporaryDirectory(prefix="bem-factors-") as scratch, unfinished(scratch):
         if stroke is not None:
             stroke.check_memory(swimmer.parts)
-            folder = factor_folder(cache_dir, scratch, stroke.keys)
-            factorizations = sum(ensure_factor(ref, folder) for ref in stroke.references)
+            if stroke.hierarchical:  # built in the process that solves, kept there: that is this one
+                folder = scratch
+                engine = 1 if executor is None else engine
+            else:
+                folder = factor_folder(cache_dir, scratch, stroke.keys)
+                factorizations = sum(ensure_factor(ref, folder) for ref in stroke.references)
             shapes = {k: RecycledShape(configurations[first_of[k]].surface,
                                        stroke.blocks(swimmer.parts, float(times[first_of[k]])), folder)
                       for k in distinct}
@@ -262,12 +275,12 @@ def sample_period(swimmer: Swimmer, samples: int = 32, workers: int | None = Non
                           time.perf_counter() - start, solver, factorizations)
 
 
-def rigid_stroke(swimmer: Swimmer) -> RigidStroke | None:
+def rigid_stroke(swimmer: Swimmer, method: str = "auto") -> RigidStroke | None:
     """How the recycled solver shares the factors of ``swimmer``'s rigid parts
-    (:meth:`bem.stroke_solver.RigidStroke.of`), or None when a part deforms (or numbers its bodies
-    out of order): that swimmer's shapes are solved whole (:func:`sample_period`)."""
+    (:meth:`bem.stroke_solver.RigidStroke.of` with ``method``), or None when a part deforms (or
+    numbers its bodies out of order): that swimmer's shapes are solved whole (:func:`sample_period`)."""
     if all(isinstance(p, RigidPart) and np.all(np.diff(p.body) >= 0) for p in swimmer.parts):
-        return RigidStroke.of(swimmer.parts)
+        return RigidStroke.of(swimmer.parts, method=method)
     return None
 
 

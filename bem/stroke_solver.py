@@ -109,7 +109,7 @@ from pathlib import Path
 
 import numpy as np
 
-from bem import linalg
+from bem import hmatrix, linalg
 from bem.atomic import writable
 from bem.batch import ShapeSolution, shape_key, shape_solution
 from bem.failures import NotConvergedWarning
@@ -120,6 +120,10 @@ from bem.single_layer import DenseOperator, deflation
 from bem.swimmer import RigidPart
 from bem.symmetry import MATCH_TOLERANCE, MirrorGroup, mirrored_solve, similarity_match
 from bem.towed import TowedSolution, local_origin, solved_near_origin, towed_solution
+
+STROKE_METHODS = ("auto", "dense", "hmatrix")
+"""Self blocks of a rigid stroke (:meth:`RigidStroke.of`): LU factors ("dense"), hierarchical
+matrices ("hmatrix"), or "auto" (hierarchical above :data:`bem.hmatrix.CROSSOVER_ELEMENTS`)."""
 
 FORMAT = "stroke-factor-5"
 """Version of the factor files; part of their key (4: the kernels' tie margin, :data:`bem.kernels.TIE`,
@@ -368,6 +372,9 @@ class RigidBlock:
         pose ``(Rot, d)`` at this configuration, ``x = Rot X + d``: its discretisation is that of
         ``surface``, moved (:func:`bem.operator.placed`).
     scale : s > 0, the part's size over its reference surface's (module doc, Similarity).
+    reference : the reference surface when the self block is the hierarchical matrix of it
+        (:class:`HierarchicalPart`, built in the process that solves, ``key`` its
+        :func:`hierarchical_key`), None for a stored LU factor.
     """
 
     rows: slice
@@ -376,6 +383,7 @@ class RigidBlock:
     surface: Surface
     pose: tuple[np.ndarray, np.ndarray]
     scale: float = 1.0
+    reference: Surface | None = None
 
 
 def _turn(q: np.ndarray, v: np.ndarray) -> np.ndarray:
@@ -585,6 +593,148 @@ def _gmres(*args, **kwargs) -> tuple[np.ndarray, linalg.SolveInfo]:
         return linalg.gmres(*args, **kwargs)
 
 
+def hierarchical_key(surface: Surface, quadrature: QuadratureOptions | None = None,
+                     options: hmatrix.HMatrixOptions | None = None) -> str:
+    """Key of a surface's hierarchical self block (:class:`HierarchicalPart`): its
+    :func:`factor_key` and the hierarchical matrix's options."""
+    h = hashlib.sha1(b"hmatrix")
+    h.update(factor_key(surface, quadrature).encode())
+    h.update(repr(options or hmatrix.HMatrixOptions()).encode())
+    return h.hexdigest()
+
+
+@dataclass(frozen=True)
+class HierarchicalPart:
+    """A reference surface's deflated single-layer matrix as a hierarchical matrix, with its
+    preconditioner: the self block of every part similar to it (module doc, Similarity), for
+    surfaces above :data:`bem.hmatrix.CROSSOVER_ELEMENTS` elements, where no LU is made.
+
+    matrix : :func:`bem.hmatrix.assemble` of the reference surface (about its mean node) with its
+        bodies' deflation, (3n, 3n) unknowns in the reference's element order.
+    jacobi, coarse : :func:`bem.hmatrix.block_jacobi` and :func:`bem.hmatrix.coarse_correction`
+        of it (coarse None without :attr:`bem.hmatrix.HMatrixOptions.coarse`), in the tree's order.
+    index : (3n,) the unknowns in the tree's order.
+    """
+
+    matrix: hmatrix.HMatrix
+    jacobi: hmatrix.BlockJacobi
+    coarse: hmatrix.CoarseCorrection | None
+    index: np.ndarray
+
+    @classmethod
+    def of(cls, surface: Surface, quadrature: QuadratureOptions | None = None,
+           options: hmatrix.HMatrixOptions | None = None) -> "HierarchicalPart":
+        """Assemble ``surface``'s hierarchical matrix and its preconditioner."""
+        options = options or hmatrix.HMatrixOptions()
+        disc = discretise(surface.translated(-local_origin(surface)), quadrature)  # the same matrix, rounded less
+        matrix = hmatrix.assemble(disc, options, deflation(disc))
+        return cls(matrix, hmatrix.block_jacobi(matrix, options.preconditioner_size),
+                   hmatrix.coarse_correction(matrix) if options.coarse else None,
+                   (3 * matrix.tree.order[:, None] + np.arange(3)).ravel())
+
+    def precondition(self, r: np.ndarray) -> np.ndarray:
+        """Block Jacobi plus the coarse correction of ``r`` (3n, c), reference element order."""
+        r_tree = np.ascontiguousarray(r[self.index])
+        z = self.jacobi(r_tree)
+        if self.coarse is not None:
+            z += self.coarse(r_tree)
+        out = np.empty_like(z)
+        out[self.index] = z
+        return out
+
+
+_HIERARCHICAL: collections.OrderedDict[str, HierarchicalPart] = collections.OrderedDict()
+"""The :data:`HIERARCHICAL_KEPT` hierarchical self blocks used last in this process, by
+:func:`hierarchical_key` (:func:`hierarchical_part`)."""
+
+_HIERARCHICAL_LOCK = threading.Lock()
+
+HIERARCHICAL_KEPT = 4
+"""Hierarchical self blocks kept per process: the distinct large parts of a swimmer (about 4 GB
+each at 20480 elements, :func:`bem.hmatrix.required_memory`)."""
+
+
+def hierarchical_part(reference: Surface, key: str, quadrature: QuadratureOptions | None = None) -> HierarchicalPart:
+    """The :class:`HierarchicalPart` of ``reference`` (``key`` its :func:`hierarchical_key`): built on
+    first use in this process and kept for every sample that follows (a process that solves builds
+    its own: the matrix is not stored in a folder nor sent).  Threads that ask for it meanwhile
+    wait for the one build."""
+    with _HIERARCHICAL_LOCK:
+        if key not in _HIERARCHICAL:
+            _HIERARCHICAL[key] = HierarchicalPart.of(reference, quadrature)
+            while len(_HIERARCHICAL) > HIERARCHICAL_KEPT:
+                _HIERARCHICAL.popitem(last=False)
+        _HIERARCHICAL.move_to_end(key)
+        return _HIERARCHICAL[key]
+
+
+class _HierarchicalSystem:
+    """A configuration's matrix with hierarchical self blocks (module doc, Hierarchical parts).
+
+    ``A x = sum_p s_p (I (x) Q_p) H_ref(p) (I (x) Q_p)^T x_p + C x``: each part's self block its
+    reference's :class:`HierarchicalPart` turned and scaled, ``C`` the blocks between parts as one
+    hierarchical matrix (:func:`bem.hmatrix.assemble` with ``parts``: a tree per part joined at the
+    root, near blocks dense, far blocks by the checked ACA), assembled per sample.  Solved by
+    GMRES preconditioned with the block diagonal of the parts' block Jacobi and coarse correction
+    (turned and scaled alike): a fixed preconditioner, so the residual GMRES reports is the true
+    one of this operator.
+    """
+
+    def __init__(self, blocks: Sequence[RigidBlock], parts: Sequence[HierarchicalPart], cross: hmatrix.HMatrix):
+        self.blocks = list(blocks)
+        self.parts = list(parts)
+        self.cross = cross
+        self.dofs = [slice(3 * b.rows.start, 3 * b.rows.stop) for b in blocks]
+        self.groups: dict[str, list[int]] = {}  # parts by reference: one product with its matrix for all of them
+        for p, b in enumerate(blocks):
+            self.groups.setdefault(b.key, []).append(p)
+
+    @classmethod
+    def of(cls, blocks: Sequence[RigidBlock], disc: Discretisation,
+           quadrature: QuadratureOptions | None = None) -> "_HierarchicalSystem":
+        """The system of the configuration ``disc`` (its rigid parts ``blocks`` in element order)."""
+        parts = [hierarchical_part(b.reference, b.key, quadrature) for b in blocks]
+        cross = hmatrix.assemble(disc, parts=[b.rows for b in blocks])
+        return cls(blocks, parts, cross)
+
+    def _by_reference(self, x: np.ndarray, step) -> np.ndarray:
+        """``out_p = Q_p step_ref(Q_p^T x_p)`` for every part p, the parts of one reference side by
+        side in one call of ``step(part, v)`` on their stacked columns."""
+        out = np.empty_like(x)
+        c = x.shape[1]
+        for members in self.groups.values():
+            turned = np.concatenate([_turn(self.blocks[p].rotation.T, x[self.dofs[p]]) for p in members], axis=1)
+            done = step(self.parts[members[0]], turned)
+            for i, p in enumerate(members):
+                out[self.dofs[p]] = _turn(self.blocks[p].rotation, done[:, i * c:(i + 1) * c])
+        return out
+
+    def apply(self, x: np.ndarray) -> np.ndarray:
+        """``A x`` for x (3N, c)."""
+        own = self._by_reference(x, lambda part, v: part.matrix @ v)
+        for b, dofs in zip(self.blocks, self.dofs):
+            own[dofs] *= b.scale
+        return own + self.cross @ x
+
+    def precondition(self, r: np.ndarray) -> np.ndarray:
+        """The parts' preconditioners on ``r`` (3N, c): ``(I (x) Q_p) P_ref^-1 (I (x) Q_p)^T r_p / s_p``."""
+        z = self._by_reference(r, lambda part, v: part.precondition(v))
+        for b, dofs in zip(self.blocks, self.dofs):
+            z[dofs] /= b.scale
+        return z
+
+    def solve(self, rhs: np.ndarray, tol: float) -> tuple[np.ndarray, linalg.SolveInfo]:
+        """``A^-1 rhs`` (3N, c) by GMRES; the residual reported is ``max_k ||rhs_k - A x_k|| / ||rhs_k||``."""
+        x, info = _gmres(self.apply, self.precondition, rhs, tol)
+        distinct = {b.key: part for b, part in zip(self.blocks, self.parts)}
+        stored = self.cross.stored_entries + sum(part.matrix.stored_entries for part in distinct.values())
+        nbytes = self.cross.nbytes + sum(part.matrix.nbytes for part in distinct.values())
+        message = (f"recycled hierarchical solve ({len(self.blocks)} part(s), {len(distinct)} self block(s), "
+                   f"{stored / rhs.shape[0] ** 2:.3g} of the dense entries), {info.message}")
+        return x, linalg.SolveInfo("hmatrix", info.iterations, info.residual, float("nan"), info.success, message,
+                                   stored / rhs.shape[0] ** 2, nbytes)
+
+
 def solve_sample(surface: Surface, blocks: list[RigidBlock], folder: str | Path, viscosity: float,
                  center: np.ndarray | None = None, quadrature: QuadratureOptions | None = None,
                  tol: float = 1e-10) -> TowedSolution:
@@ -595,7 +745,8 @@ def solve_sample(surface: Surface, blocks: list[RigidBlock], folder: str | Path,
     blocks : this configuration's (:meth:`RigidStroke.blocks` at its time): each part's
         discretisation is its own surface's, moved to the block's pose, and a configuration
         whose nodes are not there is refused (ValueError).
-    folder : where :func:`ensure_factor` stored each block's factor.
+    folder : where :func:`ensure_factor` stored each block's factor (unused for hierarchical
+        blocks, ``RigidBlock.reference`` given: :class:`_HierarchicalSystem`).
     Returns the :class:`bem.towed.TowedSolution` of :func:`bem.towed.solve_towed`
     (same matrix, same tolerance), its diagnostics saying "gmres" and the
     iteration count; ``assembly_seconds`` covers the cross blocks only.  Like
@@ -606,7 +757,8 @@ def solve_sample(surface: Surface, blocks: list[RigidBlock], folder: str | Path,
 
     def local_solve(local: Surface, local_center: np.ndarray | None) -> TowedSolution:
         start = time.perf_counter()
-        factors = [load_factor(str(folder), b.key) for b in blocks]
+        hierarchical = blocks[0].reference is not None
+        factors = [] if hierarchical else [load_factor(str(folder), b.key) for b in blocks]
         pieces = []
         for b in blocks:
             part, center = _discretised(b.surface, quadrature)  # about the part's own mean node
@@ -620,8 +772,12 @@ def solve_sample(surface: Surface, blocks: list[RigidBlock], folder: str | Path,
 
         def recycled(rhs: np.ndarray) -> tuple[np.ndarray, linalg.SolveInfo, float]:
             begin = time.perf_counter()
-            pair = _MirrorPair.of(blocks, disc, rhs)
-            if pair is not None:  # one cross block, half the columns, one factor solve an iteration
+            pair = None if hierarchical else _MirrorPair.of(blocks, disc, rhs)
+            if hierarchical:  # the parts' hierarchical self blocks, the blocks between them assembled here
+                system = _HierarchicalSystem.of(blocks, disc, quadrature)
+                assembled = time.perf_counter()
+                x, info = system.solve(rhs, tol)
+            elif pair is not None:  # one cross block, half the columns, one factor solve an iteration
                 lower = cross_block(disc, blocks[1].rows, blocks[0].rows)
                 assembled = time.perf_counter()
                 x, info = pair.solve(factors[0], lower, rhs, tol)
@@ -682,8 +838,10 @@ class RigidStroke:
     references : the distinct reference surfaces (one factor each).
     part_reference : per part, the index of its reference surface.
     part_map : per part, the orthogonal map M with ``X_part - c_part = s M (X_ref - c_ref)``.
-    keys : :func:`factor_key` of each reference surface.
+    keys : :func:`factor_key` of each reference surface (:func:`hierarchical_key` when hierarchical).
     part_scale : per part, the scale s > 0 of that map (1 for the reference itself).
+    hierarchical : the self blocks are the references' hierarchical matrices
+        (:class:`HierarchicalPart`, built in each process that solves) instead of stored LU factors.
     """
 
     references: tuple[Surface, ...]
@@ -691,11 +849,21 @@ class RigidStroke:
     part_map: tuple[np.ndarray, ...]
     keys: tuple[str, ...]
     part_scale: tuple[float, ...]
+    hierarchical: bool = False
 
     @classmethod
-    def of(cls, parts: Sequence[RigidPart], quadrature: QuadratureOptions | None = None) -> "RigidStroke":
+    def of(cls, parts: Sequence[RigidPart], quadrature: QuadratureOptions | None = None,
+           method: str = "auto") -> "RigidStroke":
         """Group ``parts`` by :func:`similarity_match` of their reference surfaces; the first part of
-        each group is the group's reference surface."""
+        each group is the group's reference surface.
+
+        method : "dense" (LU factors of the self blocks), "hmatrix" (hierarchical self blocks and
+            blocks between parts, module doc), or "auto": hierarchical when a reference surface
+            has more than :data:`bem.hmatrix.CROSSOVER_ELEMENTS` elements (then all of them are,
+            a small part's hierarchical matrix its dense blocks), else dense.
+        """
+        if method not in STROKE_METHODS:
+            raise ValueError(f"method must be one of {', '.join(STROKE_METHODS)}, not {method!r}")
         references: list[Surface] = []
         owner, maps, scales = [], [], []
         for part in parts:
@@ -711,13 +879,30 @@ class RigidStroke:
                 owner.append(len(references) - 1)
                 maps.append(np.eye(3))
                 scales.append(1.0)
-        return cls(tuple(references), tuple(owner), tuple(maps),
-                   tuple(factor_key(r, quadrature) for r in references), tuple(scales))
+        hierarchical = method == "hmatrix" or (method == "auto" and max(r.n_elements for r in references)
+                                                > hmatrix.CROSSOVER_ELEMENTS)
+        key = hierarchical_key if hierarchical else factor_key
+        return cls(tuple(references), tuple(owner), tuple(maps), tuple(key(r, quadrature) for r in references),
+                   tuple(scales), hierarchical)
 
     def check_memory(self, parts: Sequence[RigidPart]) -> None:
         """Refuse a stroke whose factors (float64 LU of each reference surface) and one sample's
         cross blocks (float64) cannot fit in the available memory:
-        :class:`bem.failures.ProblemTooLarge` with a one-line reason and the fix."""
+        :class:`bem.failures.ProblemTooLarge` with a one-line reason and the fix.  Hierarchical
+        (:attr:`hierarchical`): each reference's hierarchical matrix and preconditioner, plus
+        :func:`bem.hmatrix.required_memory` of the whole configuration (a bound on the blocks
+        between parts, with GMRES's basis for all bodies' right-hand sides, the discretisation and
+        the process)."""
+        if self.hierarchical:
+            elements = sum(len(p.elements) for p in parts)
+            n_rhs = 6 * sum(int(np.unique(p.body).size) for p in parts)
+            need = hmatrix.required_memory(elements, n_rhs=n_rhs) + sum(
+                hmatrix.required_memory(r.n_elements, n_rhs=0) - hmatrix.PROCESS_BYTES for r in self.references)
+            largest = max(r.n_elements for r in self.references)
+            linalg.check_fits(f"{elements} elements in {len(parts)} rigid parts for the hierarchical recycled solve",
+                              need, lambda fraction: f"use coarser part meshes (at most about "
+                                                     f"{int(largest * fraction)} elements a part)", memory_share=0.9)
+            return
         sizes = [3 * len(p.elements) for p in parts]
         need = (8 * sum((3 * r.n_elements) ** 2 for r in self.references)
                 + 8 * (sum(sizes) ** 2 - sum(m * m for m in sizes)))
@@ -732,7 +917,7 @@ class RigidStroke:
             rotation, shift = part.pose(t)
             m = len(part.elements)
             out.append(RigidBlock(slice(start, start + m), self.keys[ref], rotation @ q, part.surface,
-                                  (rotation, shift), scale))
+                                  (rotation, shift), scale, self.references[ref] if self.hierarchical else None))
             start += m
         return tuple(out)
 

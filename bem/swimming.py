@@ -166,21 +166,21 @@ SOLVER = "recycled"
 
 def swim(swimmer: Swimmer, samples: int = 32, workers: int | None = None,
          cache_dir: str | Path | None = None, progress: bool = False, periods: int = PERIODS,
-         solver: str = SOLVER, executor: Executor | None = None) -> SwimResult:
+         solver: str = SOLVER, executor: Executor | None = None, method: str = "auto") -> SwimResult:
     """Sample one period of ``swimmer`` and solve its motion three ways.
 
     samples : K equispaced shapes per period (each distinct one a towed solve).
-    workers, cache_dir, progress, solver, executor : see :func:`bem.sampling.sample_period`.
+    workers, cache_dir, progress, solver, executor, method : see :func:`bem.sampling.sample_period`.
     periods : most periods the finite-Re_p integration may take to reach the periodic state.
     """
     (result,) = swim_densities(swimmer, [swimmer.density], samples, workers, cache_dir, progress, periods, solver,
-                               executor)
+                               executor, method)
     return result
 
 
 def swim_densities(swimmer: Swimmer, densities: Sequence[float], samples: int = 32, workers: int | None = None,
                    cache_dir: str | Path | None = None, progress: bool = False, periods: int = PERIODS,
-                   solver: str = SOLVER, executor: Executor | None = None) -> list[SwimResult]:
+                   solver: str = SOLVER, executor: Executor | None = None, method: str = "auto") -> list[SwimResult]:
     """:func:`swim` of ``swimmer`` at each of ``densities`` (its ``density`` rho_p, so its Re_p),
     the period sampled once.
 
@@ -199,7 +199,7 @@ def swim_densities(swimmer: Swimmer, densities: Sequence[float], samples: int = 
         raise ValueError("densities is empty: give at least one density")
     first = _inertial_reference(swimmers[0])
     sampled = sample_period(first, samples, workers=workers, cache_dir=cache_dir, progress=progress,
-                            solver=solver, executor=executor)
+                            solver=solver, executor=executor, method=method)
     results = []
     for i, here in enumerate(swimmers):
         reference = _inertial_reference(here)

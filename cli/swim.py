@@ -361,8 +361,10 @@ def _towed_seconds(result: SwimResult) -> float:
 RECORD_FIELDS = {
     "swimmer": Field("", "the built-in with its parameters, or the spec file"),
     "linear_solver": Field("", "the towed solves: solver (recycled or direct), factorizations (LU "
-                               "factorizations made in this run), iterations (fewest and most per sample, "
-                               "null when every shape came from the cache), worst_residual (relative)"),
+                               "factorizations made in this run), method (of the solves: gmres with LU self blocks, "
+                               "hmatrix with hierarchical ones, lu for direct solves), iterations (fewest and "
+                               "most per sample, null when every shape came from the cache), worst_residual "
+                               "(relative)"),
     "round_off": Field("length/time, rad/time", "(Ux .. Oz) size below which a net-motion component is "
                                                 "noise: 1e-8 of the run's velocity scale"),
     "outputs": Field("", "the files written: csv (--out) and plot (--plot), null when not asked for"),
@@ -490,7 +492,7 @@ def _table(result: SwimResult, spec: SwimSpec, swimmer: Swimmer, builtin: Builti
     its = summary["iterations"]
     lines.append(f"linear solves: {summary['solver']}, {summary['factorizations']} factorization(s)"
                  + ("" if its is None else f", iterations per sample {its[0]} to {its[1]}, worst relative "
-                    f"residual {summary['worst_residual']:.1e}"))
+                    f"residual {summary['worst_residual']:.1e} ({summary['method']})"))
     towed = _towed_seconds(result)
     solved = sum(r.solved for r in sampled.records)
     overlap = "; parallel solves overlap" if towed > result.seconds else ""
