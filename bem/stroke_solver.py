@@ -889,15 +889,19 @@ class RigidStroke:
         """Refuse a stroke whose factors (float64 LU of each reference surface) and one sample's
         cross blocks (float64) cannot fit in the available memory:
         :class:`bem.failures.ProblemTooLarge` with a one-line reason and the fix.  Hierarchical
-        (:attr:`hierarchical`): each reference's hierarchical matrix and preconditioner, plus
-        :func:`bem.hmatrix.required_memory` of the whole configuration (a bound on the blocks
-        between parts, with GMRES's basis for all bodies' right-hand sides, the discretisation and
-        the process)."""
+        (:attr:`hierarchical`): :func:`bem.hmatrix.required_memory` of the whole configuration (its
+        self and cross blocks, GMRES's basis for all bodies' right-hand sides, the discretisation, the
+        process), less the self blocks of the parts that share another's reference (the two spheres
+        store one): the cross blocks are the model's far blocks at the levels above the parts."""
         if self.hierarchical:
             elements = sum(len(p.elements) for p in parts)
             n_rhs = 6 * sum(int(np.unique(p.body).size) for p in parts)
-            need = hmatrix.required_memory(elements, n_rhs=n_rhs) + sum(
-                hmatrix.required_memory(r.n_elements, n_rhs=0) - hmatrix.PROCESS_BYTES for r in self.references)
+
+            def own(n: int) -> int:  # a self block's matrix, preconditioner and discretisation
+                return hmatrix.required_memory(n, n_rhs=0) - hmatrix.PROCESS_BYTES - 8 * hmatrix.ACA_WORKSPACE
+
+            need = (hmatrix.required_memory(elements, n_rhs=n_rhs) + sum(own(r.n_elements) for r in self.references)
+                    - sum(own(len(p.elements)) for p in parts))
             largest = max(r.n_elements for r in self.references)
             linalg.check_fits(f"{elements} elements in {len(parts)} rigid parts for the hierarchical recycled solve",
                               need, lambda fraction: f"use coarser part meshes (at most about "
