@@ -913,6 +913,16 @@ class RigidStroke:
         linalg.check_fits(f"{sum(sizes) // 3} elements in {len(parts)} rigid parts", need,
                           lambda fraction: "use coarser part meshes (for the recycled solve)", memory_share=0.9)
 
+    def check_shared(self) -> None:
+        """Refuse (ValueError, one line with the fix) a hierarchical stroke whose self blocks a sweep
+        would share between its processes (:func:`bem.sweeps.shared_factors`): they are built in the
+        process that solves (:func:`hierarchical_part`), neither stored in a folder nor sent."""
+        if self.hierarchical:
+            largest = max(r.n_elements for r in self.references)
+            raise ValueError(f"rigid parts of up to {largest} elements are solved through hierarchical self blocks, "
+                             "which a sweep does not share between its workers: run bem swim at each point, or use "
+                             f"part meshes of at most {hmatrix.CROSSOVER_ELEMENTS} elements")
+
     def blocks(self, parts: Sequence[RigidPart], t: float) -> tuple[RigidBlock, ...]:
         """The parts' blocks at time t: the pose rotation after the map onto the reference, and the
         part's scale."""

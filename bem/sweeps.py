@@ -264,6 +264,7 @@ def shared_factors(swimmers: Sequence[Swimmer], folder: str | Path, copies: int 
     for swimmer, stroke in zip(swimmers, strokes):
         if stroke is not None:
             stroke.check_memory(swimmer.parts)
+            stroke.check_shared()
             distinct.update((key, r.n_elements) for key, r in zip(stroke.keys, stroke.references))
     if copies > 0 and distinct:
         largest = max(distinct.values())

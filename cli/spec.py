@@ -333,7 +333,7 @@ def build_swimmer(spec: SwimSpec) -> tuple[Swimmer, Builtin | None]:
         the swimmer cannot be built (with the builder's or reader's reason).
     """
     # the solver's modules load here, not with the command's options (`bem swim --help` stays fast)
-    from bem import sampling, single_layer, timeseries
+    from bem import sampling, timeseries
     from bem.mesh_io import load_surface
 
     if spec.example is not None:
@@ -341,9 +341,9 @@ def build_swimmer(spec: SwimSpec) -> tuple[Swimmer, Builtin | None]:
                   for k, v in spec.parameters.items()}
         shape = {k: v for k, v in kwargs.items() if k in ("subdivisions", "elements_per_arm")}
         elements = element_count(spec.example, **shape)
-        # before meshing, a huge resolution fails here at once: the solve's method as the stroke picks it
-        # (dense, or the hierarchical matrix above its crossover), its memory then checked part by part
-        single_layer.check_memory(elements)
+        # before meshing, a huge resolution fails here at once (the samples' memory); the solves' memory is
+        # checked once the parts are known, before any solve: the recycled stroke's part by part, dense or
+        # hierarchical above the crossover (bem.sampling.sample_period), and a flow's own solve (bem flow)
         sampling.check_memory(elements, spec.samples)
         kwargs["viscosity"] = spec.viscosity
         if spec.frequency is not None:

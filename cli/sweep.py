@@ -90,7 +90,7 @@ def run(args: argparse.Namespace) -> int:
     from distributed.comm import CommClosedError
 
     from bem.failures import NumericalFailure
-    from bem.sampling import check_stroke
+    from bem.sampling import check_stroke, rigid_stroke
     from bem.sweeps import grid_points, run_points
     from cli.spec import build_swimmer
 
@@ -108,6 +108,9 @@ def run(args: argparse.Namespace) -> int:
             built[_key(point)] = (spec, *build_swimmer(spec))
             try:  # each point's stroke checked here, before any is sent (a worker's refusal was a traceback)
                 check_stroke(built[_key(point)][1], base.samples)
+                stroke = rigid_stroke(built[_key(point)][1])
+                if stroke is not None:
+                    stroke.check_shared()
             except ValueError as error:
                 where = ", ".join(f"{name} = {value:g}" for name, value in point.items())
                 raise SpecError(f"the point {where}: {error}") from None

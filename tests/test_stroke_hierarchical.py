@@ -1,0 +1,134 @@
+"""The recycled stroke solver with hierarchical self blocks (bem/stroke_solver.py, Hierarchical parts)
+against its LU path.
+
+The hierarchical path is forced at a small size (``method="hmatrix"``): the two spheres of 320
+elements each, whose self blocks hold far blocks as at any size (leaves of at most 64 elements).  The
+hierarchical matrix agrees with the dense one to its ACA tolerance (1e-7), so R must agree to 1e-7
+of its norm and the tractions to 1e-6 of their largest (issue 25's tolerances for the hierarchical
+operator); measured here: R to 1.3e-10, the tractions to 1.5e-9, the first-order net velocity to
+9e-9 of itself.
+"""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import meshes
+from bem import hmatrix
+from bem.failures import NumericalFailure, ProblemTooLarge
+from bem.operator import assemble, discretise
+from bem.sampling import sample_period
+from bem.stroke_solver import RigidStroke, ensure_factor, factor_key, solve_sample
+from bem.swimming import swim
+from cli import main as cli_main
+from validation.paper_swimmers import two_spheres
+
+
+def test_hierarchical_blocks_between_parts_are_the_dense_ones() -> None:
+    """:func:`bem.hmatrix.assemble` with ``parts``: the blocks within each part are zero and those
+    between parts the dense matrix's to the ACA tolerance (two spheres 2 a apart: near and far blocks
+    between them), from a discretisation without the singular rule."""
+    surface = meshes.two_spheres_line(subdivisions=2, distance=4.0)
+    n0 = int(np.count_nonzero(surface.body == 0))
+    parts = [slice(0, n0), slice(n0, surface.n_elements)]
+    cross = hmatrix.assemble(discretise(surface, singular=False), parts=parts)
+    dense = assemble(discretise(surface))
+    dense[:3 * n0, :3 * n0] = 0.0
+    dense[3 * n0:, 3 * n0:] = 0.0
+    assert cross.far.shape[0] > 0
+    assert np.abs(cross.dense() - dense).max() <= 1e-6 * np.abs(dense).max()  # measured 2.3e-7 (float32 factors)
+
+
+def test_a_sample_through_hierarchical_self_blocks_matches_the_lu_path(tmp_path) -> None:
+    swimmer = two_spheres(subdivisions=2).swimmer
+    t = 0.3 * swimmer.period
+    surface = swimmer.configuration(t).surface
+    dense = RigidStroke.of(swimmer.parts, method="dense")
+    for reference in dense.references:
+        ensure_factor(reference, tmp_path)
+    lu = solve_sample(surface, list(dense.blocks(swimmer.parts, t)), tmp_path, 1.0)
+    stroke = RigidStroke.of(swimmer.parts, method="hmatrix")
+    assert stroke.hierarchical and len(stroke.references) == 1  # the spheres share one self block
+    fast = solve_sample(surface, list(stroke.blocks(swimmer.parts, t)), tmp_path / "unused", 1.0)
+    d = fast.diagnostics
+    assert d.method == "hmatrix" and d.success and d.residual <= 1e-10 and 0 < d.compression < 1
+    scale = np.linalg.norm(lu.resistance)
+    assert np.linalg.norm(fast.resistance - lu.resistance) <= 1e-7 * scale  # measured 1.3e-10
+    assert np.abs(fast.traction - lu.traction).max() <= 1e-6 * np.abs(lu.traction).max()  # measured 1.5e-9
+    assert not (tmp_path / "unused").exists()  # nothing stored: built in this process
+
+
+def test_period_through_hierarchical_self_blocks_matches_the_lu_path() -> None:
+    """One period (K = 8) both ways: every sample's R, and the net velocities of the dynamics."""
+    swimmer = two_spheres(subdivisions=2).swimmer
+    lu = swim(swimmer, 8, workers=1, method="dense")
+    fast = swim(swimmer, 8, workers=1, method="hmatrix")
+    summary = fast.sampled.solver_summary
+    assert summary["method"] == "hmatrix" and summary["factorizations"] == 0
+    assert summary["worst_residual"] <= 1e-10 and summary["iterations"][1] <= 20  # measured 11 to 12
+    assert lu.sampled.solver_summary["method"] == "gmres"
+    r_lu, r_fast = lu.sampled.samples.resistance, fast.sampled.samples.resistance
+    assert np.abs(r_fast - r_lu).max() <= 1e-7 * np.abs(r_lu).max()  # measured 2.0e-10
+    slope = lu.first_order.net_velocity_per_re_p
+    assert np.abs(fast.first_order.net_velocity_per_re_p - slope).max() <= 1e-6 * np.abs(slope).max()  # 9e-9
+
+
+def test_auto_keeps_the_lu_path_below_the_crossover_and_takes_the_hierarchical_above() -> None:
+    small = two_spheres(subdivisions=2).swimmer.parts
+    stroke = RigidStroke.of(small)
+    assert not stroke.hierarchical and stroke.keys == (factor_key(stroke.references[0]),)
+    assert all(b.reference is None for b in stroke.blocks(small, 0.0))
+    large = two_spheres(subdivisions=4).swimmer.parts  # 5120 elements a sphere
+    assert len(large[0].elements) > hmatrix.CROSSOVER_ELEMENTS and RigidStroke.of(large).hierarchical
+    with pytest.raises(ValueError, match="method must be one of"):
+        RigidStroke.of(small, method="lu")
+    with pytest.raises(ValueError, match="method must be one of"):
+        sample_period(two_spheres(subdivisions=1).swimmer, 4, method="fast")
+
+
+def test_hierarchical_memory_is_checked_before_any_work(monkeypatch) -> None:
+    """2 x 20480 elements: the hierarchical model (about 6.6 GiB) fits in 10 GiB where the LU path
+    (two 61440-unknown factors' worth) would not; 2 x 81920 do not."""
+    from bem import linalg
+    monkeypatch.setattr(linalg, "available_memory", lambda: 10 * 2 ** 30)
+    parts = two_spheres(subdivisions=5).swimmer.parts
+    RigidStroke.of(parts).check_memory(parts)
+    with pytest.raises(ProblemTooLarge, match="need about"):
+        RigidStroke.of(parts, method="dense").check_memory(parts)
+    parts = two_spheres(subdivisions=6).swimmer.parts
+    with pytest.raises(ProblemTooLarge, match=r"hierarchical recycled solve need about .*at most about \d+ elements a part"):
+        RigidStroke.of(parts).check_memory(parts)
+
+
+def _run(capsys, argv) -> tuple[int, str]:
+    code = cli_main.main(list(argv))
+    return code, capsys.readouterr().err
+
+
+def test_swim_and_flow_at_subdivisions_5_pass_the_memory_checks(capsys, monkeypatch) -> None:
+    """They were refused by the dense check (40960 elements, about 112 GiB).  With 16 GiB available
+    they get past every memory check to the period's solves (stopped there: a numerical failure
+    raised in place of them, reported as the command's failure, exit 1); with 6 GiB the stroke's hierarchical model
+    (about 6.6 GiB) refuses ``bem swim`` in one line before any solve."""
+    from bem import linalg, sampling
+
+    def stop(*args, **kwargs):
+        raise NumericalFailure("stopped before the solves")
+
+    monkeypatch.setattr(sampling, "solve_shapes", stop)
+    monkeypatch.setattr(linalg, "available_memory", lambda: 16 * 2 ** 30)
+    for command in (["swim", "--samples", "8"], ["flow", "--samples", "8", "--plane", "y=0", "--resolution", "4"]):
+        code, err = _run(capsys, [*command, "--example", "two-spheres", "--subdivisions", "5", "--quiet"])
+        assert code == 1 and "stopped before the solves" in err and "GiB" not in err, err
+    monkeypatch.setattr(linalg, "available_memory", lambda: 6 * 2 ** 30)
+    code, err = _run(capsys, ["swim", "--samples", "8", "--example", "two-spheres", "--subdivisions", "5", "--quiet"])
+    lines = err.strip().splitlines()
+    assert code == 2 and len(lines) == 1 and "for the hierarchical recycled solve need about" in lines[0], err
+
+
+def test_sweep_with_hierarchical_parts_is_refused_in_one_line(capsys, tmp_path) -> None:
+    code, err = _run(capsys, ["sweep", "--example", "two-spheres", "--subdivisions", "4", "--samples", "8",
+                              "--vary", "beta=1,2", "--out", str(tmp_path / "sweep.csv"), "--quiet"])
+    lines = err.strip().splitlines()
+    assert code == 2 and len(lines) == 1 and "hierarchical self blocks" in lines[0] and "bem swim" in lines[0], err
+    assert "Traceback" not in err and not (tmp_path / "sweep.csv").exists()
