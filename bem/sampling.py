@@ -40,8 +40,9 @@ from bem.mesh_checks import check_bodies_apart
 from bem.mass import MassProperties, mass_properties
 from bem.quadrature import gauss_triangle
 from bem.rotations import LEVI_CIVITA
-from bem.stroke_solver import (DEFORMING_PRECISION, MirroredShape, PreconditionedShape, RecycledShape, RigidStroke,
-                               central_shape, check_deforming_memory, ensure_factor, factor_folder, factor_key)
+from bem.stroke_solver import (DEFORMING_PRECISION, HierarchicalShape, MirroredShape, PreconditionedShape, RecycledShape,
+                               RigidStroke, central_shape, check_deforming_memory, ensure_factor, factor_folder,
+                               factor_key)
 from bem.swimmer import Configuration, RigidPart, Swimmer, shape_velocity
 from bem.symmetry import mirror_group
 
@@ -218,8 +219,9 @@ def sample_period(swimmer: Swimmer, samples: int = 32, workers: int | None = Non
             else:
                 folder = factor_folder(cache_dir, scratch, stroke.keys)
                 factorizations = sum(ensure_factor(ref, folder) for ref in stroke.references)
-            shapes = {k: RecycledShape(configurations[first_of[k]].surface,
-                                       stroke.blocks(swimmer.parts, float(times[first_of[k]])), folder)
+            task = HierarchicalShape if stroke.hierarchical else RecycledShape
+            shapes = {k: task(configurations[first_of[k]].surface,
+                              stroke.blocks(swimmer.parts, float(times[first_of[k]])), folder)
                       for k in distinct}
         elif recycled:
             surfaces = {k: configurations[first_of[k]].surface for k in distinct}

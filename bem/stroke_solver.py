@@ -1,4 +1,4 @@
-"""Towed solves over a stroke: rigid parts' self blocks factored once, GMRES per sample.
+"""Towed solves over a stroke: rigid parts' self blocks factored (or made hierarchical) once, GMRES per sample.
 
 Block structure.  With the elements grouped by part, the deflated
 single-layer matrix of a configuration (:mod:`bem.towed`) is
@@ -58,6 +58,27 @@ assembled matrix.)  Block Jacobi was measured too and lost: 10 against 7
 iterations for the two spheres (2 x 320 elements), 18 against 11 for the
 scallop (2 x 300 elements, lambda 10), while a Gauss-Seidel step costs the
 same products.
+
+Hierarchical parts.  Above :data:`bem.hmatrix.CROSSOVER_ELEMENTS` elements in a reference
+surface (or with ``method="hmatrix"``, :meth:`RigidStroke.of`) no LU is made: every part's self
+block is its reference's hierarchical matrix ``H_ref`` (:class:`HierarchicalPart`,
+:func:`bem.hmatrix.assemble` with the deflation), turned and scaled by the same identity,
+``A_pp = s (I (x) Q) H_ref (I (x) Q)^T``, built once per reference in the process that solves and
+kept for every sample (:func:`hierarchical_part`; not stored in a folder nor sent: each process
+that solves builds its own, so a stroke with such parts is solved in one process and a sweep
+refuses it, :meth:`RigidStroke.check_shared`).  With it is kept its preconditioner, block Jacobi
+on clusters of :attr:`bem.hmatrix.HMatrixOptions.preconditioner_size` elements plus the coarse
+correction on leaf-constant densities (:func:`bem.hmatrix.block_jacobi`,
+:func:`bem.hmatrix.coarse_correction`), applied as ``(I (x) Q) P_ref^-1 (I (x) Q)^T / s``.  At each
+sample only the blocks between parts are assembled, as one hierarchical matrix over a cluster tree
+per part joined at the root whose partition skips the blocks within a part
+(:func:`bem.hmatrix.assemble` ``parts``, :func:`bem.hmatrix.joined_tree`): near blocks dense,
+far ones by the checked ACA at the hierarchical tolerance (two spheres far apart: one far block
+each way).  One GMRES runs on the whole configuration, ``A = diag(A_pp) + C``, left-preconditioned
+by the fixed block diagonal of the parts' preconditioners, so the residual it reports is that of
+this operator (:class:`_HierarchicalSystem`; the parts of one reference are multiplied by its
+matrix in one product, their columns side by side).  Its answers agree with the LU path's to
+the hierarchical tolerance, 1e-7 of ``||R||`` (tests/test_stroke_hierarchical.py).
 
 Mirror pairs.  Two parts, one body each, that are each other's image under
 an orthogonal involution element by element (the scallop's arms at every
@@ -948,6 +969,13 @@ class RecycledShape:
 
     def __call__(self, viscosity: float) -> ShapeSolution:
         return shape_solution(solve_sample(self.surface, list(self.blocks), self.folder, viscosity))
+
+
+class HierarchicalShape(RecycledShape):
+    """A :class:`RecycledShape` whose blocks are hierarchical (``RigidBlock.reference`` given): the
+    same solve, under its own name, so that a cache folder keeps its answers apart from the LU
+    path's (:func:`bem.batch.entry_name`: they agree to the hierarchical matrix's tolerance, not to
+    rounding)."""
 
 
 def central_shape(surfaces: Sequence[Surface]) -> int:

@@ -5,8 +5,8 @@ The hierarchical path is forced at a small size (``method="hmatrix"``): the two 
 elements each, whose self blocks hold far blocks as at any size (leaves of at most 64 elements).  The
 hierarchical matrix agrees with the dense one to its ACA tolerance (1e-7), so R must agree to 1e-7
 of its norm and the tractions to 1e-6 of their largest (issue 25's tolerances for the hierarchical
-operator); measured here: R to 1.3e-10, the tractions to 1.5e-9, the first-order net velocity to
-9e-9 of itself.
+operator); measured here: R to 1.1e-10 at one sample and 2.0e-10 over a period, the tractions to
+8.1e-8, the first-order net velocity to 1.4e-8 of itself.
 """
 from __future__ import annotations
 
@@ -53,8 +53,8 @@ def test_a_sample_through_hierarchical_self_blocks_matches_the_lu_path(tmp_path)
     d = fast.diagnostics
     assert d.method == "hmatrix" and d.success and d.residual <= 1e-10 and 0 < d.compression < 1
     scale = np.linalg.norm(lu.resistance)
-    assert np.linalg.norm(fast.resistance - lu.resistance) <= 1e-7 * scale  # measured 1.3e-10
-    assert np.abs(fast.traction - lu.traction).max() <= 1e-6 * np.abs(lu.traction).max()  # measured 1.5e-9
+    assert np.linalg.norm(fast.resistance - lu.resistance) <= 1e-7 * scale  # measured 1.1e-10
+    assert np.abs(fast.traction - lu.traction).max() <= 1e-6 * np.abs(lu.traction).max()  # measured 8.1e-8
     assert not (tmp_path / "unused").exists()  # nothing stored: built in this process
 
 
@@ -70,7 +70,7 @@ def test_period_through_hierarchical_self_blocks_matches_the_lu_path() -> None:
     r_lu, r_fast = lu.sampled.samples.resistance, fast.sampled.samples.resistance
     assert np.abs(r_fast - r_lu).max() <= 1e-7 * np.abs(r_lu).max()  # measured 2.0e-10
     slope = lu.first_order.net_velocity_per_re_p
-    assert np.abs(fast.first_order.net_velocity_per_re_p - slope).max() <= 1e-6 * np.abs(slope).max()  # 9e-9
+    assert np.abs(fast.first_order.net_velocity_per_re_p - slope).max() <= 1e-6 * np.abs(slope).max()  # 1.4e-8
 
 
 def test_auto_keeps_the_lu_path_below_the_crossover_and_takes_the_hierarchical_above() -> None:
@@ -87,8 +87,8 @@ def test_auto_keeps_the_lu_path_below_the_crossover_and_takes_the_hierarchical_a
 
 
 def test_hierarchical_memory_is_checked_before_any_work(monkeypatch) -> None:
-    """2 x 20480 elements: the hierarchical model (about 6.6 GiB) fits in 10 GiB where the LU path
-    (two 61440-unknown factors' worth) would not; 2 x 81920 do not."""
+    """2 x 20480 elements: the hierarchical model (about 6.9 GiB) fits in 10 GiB where the LU path's
+    (84 GiB: a 61440-unknown factor and the cross blocks dense) does not; 2 x 81920 do not."""
     from bem import linalg
     monkeypatch.setattr(linalg, "available_memory", lambda: 10 * 2 ** 30)
     parts = two_spheres(subdivisions=5).swimmer.parts
@@ -109,7 +109,7 @@ def test_swim_and_flow_at_subdivisions_5_pass_the_memory_checks(capsys, monkeypa
     """They were refused by the dense check (40960 elements, about 112 GiB).  With 16 GiB available
     they get past every memory check to the period's solves (stopped there: a numerical failure
     raised in place of them, reported as the command's failure, exit 1); with 6 GiB the stroke's hierarchical model
-    (about 6.6 GiB) refuses ``bem swim`` in one line before any solve."""
+    (about 6.9 GiB) refuses ``bem swim`` in one line before any solve."""
     from bem import linalg, sampling
 
     def stop(*args, **kwargs):
@@ -132,3 +132,16 @@ def test_sweep_with_hierarchical_parts_is_refused_in_one_line(capsys, tmp_path) 
     lines = err.strip().splitlines()
     assert code == 2 and len(lines) == 1 and "hierarchical self blocks" in lines[0] and "bem swim" in lines[0], err
     assert "Traceback" not in err and not (tmp_path / "sweep.csv").exists()
+
+
+def test_cached_hierarchical_period_is_read_back_and_kept_apart_from_the_lu_path(tmp_path) -> None:
+    """``cache_dir`` with hierarchical parts: a second run reads every shape (nothing solved), and the
+    LU path's run in the same folder solves its own (the answers differ by the tolerance)."""
+    swimmer = two_spheres(subdivisions=1).swimmer
+    first = sample_period(swimmer, 4, workers=1, cache_dir=tmp_path, method="hmatrix")
+    again = sample_period(swimmer, 4, workers=1, cache_dir=tmp_path, method="hmatrix")
+    assert sum(r.solved for r in first.records) > 0 and not any(r.solved for r in again.records)
+    assert np.array_equal(first.samples.resistance, again.samples.resistance)
+    lu = sample_period(swimmer, 4, workers=1, cache_dir=tmp_path, method="dense")
+    assert sum(r.solved for r in lu.records) == sum(r.solved for r in first.records)
+    assert {r.method for r in lu.records if r.solved} == {"gmres"}
