@@ -254,7 +254,8 @@ def shared_factors(swimmers: Sequence[Swimmer], folder: str | Path, copies: int 
     """Build in this process, once each, the rigid parts' factors of ``swimmers`` that the recycled
     solver reads (:func:`bem.sampling.rigid_stroke`, :func:`bem.stroke_solver.ensure_factor`) into
     ``folder``, unless they are there already.  Before any is built, each swimmer's memory is
-    checked (:meth:`bem.stroke_solver.RigidStroke.check_memory`), and with ``copies`` > 0 that of
+    checked (:meth:`bem.stroke_solver.RigidStroke.check_memory`; a stroke with hierarchical self blocks,
+    which are not shared, is refused: :meth:`bem.stroke_solver.RigidStroke.check_shared`), and with ``copies`` > 0 that of
     the factors held once here and, as they arrive, twice in each of ``copies`` processes they are
     sent to (the message and the aligned copy, :class:`bem.stroke_solver.SentFactor`;
     :func:`bem.linalg.check_fits`).  Returns per swimmer the factorizations made here for it (a
