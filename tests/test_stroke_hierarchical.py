@@ -16,12 +16,43 @@ import pytest
 import meshes
 from bem import hmatrix
 from bem.failures import NumericalFailure, ProblemTooLarge
+from bem.geometry import concatenate
 from bem.operator import assemble, discretise
 from bem.sampling import sample_period
 from bem.stroke_solver import RigidStroke, ensure_factor, factor_key, solve_sample
 from bem.swimming import swim
 from cli import main as cli_main
 from validation.paper_swimmers import two_spheres
+
+
+def test_the_joined_tree_splits_by_part_and_its_partition_covers_each_pair_between_parts_once() -> None:
+    """Three parts (a sphere of 320 elements, two of 80): each part's subtree holds its elements only,
+    the tree is a cluster tree (children split their parent), and the blocks from the pairs of
+    distinct part roots cover every pair of elements in different parts once and none within one."""
+    surface = concatenate([meshes.sphere(1.0, 2, (0.0, 0.0, 0.0)), meshes.sphere(0.5, 1, (2.5, 0.0, 0.0)),
+                                  meshes.sphere(0.5, 1, (0.0, 4.0, 0.0))])
+    disc = discretise(surface, singular=False)
+    parts = [slice(0, 320), slice(320, 400), slice(400, 480)]
+    tree, roots = hmatrix.joined_tree(disc.collocation, disc.radii, 64, parts)
+    assert np.array_equal(np.sort(tree.order), np.arange(480)) and tree.start[0] == 0 and tree.stop[0] == 480
+    for part, root in zip(parts, roots):
+        assert (tree.start[root], tree.stop[root]) == (part.start, part.stop)
+        assert np.all((tree.order[part] >= part.start) & (tree.order[part] < part.stop))
+    inner = np.flatnonzero(tree.left >= 0)
+    assert np.array_equal(tree.start[tree.left[inner]], tree.start[inner])
+    assert np.array_equal(tree.stop[tree.left[inner]], tree.start[tree.right[inner]])
+    assert np.array_equal(tree.stop[tree.right[inner]], tree.stop[inner])
+    points = disc.collocation[tree.order]
+    for k in range(tree.start.size):
+        p = points[tree.start[k]:tree.stop[k]]
+        assert np.all(p >= tree.lower[k] - 1e-15) and np.all(p <= tree.upper[k] + 1e-15)
+    near, far = hmatrix.block_partition(tree, 1.0, disc.options.eta, [(t, s) for t in roots for s in roots if t != s])
+    assert near.shape[0] > 0 and far.shape[0] > 0
+    cover = np.zeros((480, 480), dtype=np.int64)
+    for t, s in np.concatenate([near, far]):
+        cover[tree.start[t]:tree.stop[t], tree.start[s]:tree.stop[s]] += 1
+    owner = np.repeat(np.arange(3), [320, 80, 80])
+    assert np.all(cover == (owner[:, None] != owner[None, :]))
 
 
 def test_hierarchical_blocks_between_parts_are_the_dense_ones() -> None:
