@@ -57,15 +57,18 @@ about 0.16 makes the spheres touch, which the builder refuses), or
   span per point, beside the measured points;
 * the efficiency against the limit of this machine: the same points as two
   independent single-threaded ``bem swim`` processes at a time (the points
-  halved, each half one ``bem swim`` after another, OMP, OpenBLAS, MKL and
-  numba at one thread), which read the factor from a cache folder that a
-  fresh process built first (the same work as the sweep's points; that build
-  counted in their time): efficiency = the sweep's throughput over theirs,
-  beside it the same with the processes' start-ups left out (their points'
-  own seconds only); the sweep's start-up once per worker, its idle worker
-  time per point, and the two processes' start-up per ``bem swim``.  The
-  speed-up of the sweep over one such process is checked against the cores
-  (:mod:`speedup`).
+  dealt out in turn, each lane one ``bem swim`` after another, OMP, OpenBLAS,
+  MKL and numba at one thread), which read the factor from a fresh cache
+  folder that a fresh process built first (the same work as the sweep's
+  points; that build counted in their time), timed once before the sweep and
+  once after it (the machine's speed drifts within minutes: the bracket
+  cancels a steady drift): efficiency = the sweep's throughput over the mean
+  of the two baselines' throughputs, beside it against each baseline and the
+  same with the processes' start-ups left out (their points' own seconds
+  only); the sweep's start-up once per worker, its idle worker time per
+  point, and the processes' start-up per ``bem swim``.  The speed-up of the
+  sweep over one such process (the two baselines' mean) is checked against
+  the cores (:mod:`speedup`).
 """
 from __future__ import annotations
 
@@ -249,20 +252,14 @@ STUDY_POINTS = 1000
 """The study the benchmark extrapolates to."""
 
 
-def study(args: argparse.Namespace) -> dict:
-    """The ``--study`` measurement (see the module's docstring), printed; returns its figures."""
+def _baseline(args: argparse.Namespace, points: list[dict], workers: int) -> dict:
+    """The study's points as ``workers`` independent single-threaded ``bem swim`` processes side by
+    side (the points dealt out in turn, each lane one process after another), after a fresh process
+    built the factor into a fresh cache folder that they read (the same work as the sweep's points):
+    the wall time of the build and of the lanes, each lane's records in grid order (``alone``), and
+    each lane's wall and own seconds."""
     import tempfile
     import threading
-
-    from bem.batch import compile_kernels, free_cores
-    from bem.sweeps import grid_points
-    workers = free_cores() if args.workers is None else args.workers
-    compile_kernels()  # untimed, as in measure()
-    points = grid_points(_grid(args))
-    print(f"load before: {', '.join(f'{x:.2f}' for x in os.getloadavg())} (1, 5, 15 min) on {free_cores()} cores")
-    elements = _build(args.subdivisions)(points[0]).configuration(0.0).surface.n_elements
-    lu_before = _lu_seconds(3 * elements)
-    sweep_seconds, sweep = _timed(args, "sweep")
     with tempfile.TemporaryDirectory(prefix="bem-study-") as folder:
         factor_seconds, built = _timed(argparse.Namespace(**{**vars(args), "folder": folder}), "factor")
         lanes: list[list] = [[] for _ in range(workers)]
@@ -277,28 +274,49 @@ def study(args: argparse.Namespace) -> dict:
     for lane in lanes:
         for failure in (r for r in lane if isinstance(r, Exception)):
             sys.exit(f"benchmarks/sweep.py: {failure}")
-    lu_after = _lu_seconds(3 * elements)
-    lu = 0.5 * (lu_before + lu_after)
-    # the lanes' records back in grid order
-    alone = [None] * len(points)
+    alone = [None] * len(points)  # the lanes' records back in grid order
     for i, lane in enumerate(lanes):
         for j, record in zip(range(i, len(points), workers), lane):
             alone[j] = record
-    for j, (_, record) in enumerate(alone):  # the same numbers both ways (issue 26 point 6: 1e-9; the
-        # Stokes net velocity is round-off about zero: 1e-12 of the stroke's speed, as in measure())
-        slope, stokes = record["first_order"]["net_velocity_per_Re_p"][2], record["stokes_net_velocity"][2]
-        if abs(slope - sweep["slopes"][j]) > 1e-9 * abs(slope) or abs(stokes - sweep["stokes"][j]) > 1e-12 * 0.5:
-            sys.exit(f"benchmarks/sweep.py: point {points[j]} differs between the sweep and bem swim: "
-                     f"{sweep['slopes'][j]} {slope}, {sweep['stokes'][j]} {stokes}")
+    return {"factor": factor_seconds, "factorizations": built["factorizations"], "lanes": lanes_seconds,
+            "seconds": factor_seconds + lanes_seconds, "alone": alone,
+            "lane_own": [sum(record["seconds"] for _, record in lane) for lane in lanes],
+            "lane_walls": [sum(wall for wall, _ in lane) for lane in lanes]}
+
+
+def study(args: argparse.Namespace) -> dict:
+    """The ``--study`` measurement (see the module's docstring), printed; returns its figures."""
+    from bem.batch import compile_kernels, free_cores
+    from bem.sweeps import grid_points
+    workers = free_cores() if args.workers is None else args.workers
+    compile_kernels()  # untimed, as in measure()
+    points = grid_points(_grid(args))
+    print(f"load before: {', '.join(f'{x:.2f}' for x in os.getloadavg())} (1, 5, 15 min) on {free_cores()} cores")
+    elements = _build(args.subdivisions)(points[0]).configuration(0.0).surface.n_elements
+    lu_before = _lu_seconds(3 * elements)
+    before = _baseline(args, points, workers)  # the baseline brackets the sweep: the machine drifts
+    load_sweep = os.getloadavg()[0]
+    sweep_seconds, sweep = _timed(args, "sweep")
+    load_sweep = 0.5 * (load_sweep + os.getloadavg()[0])
+    after = _baseline(args, points, workers)
+    lu_after = _lu_seconds(3 * elements)
+    lu = 0.5 * (lu_before + lu_after)
+    for baseline in (before, after):
+        for j, (_, record) in enumerate(baseline["alone"]):  # the same numbers both ways (issue 26 point 6:
+            # 1e-9; the Stokes net velocity is round-off about zero: 1e-12 of the stroke's speed, as in measure())
+            slope, stokes = record["first_order"]["net_velocity_per_Re_p"][2], record["stokes_net_velocity"][2]
+            if abs(slope - sweep["slopes"][j]) > 1e-9 * abs(slope) or abs(stokes - sweep["stokes"][j]) > 1e-12 * 0.5:
+                sys.exit(f"benchmarks/sweep.py: point {points[j]} differs between the sweep and bem swim: "
+                         f"{sweep['slopes'][j]} {slope}, {sweep['stokes'][j]} {stokes}")
     n = len(points)
-    baseline = factor_seconds + lanes_seconds  # the factor first, then the two processes side by side
-    own = [record["seconds"] for _, record in alone]
-    lane_own = [sum(record["seconds"] for _, record in lane) for lane in lanes]
-    lane_walls = [sum(wall for wall, _ in lane) for lane in lanes]
-    # the speed-up over one such process doing every point's work one after another: at most the cores
-    check_speedup("benchmarks/sweep.py", [(factor_seconds + sum(lane_own)) / sweep_seconds], workers)
-    efficiency = baseline / sweep_seconds  # throughputs n / sweep_seconds against n / baseline
-    strict = (factor_seconds + max(lane_own)) / sweep_seconds
+    # the mean of the two baselines' throughputs, n / before and n / after, is n / (their times' harmonic mean)
+    harmonic = 2.0 / (1.0 / before["seconds"] + 1.0 / after["seconds"])
+    # the speed-up over one such process doing every point's work one after another, each bracket's
+    # own seconds averaged: at most the cores
+    one = [b["factor"] + sum(b["lane_own"]) for b in (before, after)]
+    check_speedup("benchmarks/sweep.py", [0.5 * sum(one) / sweep_seconds], workers)
+    efficiency = harmonic / sweep_seconds  # the sweep's throughput n / sweep_seconds over the baselines' mean
+    strict = 0.5 * sum(b["factor"] + max(b["lane_own"]) for b in (before, after)) / sweep_seconds
     tasks = sweep["tasks"]
     span = max(t["stop"] for t in tasks) - min(t["start"] for t in tasks)
     fixed = sweep_seconds - span
@@ -307,24 +325,29 @@ def study(args: argparse.Namespace) -> dict:
     gaps, lead, tail = _idle(tasks, sweep["wall"])
     idle = (workers * sweep["wall"] - compute) / n
     grid = _grid(args)
+    own = [record["seconds"] for b in (before, after) for _, record in b["alone"]]
     print(f"two spheres, {sweep['elements']} elements, {args.samples} samples, {n} points (beta "
           f"{grid['beta'][0]:g}..{grid['beta'][-1]:g} x {len(grid['beta'])}, eps {grid['eps'][0]:g}..{grid['eps'][-1]:g} "
           f"x {len(grid['eps'])}), local cluster of {workers} workers, no cache")
     print(f"  LU-equivalent: float64 LAPACK LU of one sample's {3 * elements} unknowns {lu:.2f} s "
           f"({lu_before:.2f} s before, {lu_after:.2f} s after)")
-    print(f"  sweep {sweep_seconds:.1f} s (a fresh process, start-up included) = {sweep_seconds / n:.2f} s a point "
-          f"= {sweep_seconds / n / lu:.2f} LU-equivalents a point; {sweep['factorizations']} factorization(s) "
-          f"in the whole sweep")
+    print(f"  sweep {sweep_seconds:.1f} s (a fresh process, start-up included; load {load_sweep:.2f}) = "
+          f"{sweep_seconds / n:.2f} s a point = {sweep_seconds / n / lu:.2f} LU-equivalents a point; "
+          f"{sweep['factorizations']} factorization(s) in the whole sweep")
     print(f"  {n} points measured: {sweep_seconds:.1f} s; {STUDY_POINTS} points extrapolated: {extrapolated:.0f} s "
           f"= {extrapolated / 3600:.2f} h ({fixed:.1f} s fixed: start-up, the factor's build and transfer; then "
           f"{span / n:.2f} s a point, {span / n / lu:.2f} LU-equivalents)")
-    print(f"  two single-threaded bem swim processes side by side, half the points each, after a fresh process "
-          f"built the factor ({factor_seconds:.1f} s, {built['factorizations']} factorization(s)): "
-          f"{baseline:.1f} s; efficiency of the sweep {efficiency:.2f} (their points' own seconds only, "
-          f"start-ups left out: {strict:.2f})")
+    print(f"  baseline, timed before and after the sweep: {workers} single-threaded bem swim processes side by "
+          f"side, the points dealt out in turn, after a fresh process built the factor "
+          f"({before['factor']:.1f} s and {after['factor']:.1f} s, {before['factorizations']} factorization(s)): "
+          f"{before['seconds']:.1f} s before, {after['seconds']:.1f} s after (drift {after['seconds'] / before['seconds']:.2f}x)")
+    print(f"  efficiency of the sweep {efficiency:.2f} (its throughput over the baselines' mean; against each: "
+          f"{before['seconds'] / sweep_seconds:.2f} before, {after['seconds'] / sweep_seconds:.2f} after; their "
+          f"points' own seconds only, start-ups left out: {strict:.2f})")
     print(f"  a bem swim process: {np.mean(own):.2f} s a point of its own, start-up "
-          f"{(sum(lane_walls) - sum(lane_own)) / n:.2f} s a process; the lanes took "
-          f"{', '.join(f'{w:.1f}' for w in lane_walls)} s")
+          f"{np.mean([(sum(b['lane_walls']) - sum(b['lane_own'])) / n for b in (before, after)]):.2f} s a process; "
+          f"the lanes took {', '.join(f'{w:.1f}' for w in before['lane_walls'])} s before, "
+          f"{', '.join(f'{w:.1f}' for w in after['lane_walls'])} s after")
     print(f"  sweep: start-up {sweep['startup']:.1f} s once per worker ({len(set(sweep['worker']))} workers ran "
           f"{', '.join(str(c) for c in collections.Counter(sweep['worker']).values())} points), a point's own "
           f"{compute / n:.2f} s on a worker; before a worker's first point {lead:.2f} s (the factor built and "
@@ -332,7 +355,8 @@ def study(args: argparse.Namespace) -> dict:
           f"{tail:.2f} s; all idle worker time {idle:.2f} s a point = {idle / (compute / n):.1%}")
     print(f"load after: {', '.join(f'{x:.2f}' for x in os.getloadavg())}")
     return {"points": n, "sweep": sweep_seconds, "lu": lu, "factorizations": sweep["factorizations"],
-            "extrapolated": extrapolated, "baseline": baseline, "efficiency": efficiency, "strict": strict}
+            "extrapolated": extrapolated, "baseline": [before["seconds"], after["seconds"]],
+            "efficiency": efficiency, "strict": strict}
 
 
 def measure(args: argparse.Namespace) -> dict:
