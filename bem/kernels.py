@@ -489,6 +489,12 @@ def aca_block(targets, s0, s1, elem_nodes, far_pts, far_w, centers, radii, leaf_
     m = targets.shape[0]
     n = s1 - s0
     cx, cy, cz, stack, g, acc, row, col = _block_workspace(targets, n)
+    # U is built transposed (ut: a column of U a contiguous row) and the residual column with it
+    # (colt, 3 x 3m): each step reads all of U and of V once, in memory order (U (3m, rank) in C
+    # order read column by column cost 85 % of a 1280 x 1280 block's ACA); the arithmetic is the
+    # same, term by term in the same order
+    ut = np.empty((u.shape[1], 3 * m))
+    colt = np.empty((3, 3 * m))
     visited = np.zeros(m, dtype=np.bool_)
     pivoted = np.zeros(n, dtype=np.bool_)
     norm2 = 0.0
@@ -501,11 +507,15 @@ def aca_block(targets, s0, s1, elem_nodes, far_pts, far_w, centers, radii, leaf_
         row[:] = 0.0
         _target_row(targets[i], s0, s1, elem_nodes, far_pts, far_w, centers, radii, leaf_s, leaf_t, leaf_w, eta,
                     max_depth, stack, g, row)
-        for a in range(3):
-            for k in range(rank):
-                f = u[3 * i + a, k]
-                for b in range(3 * n):
-                    row[a, b] -= f * v[k, b]
+        for k in range(rank):
+            f0 = ut[k, 3 * i]
+            f1 = ut[k, 3 * i + 1]
+            f2 = ut[k, 3 * i + 2]
+            for b in range(3 * n):
+                vb = v[k, b]
+                row[0, b] -= f0 * vb
+                row[1, b] -= f1 * vb
+                row[2, b] -= f2 * vb
         j = 0
         best = -1.0
         for jj in range(n):
@@ -519,15 +529,22 @@ def aca_block(targets, s0, s1, elem_nodes, far_pts, far_w, centers, radii, leaf_
         pivoted[j] = True
         _block_column(s0 + j, targets, cx, cy, cz, elem_nodes, far_pts, far_w, centers, radii, leaf_s, leaf_t,
                       leaf_w, eta, max_depth, acc, col)
-        for a in range(3 * m):
-            for k in range(rank):
-                f = u[a, k]
-                for b in range(3):
-                    col[a, b] -= f * v[k, 3 * j + b]
-        pinv = _pseudo_inverse3(col[3 * i:3 * i + 3, :].copy())
-        for a in range(3 * m):
-            for b in range(3):
-                u[a, rank + b] = col[a, 0] * pinv[0, b] + col[a, 1] * pinv[1, b] + col[a, 2] * pinv[2, b]
+        for b in range(3):
+            for a in range(3 * m):
+                colt[b, a] = col[a, b]
+        for k in range(rank):
+            f0 = v[k, 3 * j]
+            f1 = v[k, 3 * j + 1]
+            f2 = v[k, 3 * j + 2]
+            for a in range(3 * m):
+                uk = ut[k, a]
+                colt[0, a] -= uk * f0
+                colt[1, a] -= uk * f1
+                colt[2, a] -= uk * f2
+        pinv = _pseudo_inverse3(colt[:, 3 * i:3 * i + 3].T.copy())
+        for b in range(3):
+            for a in range(3 * m):
+                ut[rank + b, a] = colt[0, a] * pinv[0, b] + colt[1, a] * pinv[1, b] + colt[2, a] * pinv[2, b]
         for a in range(3):
             for b in range(3 * n):
                 v[rank + a, b] = row[a, b]
@@ -537,7 +554,7 @@ def aca_block(targets, s0, s1, elem_nodes, far_pts, far_w, centers, radii, leaf_
             for b in range(3):
                 uu = 0.0
                 for r in range(3 * m):
-                    uu += u[r, rank + a] * u[r, rank + b]
+                    uu += ut[rank + a, r] * ut[rank + b, r]
                 rr = 0.0
                 for c in range(3 * n):
                     rr += row[a, c] * row[b, c]
@@ -555,10 +572,13 @@ def aca_block(targets, s0, s1, elem_nodes, far_pts, far_w, centers, radii, leaf_
             size = 0.0
             for a in range(3):
                 for b in range(3):
-                    size += col[3 * ii + a, b] ** 2
+                    size += colt[b, 3 * ii + a] ** 2
             if size > best:
                 best = size
                 i = ii
+    for k in range(rank):
+        for a in range(3 * m):
+            u[a, k] = ut[k, a]
     error2, exact2 = sampled_error(targets, s0, s1, elem_nodes, far_pts, far_w, centers, radii, leaf_s, leaf_t,
                                    leaf_w, eta, max_depth, u, v, rank, visited, pivoted, checks)
     if error2 > (check_factor * tol) ** 2 * exact2:
@@ -588,25 +608,37 @@ def sampled_error(targets, s0, s1, elem_nodes, far_pts, far_w, centers, radii, l
     cx, cy, cz, stack, g, acc, row, col = _block_workspace(targets, n)
     error2 = 0.0
     exact2 = 0.0
+    approx = np.empty((3, 3 * n))  # each entry of u v summed over k in order, V read in memory order
     for i in _spread(~visited, checks):
         row[:] = 0.0
         _target_row(targets[i], s0, s1, elem_nodes, far_pts, far_w, centers, radii, leaf_s, leaf_t, leaf_w, eta,
                     max_depth, stack, g, row)
+        approx[:] = 0.0
+        for k in range(rank):
+            f0 = u[3 * i, k]
+            f1 = u[3 * i + 1, k]
+            f2 = u[3 * i + 2, k]
+            for b in range(3 * n):
+                vb = v[k, b]
+                approx[0, b] += f0 * vb
+                approx[1, b] += f1 * vb
+                approx[2, b] += f2 * vb
         for a in range(3):
             for b in range(3 * n):
-                approx = 0.0
-                for k in range(rank):
-                    approx += u[3 * i + a, k] * v[k, b]
-                error2 += (row[a, b] - approx) ** 2
+                error2 += (row[a, b] - approx[a, b]) ** 2
                 exact2 += row[a, b] ** 2
+    vj = np.empty((3, rank))
     for j in _spread(~pivoted, checks):
         _block_column(s0 + j, targets, cx, cy, cz, elem_nodes, far_pts, far_w, centers, radii, leaf_s, leaf_t,
                       leaf_w, eta, max_depth, acc, col)
+        for b in range(3):
+            for k in range(rank):
+                vj[b, k] = v[k, 3 * j + b]
         for a in range(3 * m):
             for b in range(3):
-                approx = 0.0
+                approx_ab = 0.0
                 for k in range(rank):
-                    approx += u[a, k] * v[k, 3 * j + b]
-                error2 += (col[a, b] - approx) ** 2
+                    approx_ab += u[a, k] * vj[b, k]
+                error2 += (col[a, b] - approx_ab) ** 2
                 exact2 += col[a, b] ** 2
     return error2, exact2
