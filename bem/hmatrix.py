@@ -306,7 +306,7 @@ class HMatrix:
     near: np.ndarray          # (D, 4) element ranges t0, t1, s0, s1 of the dense blocks between two leaves
     near_offset: np.ndarray   # (D,) start of each in near_data (Fortran order, 3m x 3n)
     near_data: np.ndarray     # HMatrixOptions.near_dtype
-    diagonal_offset: np.ndarray  # (L,) start of each leaf's own block (3m x 3m, Fortran order) in diagonal_data
+    diagonal_offset: np.ndarray  # (L,) start of each leaf's own block (3m x 3m, Fortran order) in diagonal_data; (0,) between parts
     diagonal_data: np.ndarray    # float64
     far: np.ndarray           # (F, 4) element ranges of the low-rank blocks
     far_rank: np.ndarray      # (F,)
@@ -346,12 +346,13 @@ class HMatrix:
     def dense_ranges(self) -> np.ndarray:
         """(L + D, 4) element ranges t0, t1, s0, s1 of every dense block: the leaves' own blocks, then
         the near blocks (the index of :meth:`dense_block`)."""
-        return np.concatenate([np.column_stack([self.leaf_ranges, self.leaf_ranges]), self.near])
+        own = self.leaf_ranges[:self.diagonal_offset.shape[0]]  # none in the blocks between parts
+        return np.concatenate([np.column_stack([own, own]), self.near])
 
     def dense_block(self, k: int) -> np.ndarray:
         """Dense block ``k`` of :attr:`dense_ranges` as a float64 (3m, 3n) array (a view where stored
         in float64)."""
-        leaves = self.leaf_ranges.shape[0]
+        leaves = self.diagonal_offset.shape[0]
         if k < leaves:
             (t0, t1), (s0, s1) = self.leaf_ranges[k], self.leaf_ranges[k]
             data, at = self.diagonal_data, self.diagonal_offset[k]
@@ -478,7 +479,8 @@ def _assemble(disc: Discretisation, options: HMatrixOptions,
     near = np.concatenate([np.column_stack([ranges[near_pairs[:, 0]], ranges[near_pairs[:, 1]]]).reshape(-1, 4),
                            far[~low]])
     leaf_ranges = ranges[tree.leaves]
-    diagonal = np.column_stack([leaf_ranges, leaf_ranges])
+    # a leaf's own block lies within one part: the blocks between parts have none (``diagonal_data`` empty)
+    diagonal = np.column_stack([leaf_ranges, leaf_ranges])[:leaf_ranges.shape[0] if parts is None else 0]
     self_pts, self_w = perm(disc.singular.points), perm(disc.singular.weights)
 
     quadrature = (coll, nodes, far_pts, far_w, self_pts, self_w, centers, radii, *rule)
@@ -665,7 +667,8 @@ def _leaf_rows(leaf_ranges, diagonal_offset, diagonal_data, pair_start, pair_blo
         l0, l1 = leaf_ranges[leaf, 0], leaf_ranges[leaf, 1]
         rows = 3 * (l1 - l0)
         y0 = 3 * l0
-        _dense_rows(diagonal_data, diagonal_offset[leaf], rows, 0, rows, y0, rows, x_t, y_t, y0)
+        if diagonal_data.size > 0:  # none in the blocks between parts
+            _dense_rows(diagonal_data, diagonal_offset[leaf], rows, 0, rows, y0, rows, x_t, y_t, y0)
         for p in range(pair_start[leaf], pair_start[leaf + 1]):
             b = pair_block[p]
             if b < n_near:
