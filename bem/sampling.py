@@ -42,7 +42,7 @@ from bem.quadrature import gauss_triangle
 from bem.rotations import LEVI_CIVITA
 from bem.stroke_solver import (DEFORMING_PRECISION, HierarchicalShape, MirroredShape, PreconditionedShape, RecycledShape,
                                RigidStroke, central_shape, check_deforming_memory, ensure_factor, factor_folder,
-                               factor_key)
+                               factor_key, release_hierarchical)
 from bem.swimmer import Configuration, RigidPart, Swimmer, shape_velocity
 from bem.symmetry import mirror_group
 
@@ -194,8 +194,9 @@ def sample_period(swimmer: Swimmer, samples: int = 32, workers: int | None = Non
         (:data:`bem.stroke_solver.STROKE_METHODS`, :meth:`bem.stroke_solver.RigidStroke.of`):
         "auto" makes them hierarchical matrices when a part has more than
         :data:`bem.hmatrix.CROSSOVER_ELEMENTS` elements.  A hierarchical stroke is solved in this
-        process (its kernels threaded; ``workers`` unused), where its self blocks are built once
-        and kept for every sample; with an ``executor`` each of its processes builds its own.
+        process (its kernels threaded; ``workers`` unused), where its self blocks are built once,
+        kept for every sample and released after the last; with an ``executor`` each of its
+        processes builds its own.
     """
     if samples < 4:
         raise ValueError(f"samples must be at least 4, got {samples}")
@@ -241,7 +242,11 @@ def sample_period(swimmer: Swimmer, samples: int = 32, workers: int | None = Non
                       else MirroredShape(surfaces[k], groups[k]) for k in distinct}
         else:
             shapes = {k: configurations[first_of[k]].surface for k in distinct}
-        solutions = solve_shapes(shapes, swimmer.viscosity, engine, cache_dir, progress, executor)
+        try:
+            solutions = solve_shapes(shapes, swimmer.viscosity, engine, cache_dir, progress, executor)
+        finally:
+            if stroke is not None and stroke.hierarchical:
+                release_hierarchical(stroke.keys)  # built in this process for its samples: done with
     factorizations += sum(s.method in ("lu", "lu64", "mirror-lu") for s in solutions.values())
     with one_blas_thread():
         mass = [mass_properties(c.surface, swimmer.density) for c in configurations]

@@ -677,8 +677,9 @@ each at 20480 elements, :func:`bem.hmatrix.required_memory`)."""
 
 def hierarchical_part(reference: Surface, key: str, quadrature: QuadratureOptions | None = None) -> HierarchicalPart:
     """The :class:`HierarchicalPart` of ``reference`` (``key`` its :func:`hierarchical_key`): built on
-    first use in this process and kept for every sample that follows (a process that solves builds
-    its own: the matrix is not stored in a folder nor sent).  Threads that ask for it meanwhile
+    first use in this process and kept for every sample that follows, until
+    :func:`release_hierarchical` (a process that solves builds its own: the matrix is not stored in
+    a folder nor sent).  Threads that ask for it meanwhile
     wait for the one build."""
     with _HIERARCHICAL_LOCK:
         if key not in _HIERARCHICAL:
@@ -687,6 +688,15 @@ def hierarchical_part(reference: Surface, key: str, quadrature: QuadratureOption
                 _HIERARCHICAL.popitem(last=False)
         _HIERARCHICAL.move_to_end(key)
         return _HIERARCHICAL[key]
+
+
+def release_hierarchical(keys: Sequence[str]) -> None:
+    """Drop the :class:`HierarchicalPart` of ``keys`` from this process (a period's sampling does, once
+    its samples are solved: a matrix of 20480 elements holds about 4 GB that a later solve, such as
+    ``bem flow``'s of the whole surface, needs)."""
+    with _HIERARCHICAL_LOCK:
+        for key in keys:
+            _HIERARCHICAL.pop(key, None)
 
 
 class _HierarchicalSystem:

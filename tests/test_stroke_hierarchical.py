@@ -176,3 +176,20 @@ def test_cached_hierarchical_period_is_read_back_and_kept_apart_from_the_lu_path
     lu = sample_period(swimmer, 4, workers=1, cache_dir=tmp_path, method="dense")
     assert sum(r.solved for r in lu.records) == sum(r.solved for r in first.records)
     assert {r.method for r in lu.records if r.solved} == {"gmres"}
+
+
+def test_a_period_releases_its_hierarchical_self_blocks(monkeypatch) -> None:
+    """Built once for the period's samples (all of them solved in this process), gone after it."""
+    from bem import stroke_solver
+    swimmer = two_spheres(subdivisions=1).swimmer
+    built = []
+    original = stroke_solver.HierarchicalPart.of
+
+    def counted(*args, **kwargs):
+        built.append(1)
+        return original(*args, **kwargs)
+
+    monkeypatch.setattr(stroke_solver.HierarchicalPart, "of", counted)
+    sampled = sample_period(swimmer, 8, workers=1, method="hmatrix")
+    assert sum(r.solved for r in sampled.records) > 1 and len(built) == 1
+    assert not any(key in stroke_solver._HIERARCHICAL for key in RigidStroke.of(swimmer.parts, method="hmatrix").keys)
