@@ -779,8 +779,10 @@ def solve_sample(surface: Surface, blocks: list[RigidBlock], folder: str | Path,
     folder : where :func:`ensure_factor` stored each block's factor (unused for hierarchical
         blocks, ``RigidBlock.reference`` given: :class:`_HierarchicalSystem`).
     Returns the :class:`bem.towed.TowedSolution` of :func:`bem.towed.solve_towed`
-    (same matrix, same tolerance), its diagnostics saying "gmres" and the
-    iteration count; ``assembly_seconds`` covers the cross blocks only.  Like
+    (same matrix, same tolerance), its diagnostics saying "gmres" ("hmatrix" for hierarchical
+    blocks: the same matrix to the hierarchical tolerance) and the iteration count;
+    ``assembly_seconds`` covers the cross blocks only (and a hierarchical self block built for
+    this sample, the first of its period in this process).  Like
     :func:`bem.towed.solve_towed` it works about the configuration's mean node
     (:func:`bem.towed.solved_near_origin`): a translation changes no block.
     """
