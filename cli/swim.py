@@ -21,7 +21,10 @@ SPEC is a TOML file (see :mod:`cli.spec`); with it, ``--Re-p``,
 ``--density``, ``--gravity``, ``--fluid-density`` and ``--samples``
 override the file.  The towed solves run in
 one single-threaded process per core (``--workers N``), or on the workers
-of the Dask cluster at ``--scheduler tcp://HOST:PORT``.
+of the Dask cluster at ``--scheduler tcp://HOST:PORT``.  A rigid part above
+the measured crossover (``bem.hmatrix.CROSSOVER_ELEMENTS``) is solved through
+its hierarchical matrix in this process; ``--method dense|hmatrix`` forces
+the LU factors or the hierarchical matrices of the parts.
 
 Net velocities are lab-frame means over one period, starting with the body
 frame aligned with the lab frame, in the units of the input (length/time,
@@ -100,6 +103,11 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
     p.add_argument("--solver", choices=SOLVERS, default="recycled",
                    help="recycled (default): each rigid part factored once, GMRES per sample; direct: every "
                    "distinct shape assembled and LU-solved whole (deforming parts always are)")
+    p.add_argument("--method", choices=("auto", "dense", "hmatrix"), default="auto",
+                   help="the rigid parts' self blocks in the recycled solver (bem.stroke_solver.STROKE_METHODS, "
+                   "written out here: the solver is not loaded for the options): dense (LU factors), hmatrix "
+                   "(hierarchical matrices, one GMRES on the whole configuration); default auto: hmatrix for a "
+                   "part above the measured crossover")
     p.add_argument("--quiet", action="store_true", help="no progress bar or status on stderr")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.add_argument("--plot", metavar="FILE.png", help="plot U(t), Omega(t) and the trajectory of P")
@@ -116,6 +124,9 @@ def run(args: argparse.Namespace) -> int:
     try:
         _check_outputs(args)
         spec = swim_spec(args)
+        if args.method != "auto" and args.solver != "recycled":
+            raise ValueError(f"--method {args.method}: only the recycled solver's rigid parts take a method "
+                             "(--solver direct picks its own); drop --method or use --solver recycled")
         client = None if args.scheduler is None else connect(args.scheduler)
         swimmer, builtin = build_swimmer(spec)
         if not args.quiet:
@@ -132,7 +143,7 @@ def run(args: argparse.Namespace) -> int:
             try:
                 result = swim(swimmer, spec.samples, workers=args.workers, cache_dir=args.cache,
                               progress=not args.quiet, solver=args.solver,
-                              executor=None if client is None else client.get_executor())
+                              executor=None if client is None else client.get_executor(), method=args.method)
             finally:
                 if client is not None:
                     client.close()

@@ -10,6 +10,8 @@ operator); measured here: R to 1.1e-10 at one sample and 2.0e-10 over a period, 
 """
 from __future__ import annotations
 
+import json
+
 import numpy as np
 import pytest
 
@@ -193,3 +195,27 @@ def test_a_period_releases_its_hierarchical_self_blocks(monkeypatch) -> None:
     sampled = sample_period(swimmer, 8, workers=1, method="hmatrix")
     assert sum(r.solved for r in sampled.records) > 1 and len(built) == 1
     assert not any(key in stroke_solver._HIERARCHICAL for key in RigidStroke.of(swimmer.parts, method="hmatrix").keys)
+
+
+def test_swim_method_option_forces_the_self_blocks_and_is_checked(capsys, monkeypatch) -> None:
+    """``bem swim --method``: hmatrix forces the hierarchical self blocks below the crossover (the
+    JSON's linear_solver says so, and the motion is the LU path's to the hierarchical tolerance:
+    the period's slope 1.4e-8 of itself in the library test above); dense at 2 x 20480 elements is
+    refused by the LU path's memory check in one line; a method with the direct solver, which
+    picks its own, is refused in one line naming --method."""
+    common = ["swim", "--example", "two-spheres", "--subdivisions", "2", "--samples", "4", "--quiet", "--json"]
+    runs = {}
+    for method in ("dense", "hmatrix"):
+        assert cli_main.main([*common, "--method", method]) == 0
+        runs[method] = json.loads(capsys.readouterr().out)
+    assert runs["hmatrix"]["linear_solver"]["method"] == "hmatrix"
+    assert runs["dense"]["linear_solver"]["method"] == "gmres"
+    slope = [runs[m]["first_order"]["net_velocity_per_Re_p"][2] for m in ("dense", "hmatrix")]
+    assert abs(slope[1] - slope[0]) <= 1e-6 * abs(slope[0])
+    from bem import linalg
+    monkeypatch.setattr(linalg, "available_memory", lambda: 16 * 2 ** 30)
+    code, err = _run(capsys, ["swim", "--example", "two-spheres", "--subdivisions", "5", "--method", "dense",
+                              "--quiet"])
+    assert code == 2 and len(err.strip().splitlines()) == 1 and "need about" in err, err
+    code, err = _run(capsys, [*common, "--solver", "direct", "--method", "hmatrix"])
+    assert code == 2 and len(err.strip().splitlines()) == 1 and "--method hmatrix" in err, err
