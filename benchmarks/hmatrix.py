@@ -1,12 +1,15 @@
 """The hierarchical-matrix towed solve: time, memory and iterations against N, and the crossover.
 
-    python benchmarks/hmatrix.py [--quick] [--levels 4 5] [--ellipsoid 20480]
+    python benchmarks/hmatrix.py [--quick] [--levels 4 5 6] [--ellipsoid 20480]
                                  [--crossover 2560 5120 8000 10240]
+
+(the curved sphere of 81920 elements, level 6, needs about 14 GiB: run it alone on the machine.)
 
 Each solve runs in its own process (``solve_towed``, the work of ``bem resistance`` after the mesh
 is read, six right-hand sides): its wall time, its peak resident memory (the child's
 ``ru_maxrss``, the figure ``/usr/bin/time -v`` reports as its maximum resident set size), the
-memory model's estimate (:func:`bem.hmatrix.required_memory`), the GMRES iterations, the
+memory model's estimate (:func:`bem.hmatrix.required_memory`), the bytes of the stored operator
+(``stored``, GiB), the GMRES iterations, the
 compression (stored entries / (3N)^2) and the relative error ``||R - R_exact|| / ||R_exact||``
 against the exact resistance (Stokes for the curved unit spheres of ``20 * 4**level`` elements,
 Oberbeck and Edwardes for the curved (1, 0.7, 0.4) ellipsoids).  The crossover sizes are solved
@@ -28,7 +31,7 @@ import time
 import numpy as np
 
 QUICK = {"levels": [3, 4], "ellipsoid": [], "crossover": [2560, 5120]}
-FULL = {"levels": [4, 5], "ellipsoid": [20480], "crossover": [2560, 5120, 8000, 10240]}
+FULL = {"levels": [4, 5, 6], "ellipsoid": [20480], "crossover": [2560, 5120, 8000, 10240]}
 SEMI_AXES = (1.0, 0.7, 0.4)
 
 
