@@ -120,7 +120,7 @@ def test_auto_keeps_the_lu_path_below_the_crossover_and_takes_the_hierarchical_a
 
 
 def test_hierarchical_memory_is_checked_before_any_work(monkeypatch) -> None:
-    """2 x 20480 elements: the hierarchical model (about 6.9 GiB) fits in 10 GiB where the LU path's
+    """2 x 20480 elements: the hierarchical model (about 4.6 GiB) fits in 10 GiB where the LU path's
     (84 GiB: a 61440-unknown factor and the cross blocks dense) does not; 2 x 81920 do not."""
     from bem import linalg
     monkeypatch.setattr(linalg, "available_memory", lambda: 10 * 2 ** 30)
@@ -141,8 +141,8 @@ def _run(capsys, argv) -> tuple[int, str]:
 def test_swim_and_flow_at_subdivisions_5_pass_the_memory_checks(capsys, monkeypatch) -> None:
     """They were refused by the dense check (40960 elements, about 112 GiB).  With 16 GiB available
     they get past every memory check to the period's solves (stopped there: a numerical failure
-    raised in place of them, reported as the command's failure, exit 1); with 6 GiB the stroke's hierarchical model
-    (about 6.9 GiB) refuses ``bem swim`` in one line before any solve."""
+    raised in place of them, reported as the command's failure, exit 1); with 4 GiB the stroke's hierarchical model
+    (about 4.6 GiB) refuses ``bem swim`` in one line before any solve."""
     from bem import linalg, sampling
 
     def stop(*args, **kwargs):
@@ -153,7 +153,7 @@ def test_swim_and_flow_at_subdivisions_5_pass_the_memory_checks(capsys, monkeypa
     for command in (["swim", "--samples", "8"], ["flow", "--samples", "8", "--plane", "y=0", "--resolution", "4"]):
         code, err = _run(capsys, [*command, "--example", "two-spheres", "--subdivisions", "5", "--quiet"])
         assert code == 1 and "stopped before the solves" in err and "GiB" not in err, err
-    monkeypatch.setattr(linalg, "available_memory", lambda: 6 * 2 ** 30)
+    monkeypatch.setattr(linalg, "available_memory", lambda: 4 * 2 ** 30)
     code, err = _run(capsys, ["swim", "--samples", "8", "--example", "two-spheres", "--subdivisions", "5", "--quiet"])
     lines = err.strip().splitlines()
     assert code == 2 and len(lines) == 1 and "for the hierarchical recycled solve need about" in lines[0], err
