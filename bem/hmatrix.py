@@ -805,8 +805,9 @@ def solve(hmatrix: HMatrix, rhs: np.ndarray, options: HMatrixOptions | None = No
 CROSSOVER_ELEMENTS = 2900
 """``method="auto"`` solves with the dense matrix up to this many elements, the hierarchical matrix
 above: where ``benchmarks/hmatrix.py`` times the two equal.  Measured on curved (1, 0.7, 0.4)
-ellipsoids, six right-hand sides, both solves in one run: hierarchical / dense time 1.20 at 2560
-elements and 0.40 at 5120 (dense LU), crossing at about 2880 (log-linear between them)."""
+ellipsoids, six right-hand sides, both solves in one run: hierarchical / dense time 1.25 at 2560
+elements and 0.42 at 5120 (dense LU), crossing at about 2960 (log-linear between them; timings
+under load drift more than the difference from 2900)."""
 
 MODEL_ADMISSIBILITY = (1.0, 2.0, 3.0)
 """The admissibilities ``eta`` the memory model is measured at (leaf size 64); between them it is

@@ -126,7 +126,7 @@ def summary(rows: list[dict]) -> list[str]:
     for kind in ("sphere", "ellipsoid"):
         fast = [r for r in rows if r["kind"] == kind and r["method"] == "hmatrix"]
         if len(fast) >= 2:
-            lines.append(f"hierarchical time ~ N^{growth_exponent(fast):.2f} over {kind}s of {fast[0]['elements']} "
+            lines.append(f"hierarchical time ~ N^{growth_exponent(fast):.2f} over {kind}s of {min(r['elements'] for r in fast)} "
                          f"to {max(r['elements'] for r in fast)} elements (least squares, log-log)")
     lines.append(f"crossover with the dense solve: {crossover(rows)}")
     return lines
