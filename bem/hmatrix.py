@@ -424,8 +424,8 @@ def _assemble(disc: Discretisation, options: HMatrixOptions,
     if deflation is not None:
         defl = (perm(deflation[0]), perm(deflation[1]), perm(disc.surface.body))
     return HMatrix(tree, near, near_offset, near_data, diagonal_offset, diagonal_data, far, rank, u_offset, v_offset,
-                   u_data, v_data, leaf_ranges, pair_start, pair_block, defl, perm(disc.moments.area), int((~low).sum()),
-                   time.perf_counter() - begin)
+                   u_data, v_data, leaf_ranges, pair_start, pair_block, defl, perm(disc.moments.area),
+                   int((~low).sum()), time.perf_counter() - begin)
 
 
 def _dense_blocks(blocks: np.ndarray, dtype: type, quadrature: tuple) -> tuple[np.ndarray, np.ndarray]:

@@ -126,7 +126,8 @@ def summary(rows: list[dict]) -> list[str]:
     for kind in ("sphere", "ellipsoid"):
         fast = [r for r in rows if r["kind"] == kind and r["method"] == "hmatrix"]
         if len(fast) >= 2:
-            lines.append(f"hierarchical time ~ N^{growth_exponent(fast):.2f} over {kind}s of {min(r['elements'] for r in fast)} "
+            smallest = min(r["elements"] for r in fast)
+            lines.append(f"hierarchical time ~ N^{growth_exponent(fast):.2f} over {kind}s of {smallest} "
                          f"to {max(r['elements'] for r in fast)} elements (least squares, log-log)")
     lines.append(f"crossover with the dense solve: {crossover(rows)}")
     return lines
