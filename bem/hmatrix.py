@@ -498,8 +498,8 @@ def _assemble(disc: Discretisation, options: HMatrixOptions,
     if deflation is not None:
         defl = (perm(deflation[0]), perm(deflation[1]), perm(disc.surface.body))
     return HMatrix(tree, near, near_offset, near_data, diagonal_offset, diagonal_data, far, rank, u_offset, v_offset,
-                   u_data, v_data, leaf_ranges, pair_start, pair_block, defl, perm(disc.moments.area), int((~low).sum()),
-                   time.perf_counter() - begin)
+                   u_data, v_data, leaf_ranges, pair_start, pair_block, defl, perm(disc.moments.area),
+                   int((~low).sum()), time.perf_counter() - begin)
 
 
 def _dense_blocks(blocks: np.ndarray, dtype: type, quadrature: tuple) -> tuple[np.ndarray, np.ndarray]:
@@ -880,8 +880,9 @@ def solve(hmatrix: HMatrix, rhs: np.ndarray, options: HMatrixOptions | None = No
 CROSSOVER_ELEMENTS = 2900
 """``method="auto"`` solves with the dense matrix up to this many elements, the hierarchical matrix
 above: where ``benchmarks/hmatrix.py`` times the two equal.  Measured on curved (1, 0.7, 0.4)
-ellipsoids, six right-hand sides, both solves in one run: hierarchical / dense time 1.20 at 2560
-elements and 0.40 at 5120 (dense LU), crossing at about 2880 (log-linear between them)."""
+ellipsoids, six right-hand sides, both solves in one run: hierarchical / dense time 1.25 at 2560
+elements and 0.42 at 5120 (dense LU), crossing at about 2960 (log-linear between them; timings
+under load drift more than the difference from 2900)."""
 
 MODEL_ADMISSIBILITY = (1.0, 2.0, 3.0)
 """The admissibilities ``eta`` the memory model is measured at (leaf size 64); between them it is
