@@ -173,6 +173,18 @@ def test_the_hierarchical_solve_gives_the_dense_resistance_and_tractions(name: s
     assert error_r < 1e-7 and error_f < 1e-6, (error_r, error_f)
 
 
+def test_a_sphere_of_20480_elements_meets_the_stokes_drag_and_torque() -> None:
+    """The hierarchical solve above the dense path's comfort (issue's 2e4 elements): the curved unit
+    sphere's translational and rotational resistance against 6 pi mu a and 8 pi mu a^3 to 2e-6,
+    the off-diagonal couplings zero to the same (measured: ||R - R_exact|| / ||R_exact|| 5.1e-7 in
+    benchmarks/hmatrix.py, the discretisation's error at this size, the compression's below 1e-9)."""
+    solution = solve_towed(meshes.sphere(1.0, 5), viscosity=1.0, center=np.zeros(3), method="hmatrix")
+    assert solution.diagnostics.method == "hmatrix" and solution.diagnostics.success
+    exact = np.diag([6 * np.pi] * 3 + [8 * np.pi] * 3)
+    error = np.abs(solution.resistance - exact) / np.diag(exact)[:, None]
+    assert error.max() <= 2e-6, error.max()
+
+
 def test_float32_far_factors_and_near_blocks_leave_the_resistance_and_tractions_unchanged_to_the_tolerance() -> None:
     disc = discretise(meshes.ellipsoid((1.0, 0.7, 0.4), elements=2560))
     defl = deflation(disc)
