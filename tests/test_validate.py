@@ -193,3 +193,21 @@ def test_cylinders_table_tiny(tmp_path: Path) -> None:
     assert any("lever 1.814" in n for n in t.notes) and t.notes[-1].startswith("mesh check")
     png = figures.cylinder_ratios(t, (10.0, 20.0), tmp_path / "cylinders.png")
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_linear_range_samples_the_period_once(monkeypatch) -> None:
+    """The Re_p sweep of the two-spheres figure is a Re_p group (issue 26 point 7): one sampled
+    period for every Re_p (:func:`bem.swimming.swim_densities`), not one per Re_p, and each net
+    velocity and the slope those of `swim` at that Re_p (the dynamics on mass properties scaled
+    to each density: round-off; 1e-9 as a sweep point against `bem swim`, tests/test_sweep.py)."""
+    import bem.swimming
+    calls = []
+    sample_period = bem.swimming.sample_period
+    monkeypatch.setattr(bem.swimming, "sample_period", lambda *a, **k: calls.append(1) or sample_period(*a, **k))
+    re_ps, nets, slope = bem_cases.linear_range(TINY, re_ps=(0.01, 1.0))
+    assert len(calls) == 1
+    monkeypatch.setattr(bem.swimming, "sample_period", sample_period)
+    alone = [swim(paper_swimmers.two_spheres(2.0, 0.1, 1.0, r, subdivisions=TINY.subdivisions).swimmer,
+                  TINY.samples, workers=1) for r in re_ps]
+    assert np.allclose(nets, [a.net_velocity[2] for a in alone], rtol=1e-9, atol=0)
+    assert slope == alone[0].net_velocity_per_re_p[2]

@@ -17,7 +17,7 @@ from typing import Callable
 import numpy as np
 
 import meshes
-from bem.swimming import SwimResult, swim
+from bem.swimming import SwimResult, swim, swim_densities
 from bem.towed import solve_towed
 from validation import deforming_sphere as ref_deforming
 from validation import paper_swimmers, references
@@ -502,15 +502,16 @@ def rigid_references(settings: Settings) -> Table:
 def linear_range(settings: Settings, re_ps=(0.01, 0.1, 1.0, 10.0), eps: float = 0.1,
                  beta: float = 2.0) -> tuple[np.ndarray, np.ndarray, float]:
     """``<W>`` of two spheres against Re_p (finite-Re_p periodic state) and the first-order
-    slope: (re_ps (k,), net velocities (k,), slope).  With a cache every Re_p reuses the
-    same towed solves (the geometry does not depend on Re_p)."""
-    nets, slope = [], None
-    for re_p in re_ps:
-        case = paper_swimmers.two_spheres(beta, eps, 1.0, re_p, subdivisions=settings.subdivisions)
-        s, result, _ = _run(case, settings)
-        nets.append(float(result.net_velocity[2]))
-        slope = s if slope is None else slope
-    return np.asarray(re_ps, float), np.array(nets), float(slope)
+    slope: (re_ps (k,), net velocities (k,), slope).  The Re_p values differ in the density
+    alone, so the period is sampled once for all of them (:func:`bem.swimming.swim_densities`, as
+    a sweep over Re_p alone does), the slope that of the first."""
+    cases = [paper_swimmers.two_spheres(beta, eps, 1.0, re_p, subdivisions=settings.subdivisions) for re_p in re_ps]
+    results = swim_densities(cases[0].swimmer, [c.swimmer.density for c in cases], settings.samples,
+                             workers=settings.workers, cache_dir=settings.cache_dir, progress=settings.progress,
+                             executor=settings.executor)
+    first = results[0]
+    slope = np.concatenate([first.net_velocity_per_re_p, first.net_angular_velocity_per_re_p])[cases[0].net_component]
+    return np.asarray(re_ps, float), np.array([float(r.net_velocity[2]) for r in results]), float(slope)
 
 
 _RIGID_TOLERANCE = 1e-3
