@@ -57,7 +57,8 @@ about 0.16 makes the spheres touch, which the builder refuses), or
   span per point, beside the measured points;
 * the efficiency against the limit of this machine: the same points as two
   independent single-threaded ``bem swim`` processes at a time (the points
-  dealt out in turn, each lane one ``bem swim`` after another, OMP, OpenBLAS,
+  taken from one queue, each lane one ``bem swim`` after another running the
+  next point not yet taken, so that the lanes end together; OMP, OpenBLAS,
   MKL and numba at one thread), which read the factor from a fresh cache
   folder that a fresh process built first (the same work as the sweep's
   points; that build counted in their time), timed once before the sweep and
@@ -76,6 +77,7 @@ import argparse
 import collections
 import json
 import os
+import queue
 import subprocess
 import sys
 import time
@@ -219,22 +221,29 @@ THREADS = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "NUMBA_
 """Set to 1 for each ``bem swim`` process of the study's baseline."""
 
 
-def _lane(args: argparse.Namespace, points: list[dict], folder: str, out: list) -> None:
-    """One single-threaded ``bem swim`` process after another, one per point, each reading the factor
-    from ``folder``: appends (wall seconds from start to exit, its JSON record) per point to ``out``."""
+def _lane(args: argparse.Namespace, points: list[dict], todo: queue.SimpleQueue, folder: str, out: dict) -> None:
+    """Single-threaded ``bem swim`` processes one after another, each running the next point not yet
+    taken (indices of ``points`` from the shared ``todo``, so that the lanes end together as a
+    user dealing out the points by their cost would have them), each reading the factor from
+    ``folder``: puts (wall seconds from start to exit, its JSON record) of each point at its index
+    in ``out``, or the failure at -1."""
     env = {**os.environ, **{name: "1" for name in THREADS}}
-    for point in points:
+    while True:
+        try:
+            j = todo.get_nowait()
+        except queue.Empty:
+            return
         command = [sys.executable, "-m", "cli.main", "swim", "--samples", str(args.samples), "--workers", "1",
-                   "--cache", folder, "--json", "--quiet", *(f"--{k}={v!r}" for k, v in point.items())]
+                   "--cache", folder, "--json", "--quiet", *(f"--{k}={v!r}" for k, v in points[j].items())]
         if args.subdivisions is not None:
             command += ["--subdivisions", str(args.subdivisions)]
         start = time.perf_counter()
         done = subprocess.run(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
         seconds = time.perf_counter() - start
         if done.returncode != 0:
-            out.append(RuntimeError(f"bem swim {point} failed (exit {done.returncode}): {done.stderr.strip()[-300:]}"))
+            out[-1] = RuntimeError(f"bem swim {points[j]} failed (exit {done.returncode}): {done.stderr.strip()[-300:]}")
             return
-        out.append((seconds, json.loads(done.stdout)))
+        out[j] = (seconds, json.loads(done.stdout))
 
 
 def _lu_seconds(unknowns: int) -> float:
@@ -254,17 +263,19 @@ STUDY_POINTS = 1000
 
 def _baseline(args: argparse.Namespace, points: list[dict], workers: int) -> dict:
     """The study's points as ``workers`` independent single-threaded ``bem swim`` processes side by
-    side (the points dealt out in turn, each lane one process after another), after a fresh process
-    built the factor into a fresh cache folder that they read (the same work as the sweep's points):
-    the wall time of the build and of the lanes, each lane's records in grid order (``alone``), and
-    each lane's wall and own seconds."""
+    side (each lane one process after another, taking the next point not yet taken), after a fresh
+    process built the factor into a fresh cache folder that they read (the same work as the sweep's
+    points): the wall time of the build and of the lanes, the records in grid order (``alone``),
+    and each lane's wall and own seconds."""
     import tempfile
     import threading
+    todo: queue.SimpleQueue = queue.SimpleQueue()
+    for j in range(len(points)):
+        todo.put(j)
     with tempfile.TemporaryDirectory(prefix="bem-study-") as folder:
         factor_seconds, built = _timed(argparse.Namespace(**{**vars(args), "folder": folder}), "factor")
-        lanes: list[list] = [[] for _ in range(workers)]
-        threads = [threading.Thread(target=_lane, args=(args, points[i::workers], folder, lanes[i]))
-                   for i in range(workers)]
+        lanes: list[dict] = [{} for _ in range(workers)]
+        threads = [threading.Thread(target=_lane, args=(args, points, todo, folder, lanes[i])) for i in range(workers)]
         start = time.perf_counter()
         for thread in threads:
             thread.start()
@@ -272,16 +283,15 @@ def _baseline(args: argparse.Namespace, points: list[dict], workers: int) -> dic
             thread.join()
         lanes_seconds = time.perf_counter() - start
     for lane in lanes:
-        for failure in (r for r in lane if isinstance(r, Exception)):
-            sys.exit(f"benchmarks/sweep.py: {failure}")
-    alone = [None] * len(points)  # the lanes' records back in grid order
-    for i, lane in enumerate(lanes):
-        for j, record in zip(range(i, len(points), workers), lane):
-            alone[j] = record
+        if -1 in lane:
+            sys.exit(f"benchmarks/sweep.py: {lane[-1]}")
+    merged = {j: record for lane in lanes for j, record in lane.items()}
+    alone = [merged[j] for j in range(len(points))]
     return {"factor": factor_seconds, "factorizations": built["factorizations"], "lanes": lanes_seconds,
             "seconds": factor_seconds + lanes_seconds, "alone": alone,
-            "lane_own": [sum(record["seconds"] for _, record in lane) for lane in lanes],
-            "lane_walls": [sum(wall for wall, _ in lane) for lane in lanes]}
+            "lane_own": [sum(record["seconds"] for _, record in lane.values()) for lane in lanes],
+            "lane_walls": [sum(wall for wall, _ in lane.values()) for lane in lanes],
+            "lane_points": [len(lane) for lane in lanes]}
 
 
 def study(args: argparse.Namespace) -> dict:
@@ -338,7 +348,8 @@ def study(args: argparse.Namespace) -> dict:
           f"= {extrapolated / 3600:.2f} h ({fixed:.1f} s fixed: start-up, the factor's build and transfer; then "
           f"{span / n:.2f} s a point, {span / n / lu:.2f} LU-equivalents)")
     print(f"  baseline, timed before and after the sweep: {workers} single-threaded bem swim processes side by "
-          f"side, the points dealt out in turn, after a fresh process built the factor "
+          f"side, each taking the next point (they ran {'+'.join(map(str, before['lane_points']))} and "
+          f"{'+'.join(map(str, after['lane_points']))} points), after a fresh process built the factor "
           f"({before['factor']:.1f} s and {after['factor']:.1f} s, {before['factorizations']} factorization(s)): "
           f"{before['seconds']:.1f} s before, {after['seconds']:.1f} s after (drift {after['seconds'] / before['seconds']:.2f}x)")
     print(f"  efficiency of the sweep {efficiency:.2f} (its throughput over the baselines' mean; against each: "
