@@ -52,9 +52,9 @@ MIN_PAIRS = 1_000_000
 radii 1 and 2 ten apart, one recycled sample (two cross blocks, four GMRES iterations): at
 1280 x 1280 elements 1.8-1.9 s with ACA against 2.1-2.5 s dense, in two single-threaded processes
 at once (the worker pool) as in one process alone; at 5120 x 5120, 12.8-14.3 s against 26.4 s (one
-process).  At 320 x 320 a block's ACA (0.12-0.19 s, rank 192) costs five times its dense
-assembly and all its products: the dense block's far-field rule is cheap, and an ACA step reads
-all of U and V."""
+process).  At 320 x 320 a block's ACA (13 ms on one thread, rank 186) costs over three times its
+dense assembly (4 ms) and all its products: the dense block's far-field rule is cheap, and an ACA
+step reads all of U and V."""
 
 TOLERANCE = 1e-12
 """ACA stops when a step's Frobenius norm is below this times the approximation's."""
