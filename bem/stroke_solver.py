@@ -922,7 +922,7 @@ class RigidStroke:
         """Refuse a stroke whose factors (float64 LU of each reference surface) and one sample's
         cross blocks (float64) cannot fit in the available memory:
         :class:`bem.failures.ProblemTooLarge` with a one-line reason and the fix.  Hierarchical
-        (:attr:`hierarchical`): :func:`bem.hmatrix.required_memory` of the whole configuration (its
+        (``hierarchical``): :func:`bem.hmatrix.required_memory` of the whole configuration (its
         self and cross blocks, GMRES's basis for all bodies' right-hand sides, the discretisation, the
         process), less the self blocks of the parts that share another's reference (the two spheres
         store one): the cross blocks are the model's far blocks at the levels above the parts."""
