@@ -470,6 +470,22 @@ def _block_workspace(targets, n):
 
 
 @njit(cache=True)
+def _subtract_rank(out, coeff, at, factors, rank, length):
+    """``out[c, :length] -= sum_k coeff[k, at + c] factors[k, :length]`` for c = 0, 1, 2 and k < rank: a row
+    triple's (or a column triple's, transposed) residual against the first ``rank`` ACA terms,
+    each ``factors`` row read once in memory order."""
+    for k in range(rank):
+        f0 = coeff[k, at]
+        f1 = coeff[k, at + 1]
+        f2 = coeff[k, at + 2]
+        for b in range(length):
+            w = factors[k, b]
+            out[0, b] -= f0 * w
+            out[1, b] -= f1 * w
+            out[2, b] -= f2 * w
+
+
+@njit(cache=True)
 def aca_block(targets, s0, s1, elem_nodes, far_pts, far_w, centers, radii, leaf_s, leaf_t, leaf_w, eta, max_depth,
               tol, max_rank, checks, check_factor, u, v):
     """Adaptive cross approximation with partial pivoting of the single-layer block between the
@@ -507,15 +523,7 @@ def aca_block(targets, s0, s1, elem_nodes, far_pts, far_w, centers, radii, leaf_
         row[:] = 0.0
         _target_row(targets[i], s0, s1, elem_nodes, far_pts, far_w, centers, radii, leaf_s, leaf_t, leaf_w, eta,
                     max_depth, stack, g, row)
-        for k in range(rank):
-            f0 = ut[k, 3 * i]
-            f1 = ut[k, 3 * i + 1]
-            f2 = ut[k, 3 * i + 2]
-            for b in range(3 * n):
-                vb = v[k, b]
-                row[0, b] -= f0 * vb
-                row[1, b] -= f1 * vb
-                row[2, b] -= f2 * vb
+        _subtract_rank(row, ut, 3 * i, v, rank, 3 * n)  # the row's residual: less U[i] V
         j = 0
         best = -1.0
         for jj in range(n):
@@ -532,15 +540,7 @@ def aca_block(targets, s0, s1, elem_nodes, far_pts, far_w, centers, radii, leaf_
         for b in range(3):
             for a in range(3 * m):
                 colt[b, a] = col[a, b]
-        for k in range(rank):
-            f0 = v[k, 3 * j]
-            f1 = v[k, 3 * j + 1]
-            f2 = v[k, 3 * j + 2]
-            for a in range(3 * m):
-                uk = ut[k, a]
-                colt[0, a] -= uk * f0
-                colt[1, a] -= uk * f1
-                colt[2, a] -= uk * f2
+        _subtract_rank(colt, v, 3 * j, ut, rank, 3 * m)  # the column's residual: less (U V[:, j])^T
         pinv = _pseudo_inverse3(colt[:, 3 * i:3 * i + 3].T.copy())
         for b in range(3):
             for a in range(3 * m):
