@@ -14,7 +14,7 @@ its crossover sizes), and ``bem COMMAND --help`` against a bare interpreter's
 start (``benchmarks/cli_help.py``).  The page states the date,
 the machine (CPU count, model, memory), its load when the run started and the
 commit measured.  Re-running replaces the page.  ``--quick`` leaves out the
-sweep and the scallop and takes the hierarchical matrix at its quick sizes.
+sweep and the scallop.
 """
 from __future__ import annotations
 
@@ -99,12 +99,16 @@ def sweep_rows() -> list[tuple]:
              serial, os.getloadavg()[0])]
 
 
-def hmatrix_rows(quick: bool) -> list[tuple]:
+CROSSOVER_SIZES = (2560, 5120)
+"""The ellipsoids that bracket the crossover (``benchmarks/hmatrix.py`` measures the larger ones,
+whose dense solves take minutes)."""
+
+
+def hmatrix_rows() -> list[tuple]:
     """The hierarchical towed solve of the crossover ellipsoids against their dense solve, each in
     its own process (benchmarks/hmatrix.py)."""
-    sizes = (hmatrix_benchmark.QUICK if quick else hmatrix_benchmark.FULL)["crossover"]
     rows = []
-    for n in sizes:
+    for n in CROSSOVER_SIZES:
         dense = hmatrix_benchmark.child("ellipsoid", n, "dense")
         fast = hmatrix_benchmark.child("ellipsoid", n, "hmatrix")
         rows.append(("hierarchical matrix", f"towed solve of a curved {hmatrix_benchmark.SEMI_AXES} ellipsoid, {n} "
@@ -172,7 +176,7 @@ def main() -> None:
     rows += swim_rows(tuple(c for c in SWIM_CASES if not (args.quick and c == "scallop")))
     if not args.quick:
         rows += sweep_rows()
-    rows += hmatrix_rows(args.quick)
+    rows += hmatrix_rows()
     rows += help_rows()
     text = page(rows, started)
     temporary = args.out.with_suffix(".tmp")
