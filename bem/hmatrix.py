@@ -391,7 +391,7 @@ class HMatrix:
     def __matmul__(self, x: np.ndarray) -> np.ndarray:
         vector = x.ndim == 1
         xs = x.reshape(self.size, -1)
-        index = _unknowns(self.tree.order)
+        index = tree_unknowns(self.tree.order)
         y = np.empty_like(xs, dtype=np.float64)
         y[index] = self.product_in_tree_order(xs[index])
         return y[:, 0] if vector else y
@@ -401,7 +401,7 @@ class HMatrix:
         return self @ np.eye(self.size)
 
 
-def _unknowns(order: np.ndarray) -> np.ndarray:
+def tree_unknowns(order: np.ndarray) -> np.ndarray:
     """(3N,) unknown indices of the elements ``order``."""
     return (3 * order[:, None] + np.arange(3)).ravel()
 
@@ -850,23 +850,35 @@ def coarse_correction(hmatrix: HMatrix) -> CoarseCorrection:
     return CoarseCorrection(starts, sizes, area, factor)
 
 
+@dataclass(frozen=True)
+class Preconditioner:
+    """The block Jacobi plus, where given, the coarse correction, on residuals (3N, C) in the
+    tree's order (:func:`preconditioner`)."""
+
+    jacobi: BlockJacobi
+    coarse: CoarseCorrection | None
+
+    def __call__(self, r: np.ndarray) -> np.ndarray:
+        z = self.jacobi(r)
+        return z if self.coarse is None else z + self.coarse(r)
+
+
+def preconditioner(hmatrix: HMatrix, options: HMatrixOptions | None = None) -> Preconditioner:
+    """:func:`block_jacobi` on clusters of ``options.preconditioner_size`` elements, plus the
+    :func:`coarse_correction` where ``options.coarse``."""
+    options = options or HMatrixOptions()
+    return Preconditioner(block_jacobi(hmatrix, options.preconditioner_size),
+                          coarse_correction(hmatrix) if options.coarse else None)
+
+
 def solve(hmatrix: HMatrix, rhs: np.ndarray, options: HMatrixOptions | None = None, tol: float = linalg.TOLERANCE,
           max_iterations: int = 500) -> tuple[np.ndarray, linalg.SolveInfo]:
     """``hmatrix @ x = rhs`` for all columns of rhs (3N, C) by :func:`bem.linalg.gmres` with the
     :func:`block_jacobi` preconditioner on clusters of ``options.preconditioner_size`` elements,
     plus the :func:`coarse_correction` where ``options.coarse``."""
-    options = options or HMatrixOptions()
-    index = _unknowns(hmatrix.tree.order)
-    jacobi = block_jacobi(hmatrix, options.preconditioner_size)
-    if options.coarse:
-        coarse = coarse_correction(hmatrix)
-
-        def precondition(r: np.ndarray) -> np.ndarray:
-            return jacobi(r) + coarse(r)
-    else:
-        precondition = jacobi
-    x_tree, info = linalg.gmres(hmatrix.product_in_tree_order, precondition, np.ascontiguousarray(rhs[index]), tol,
-                                max_iterations)
+    index = tree_unknowns(hmatrix.tree.order)
+    x_tree, info = linalg.gmres(hmatrix.product_in_tree_order, preconditioner(hmatrix, options),
+                                np.ascontiguousarray(rhs[index]), tol, max_iterations)
     x = np.empty_like(x_tree)
     x[index] = x_tree
     info = linalg.SolveInfo("hmatrix", info.iterations, info.residual, float("nan"), info.success,

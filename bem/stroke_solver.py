@@ -632,14 +632,13 @@ class HierarchicalPart:
 
     matrix : :func:`bem.hmatrix.assemble` of the reference surface (about its mean node) with its
         bodies' deflation, (3n, 3n) unknowns in the reference's element order.
-    jacobi, coarse : :func:`bem.hmatrix.block_jacobi` and :func:`bem.hmatrix.coarse_correction`
-        of it (coarse None without :attr:`bem.hmatrix.HMatrixOptions.coarse`), in the tree's order.
-    index : (3n,) the unknowns in the tree's order.
+    preconditioner : :func:`bem.hmatrix.preconditioner` of it (block Jacobi and coarse correction,
+        the tree's order).
+    index : (3n,) the unknowns in the tree's order (:func:`bem.hmatrix.tree_unknowns`).
     """
 
     matrix: hmatrix.HMatrix
-    jacobi: hmatrix.BlockJacobi
-    coarse: hmatrix.CoarseCorrection | None
+    preconditioner: hmatrix.Preconditioner
     index: np.ndarray
 
     @classmethod
@@ -649,16 +648,11 @@ class HierarchicalPart:
         options = options or hmatrix.HMatrixOptions()
         disc = discretise(surface.translated(-local_origin(surface)), quadrature)  # the same matrix, rounded less
         matrix = hmatrix.assemble(disc, options, deflation(disc))
-        return cls(matrix, hmatrix.block_jacobi(matrix, options.preconditioner_size),
-                   hmatrix.coarse_correction(matrix) if options.coarse else None,
-                   (3 * matrix.tree.order[:, None] + np.arange(3)).ravel())
+        return cls(matrix, hmatrix.preconditioner(matrix, options), hmatrix.tree_unknowns(matrix.tree.order))
 
     def precondition(self, r: np.ndarray) -> np.ndarray:
         """Block Jacobi plus the coarse correction of ``r`` (3n, c), reference element order."""
-        r_tree = np.ascontiguousarray(r[self.index])
-        z = self.jacobi(r_tree)
-        if self.coarse is not None:
-            z += self.coarse(r_tree)
+        z = self.preconditioner(np.ascontiguousarray(r[self.index]))
         out = np.empty_like(z)
         out[self.index] = z
         return out

@@ -85,7 +85,7 @@ def test_each_far_block_and_the_product_agree_with_the_dense_matrix_to_the_toler
 def test_the_preconditioner_inverts_the_diagonal_blocks_and_the_coarse_matrix(sphere_1280) -> None:
     disc, dense = sphere_1280
     h = hmatrix.assemble(disc, HMatrixOptions(leaf_size=32), deflation(disc))
-    index = hmatrix._unknowns(h.tree.order)
+    index = hmatrix.tree_unknowns(h.tree.order)
     a = dense[np.ix_(index, index)]  # tree order
     jacobi = hmatrix.block_jacobi(h, 256)
     assert jacobi.ranges.shape[0] > 4
