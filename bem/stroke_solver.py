@@ -28,7 +28,10 @@ rule on the scaled elements and every regime test compares a distance with
 ``eta`` times an element's size, a ratio that scaling keeps, so the scaled
 block is s times the reference's to rounding (a test compares them entry by
 entry).  ``A_ref`` is assembled and LU-factored in double precision
-(:func:`bem.linalg.factor_lu`) once per distinct reference surface: parts
+(:func:`bem.linalg.factor_lu`) once per distinct reference surface, block by
+block where coordinate-plane mirrors map it onto itself (:class:`PartFactor`,
+:func:`bem.symmetry.mirrored_blocks`: an icosphere's eight blocks of about 3N/8
+unknowns, a solve with them about 1/8 of the whole LU's): parts
 whose surfaces differ only by a translation, an orthogonal map and a
 uniform scale, element by element (both arms of the scallop, the two
 spheres of any radii), share it (:func:`similarity_match`).  At each
@@ -139,17 +142,19 @@ from bem.low_rank import LowRankBlock, cross_block
 from bem.operator import Discretisation, QuadratureOptions, assemble, assemble_block, discretise, placed
 from bem.single_layer import DenseOperator, deflation
 from bem.swimmer import RigidPart
-from bem.symmetry import MATCH_TOLERANCE, MirrorGroup, mirrored_solve, similarity_match
+from bem.symmetry import (MATCH_TOLERANCE, MirrorBasis, MirrorGroup, mirror_group, mirrored_blocks, mirrored_solve,
+                          similarity_match, trivial_group)
 from bem.towed import TowedSolution, local_origin, solved_near_origin, towed_solution
 
 STROKE_METHODS = ("auto", "dense", "hmatrix")
 """Self blocks of a rigid stroke (:meth:`RigidStroke.of`): LU factors ("dense"), hierarchical
 matrices ("hmatrix"), or "auto" (hierarchical above :data:`bem.hmatrix.CROSSOVER_ELEMENTS`)."""
 
-FORMAT = "stroke-factor-5"
+FORMAT = "stroke-factor-6"
 """Version of the factor files; part of their key (4: the kernels' tie margin, :data:`bem.kernels.TIE`,
 changes the matrix of a flat regular mesh, and a factor must be the current matrix's to rounding;
-5: each factor folder holds the sha256 of its arrays, :func:`factor_defect`)."""
+5: each factor folder holds the sha256 of its arrays, :func:`factor_defect`; 6: the factors of a
+mirror group's blocks, :class:`PartFactor`)."""
 
 def factor_key(surface: Surface, quadrature: QuadratureOptions | None = None, dtype: type = np.float64) -> str:
     """Key of a surface's factors: its geometry (:func:`bem.batch.shape_key`: absolute nodes to 11
@@ -165,19 +170,69 @@ def factor_key(surface: Surface, quadrature: QuadratureOptions | None = None, dt
 
 @dataclass(frozen=True)
 class PartFactor:
-    """The LU of a surface's deflated single-layer matrix (:mod:`bem.towed`).
+    """The LU of a surface's deflated single-layer matrix ``A`` (:mod:`bem.towed`), block by block in
+    the basis of its mirror group (:func:`bem.symmetry.mirror_group`, :func:`bem.symmetry.mirrored_blocks`;
+    a surface that no coordinate-plane mirror maps onto itself has one block, ``A`` itself).
 
-    lu, piv : :func:`bem.linalg.factor_lu` of it (float64 for a rigid part's
-    self block, :data:`DEFORMING_PRECISION` for the preconditioner of a deforming swimmer);
-    condition : its 1-norm estimate.
+    lu, piv : (m, n, n) and (m, n): ``lu[c].T`` (Fortran order) and ``piv[c]`` are
+        :func:`bem.linalg.factor_lu` of block c (float64 for a rigid part's self block,
+        :data:`DEFORMING_PRECISION` for the preconditioner of a deforming swimmer).
+    condition : the largest of the blocks' 1-norm condition estimates (the blocks are ``A`` in an
+        orthonormal basis, scaled by :attr:`bem.symmetry.MirrorBasis.norms`).
+    axes, images : the group (:class:`bem.symmetry.MirrorGroup`; no axes: the identity alone).
     """
 
     lu: np.ndarray
     piv: np.ndarray
     condition: float
+    axes: np.ndarray
+    images: np.ndarray
+
+    @functools.cached_property
+    def basis(self) -> MirrorBasis:
+        """The group's basis, made once per factor in memory."""
+        return MirrorBasis.of(MirrorGroup(tuple(int(a) for a in self.axes), self.images))
+
+    def solve(self, r: np.ndarray) -> np.ndarray:
+        """``A^-1 r`` for r (3N, k), float64: ``sum_c U_c C_c^-1 D U_c^T r``, each block by LAPACK."""
+        if self.lu.shape[0] == 1:  # no mirror: the whole matrix's factors
+            return linalg.solve_lu(self.lu[0].T, self.piv[0], r)
+        basis = self.basis
+        sides = basis.split(r) * basis.norms[:, None]
+        with linalg.one_blas_thread():  # small blocks: 7 against 12 ms on two threads (1280 elements, 12 columns)
+            solved = np.stack([linalg.solve_lu(self.lu[c].T, self.piv[c], sides[c]) for c in range(self.lu.shape[0])])
+        return basis.join(solved)
 
 
-FACTOR_FILES = ("lu.npy", "piv.npy", "condition.npy")
+def factor_blocks(surface: Surface, quadrature: QuadratureOptions | None = None, dtype: type = np.float64
+                  ) -> PartFactor:
+    """:class:`PartFactor` of ``surface`` (about its mean node, :func:`bem.towed.local_origin`) in
+    precision ``dtype``: by its mirror group's blocks where the assembled rows commute with the
+    group (:func:`bem.symmetry.mirrored_blocks`), else by the LU of the whole matrix."""
+    reference = surface.translated(-local_origin(surface))  # the same matrix, rounded less
+    group = mirror_group(reference, quadrature)
+    if group is not None:
+        disc = discretise(reference, quadrature, singular=False)  # the rows assembled compute their own
+        built = mirrored_blocks(disc, group, deflation(disc))
+        if built is not None:
+            _, blocks, _ = built
+            lu = np.empty(blocks.shape, dtype=dtype)
+            piv = np.empty(blocks.shape[:2], dtype=np.int32)
+            conditions = []
+            for c in range(blocks.shape[0]):
+                lu_c, piv[c], condition = linalg.factor_lu(blocks[c].T, dtype, overwrite=True)
+                lu[c] = lu_c.T
+                conditions.append(condition)
+            return PartFactor(lu, piv, max(conditions), np.array(group.axes, dtype=np.int64), group.images)
+    disc = discretise(reference, quadrature)
+    matrix = assemble(disc, deflation=deflation(disc))
+    lu, piv, condition = linalg.factor_lu(matrix, dtype, overwrite=True)
+    del matrix
+    trivial = trivial_group(surface.n_elements)
+    return PartFactor(lu.T[None], piv[None].astype(np.int32), condition, np.zeros(0, dtype=np.int64), trivial.images)
+
+
+FACTOR_FILES = ("lu.npy", "piv.npy", "condition.npy", "axes.npy", "images.npy")
 """The arrays of a factor folder ``factor-<key>``; its file ``checksum`` holds the sha256 of their bytes."""
 
 _WHOLE: dict[tuple, bool] = {}
@@ -249,15 +304,14 @@ def ensure_factor(surface: Surface, folder: str | Path, quadrature: QuadratureOp
             return False
         warnings.warn(f"factor {final} is corrupt ({defect}): rebuilding and replacing it", stacklevel=2)
     Path(folder).mkdir(parents=True, exist_ok=True)
-    disc = discretise(surface.translated(-local_origin(surface)), quadrature)  # the same matrix, rounded less
-    matrix = assemble(disc, deflation=deflation(disc))
-    lu, piv, condition = linalg.factor_lu(matrix, dtype, overwrite=True)
-    del matrix
+    factor = factor_blocks(surface, quadrature, dtype)
     tmp = Path(tempfile.mkdtemp(dir=folder, prefix=".factor-"))
     try:
-        np.save(tmp / "lu.npy", lu)
-        np.save(tmp / "piv.npy", piv)
-        np.save(tmp / "condition.npy", np.array(condition))
+        np.save(tmp / "lu.npy", factor.lu)
+        np.save(tmp / "piv.npy", factor.piv)
+        np.save(tmp / "condition.npy", np.array(factor.condition))
+        np.save(tmp / "axes.npy", factor.axes)
+        np.save(tmp / "images.npy", factor.images)
         (tmp / "checksum").write_text(_files_checksum(tmp) + "\n")
         if final.is_dir():  # the corrupt one: out of the way first (a rename cannot replace a folder)
             shutil.rmtree(final)
@@ -278,7 +332,7 @@ def read_factor(folder: str | Path, key: str, mmap_mode: str | None = None) -> P
     read into memory, or memory-mapped with ``mmap_mode="r"``."""
     path = Path(folder) / f"factor-{key}"
     return PartFactor(np.load(path / "lu.npy", mmap_mode=mmap_mode), np.load(path / "piv.npy"),
-                      float(np.load(path / "condition.npy")))
+                      float(np.load(path / "condition.npy")), np.load(path / "axes.npy"), np.load(path / "images.npy"))
 
 
 @functools.lru_cache(maxsize=8)
@@ -295,10 +349,10 @@ def load_factor(folder: str, key: str) -> PartFactor:
 
 
 def factor_checksum(factor: PartFactor) -> str:
-    """sha256 (hex) of a factor in memory: the dtype, shape and bytes (in memory order) of ``lu`` and
-    ``piv``, and ``condition``; a copy of the factor sent to another process has the same."""
+    """sha256 (hex) of a factor in memory: the dtype, shape and bytes (in memory order) of its arrays
+    and ``condition``; a copy of the factor sent to another process has the same."""
     h = hashlib.sha256()
-    for array in (factor.lu, factor.piv, np.array(factor.condition)):
+    for array in (factor.lu, factor.piv, np.array(factor.condition), factor.axes, factor.images):
         h.update(f"{array.dtype.str}{array.shape}".encode())
         # a Fortran-ordered LU (LAPACK's) hashed through its C-ordered transpose: the same bytes, no copy
         h.update(np.ascontiguousarray(array.T if array.flags.f_contiguous else array).data)
@@ -332,13 +386,16 @@ class SentFactor:
         return cls(key, factor, factor_checksum(factor))
 
     def __reduce__(self):
-        return _received_factor, (self.key, self.factor.lu, self.factor.piv, self.factor.condition, self.checksum)
+        f = self.factor
+        return _received_factor, (self.key, f.lu, f.piv, f.condition, f.axes, f.images, self.checksum)
 
 
-def _received_factor(key: str, lu: np.ndarray, piv: np.ndarray, condition: float, checksum: str) -> SentFactor:
+def _received_factor(key: str, lu: np.ndarray, piv: np.ndarray, condition: float, axes: np.ndarray,
+                     images: np.ndarray, checksum: str) -> SentFactor:
     """A :class:`SentFactor` unpickled: its arrays copied (aligned, their memory order kept) and its
     checksum checked."""
-    factor = PartFactor(np.array(lu, order="K"), np.array(piv, order="K"), condition)
+    factor = PartFactor(np.array(lu, order="K"), np.array(piv, order="K"), condition, np.array(axes),
+                        np.array(images))
     return SentFactor(key, factor, checksum, factor_checksum(factor) == checksum)
 
 
@@ -417,7 +474,7 @@ def _turn(q: np.ndarray, v: np.ndarray) -> np.ndarray:
 def _self_solve(q: np.ndarray, scale: float, factor: PartFactor, r: np.ndarray) -> np.ndarray:
     """``A_pp^-1 r = (I (x) Q) A_ref^-1 (I (x) Q)^T r / s``: r turned into the reference frame, solved
     with the reference's factors, turned back, divided by the part's scale s (module doc)."""
-    return _turn(q, linalg.solve_lu(factor.lu, factor.piv, _turn(q.T, r))) / scale
+    return _turn(q, factor.solve(_turn(q.T, r))) / scale
 
 
 class _BlockSystem:
@@ -1064,7 +1121,7 @@ class PreconditionedShape:
 
             def preconditioned(rhs: np.ndarray) -> tuple[np.ndarray, linalg.SolveInfo, float]:
                 operator = DenseOperator(disc, deflation(disc), "lu")
-                x, info = _gmres(operator.apply, lambda v: linalg.solve_lu(factor.lu, factor.piv, v), rhs,
+                x, info = _gmres(operator.apply, factor.solve, rhs,
                                  max_iterations=self.threshold)
                 if not info.success:
                     x, info = operator.solve(rhs)

@@ -241,35 +241,95 @@ def mirror_group(surface: Surface, quadrature: QuadratureOptions | None = None) 
 
 REFLECTION_CHECK_ROWS = 3
 """Rows of non-representative elements assembled per reflection to check that the matrix commutes
-with it (:func:`mirrored_solve`) before only the representatives' rows are used."""
+with it (:func:`mirrored_blocks`) before only the representatives' rows are used."""
 
 
-def mirrored_solve(disc: Discretisation, group: MirrorGroup, deflation: tuple[np.ndarray, np.ndarray],
-                   rhs: np.ndarray, tol: float = linalg.TOLERANCE
-                   ) -> tuple[np.ndarray, linalg.SolveInfo, float] | None:
-    """``A^-1 rhs`` by the block diagonalisation of the module doc, or None where the assembled
-    rows or the deflation show that ``A`` does not commute with ``group`` (to 1e-12 of a row's
-    largest entry).
+def trivial_group(n_elements: int) -> MirrorGroup:
+    """The group of the identity alone (no reflection): its one block is the whole matrix."""
+    return MirrorGroup((), np.arange(n_elements, dtype=np.int64)[None, :])
 
-    disc, deflation : the surface's discretisation and its deflation vectors ``(row, col)``
-        (:func:`bem.single_layer.deflation`: ``row[i] col[j]^T`` within each body), added to each block as
-        its rank-one image ``(U_c^T row) (U_c^T col)^T`` body by body.
-    rhs : (3N, c).
-    Returns ``(x, info, assembly_seconds)``.  Each block is solved as the direct path solves the
-    whole matrix (:func:`bem.linalg.solve` "lu": a single-precision LU, refined in double);
-    ``info.residual`` is ``max_k ||rhs_k - A x_k|| / ||rhs_k||``, exact from the blocks' residuals
-    because the ``U_c`` are orthonormal and complete, for the matrix the blocks are built from:
-    ``A`` itself as far as it commutes with the group.  That rests on the mesh being symmetric to
-    :data:`MIRROR_TOLERANCE`, on rules the relabelling does not change (:func:`rule_invariant`)
-    and on the kernels' regime tests deciding ties alike on both sides (:data:`bem.kernels.TIE`);
-    the check rows sample it, they do not prove it; ``info.condition`` is nan (the blocks'
-    estimates do not give the whole matrix's); ``info.iterations`` is the most refinement steps
-    a block took.  A residual above ``tol`` warns (:class:`bem.failures.NotConvergedWarning`) and
-    returns ``info.success`` False.  The blocks are solved side by side on numba's threads (one
-    in a worker process, one per core in the main one).
+
+@dataclass(frozen=True)
+class MirrorBasis:
+    """The orthonormal bases ``U_c`` of a :class:`MirrorGroup`'s characters (module doc), as the
+    rows and weights that move unknowns (3N, ...) into the m blocks (m, 3R, ...) and back.
+
+    columns : (m, 3R) the row ``3 images[g, r] + a`` that group element g gives the block
+        unknown (r, a) of representative element r (one element per orbit) and component a.
+    weights : (m, 3R) ``(S_g)_aa / m / |P_c e_(r,a)|``; ``U_c``'s entry in row ``columns[g, j]``
+        of its column j is ``chi[c, g] weights[g, j]``.
+    norms : (3R,) ``|P_c e_(r,a)|`` where it is not 0 (the same for every character c).
+    characters : (m, m) :meth:`MirrorGroup.characters`.
+    allowed : (m, 3R) bool; False where ``P_c e_(r,a) = 0`` (an orbit with fewer images than m
+        carries no unknown of character c there: the block's row and column are the identity's
+        and the unknown is 0).
+    size : 3N, the unknowns.
+    """
+
+    columns: np.ndarray
+    weights: np.ndarray
+    norms: np.ndarray
+    characters: np.ndarray
+    allowed: np.ndarray
+    size: int
+
+    @classmethod
+    def of(cls, group: MirrorGroup) -> "MirrorBasis":
+        """The basis of ``group``."""
+        images, signs, m = group.images, group.signs, group.order
+        representatives = np.unique(images.min(axis=0))
+        count = representatives.size
+        columns = (3 * images[:, representatives][:, :, None] + np.arange(3)).reshape(m, -1)
+        fixed = images[:, representatives] == representatives  # (m, R): g fixes r
+        norms = np.repeat(np.sqrt(fixed.sum(axis=0) / m), 3)
+        weights = np.tile(signs, count) / m / norms
+        chi = group.characters()
+        fixed3 = np.repeat(fixed, 3, axis=1)  # (m, 3R)
+        component_signs = np.tile(signs, count)  # (m, 3R): (S_g)_aa at (r, a)
+        allowed = np.stack([np.all(~fixed3 | (chi[c][:, None] * component_signs == 1.0), axis=0) for c in range(m)])
+        return cls(columns, weights, norms, chi, allowed, 3 * images.shape[1])
+
+    @property
+    def representatives(self) -> np.ndarray:
+        """(R,) the element of each orbit whose rows are assembled."""
+        return self.columns[0, ::3] // 3
+
+    def split(self, v: np.ndarray) -> np.ndarray:
+        """``U_c^T v`` for every character: v (3N, k) to (m, 3R, k), 0 where not allowed."""
+        gathered = v[self.columns] * self.weights[:, :, None]  # (m, 3R, k)
+        out = np.tensordot(self.characters, gathered, axes=(1, 0))
+        out[~self.allowed] = 0.0
+        return out
+
+    def join(self, blocks: np.ndarray) -> np.ndarray:
+        """``sum_c U_c x_c``: blocks (m, 3R, k) to (3N, k)."""
+        mixed = np.tensordot(self.characters.T, blocks, axes=(1, 0)) * self.weights[:, :, None]  # (m, 3R, k)
+        out = np.zeros((self.size, blocks.shape[2]))
+        for g in range(self.columns.shape[0]):  # one g's rows are distinct
+            out[self.columns[g]] += mixed[g]
+        return out
+
+
+def mirrored_blocks(disc: Discretisation, group: MirrorGroup, deflation: tuple[np.ndarray, np.ndarray]
+                    ) -> tuple[MirrorBasis, np.ndarray, float] | None:
+    """The deflated matrix ``A`` block by block in ``group``'s basis, from the rows of one element
+    per orbit, or None where the assembled rows or the deflation show that ``A`` does not commute
+    with ``group`` (to 1e-12 of a row's largest entry).
+
+    disc, deflation : the surface's discretisation (the singular rule may be left out:
+        :func:`bem.operator.assemble_rows` computes it for the rows it assembles) and its
+        deflation vectors ``(row, col)`` (:func:`bem.single_layer.deflation`: ``row[i] col[j]^T``
+        within each body), added to each block as its rank-one image ``(U_c^T row) (U_c^T col)^T``
+        body by body.
+    Returns ``(basis, blocks, assembly_seconds)``: ``blocks[c].T`` (Fortran order, as LAPACK takes
+    it) is ``C_c = D B_c`` with ``D = diag(basis.norms)``, so ``B_c x = b_c`` is solved as
+    ``C_c x = D b_c``; a row and column not allowed (:attr:`MirrorBasis.allowed`) are the
+    identity's.  The commutation rests on the mesh being symmetric to :data:`MIRROR_TOLERANCE`, on
+    rules the relabelling does not change (:func:`rule_invariant`) and on the kernels' regime
+    tests deciding ties alike on both sides (:data:`bem.kernels.TIE`); the check rows sample it,
+    they do not prove it.
     """
     begin = time.perf_counter()
-    rhs = np.asarray(rhs, dtype=np.float64)
     images, signs, m = group.images, group.signs, group.order
     n = images.shape[1]
     row, col = deflation
@@ -277,7 +337,8 @@ def mirrored_solve(disc: Discretisation, group: MirrorGroup, deflation: tuple[np
         for v in (row, col):
             if np.abs(v[images[g]] - v * signs[g]).max() > 1e-12 * np.abs(v).max():
                 return None
-    representatives = np.unique(images.min(axis=0))
+    basis = MirrorBasis.of(group)
+    representatives = basis.representatives
     checks = []  # (reflection g, representative k): the row of g k is assembled too
     for b in range(len(group.axes)):
         g = 1 << b
@@ -299,17 +360,14 @@ def mirrored_solve(disc: Discretisation, group: MirrorGroup, deflation: tuple[np
         if np.abs(got - want).max() > 1e-12 * np.abs(got).max():
             return None
     # the blocks of every character at once: V_g = A[reps, g reps] diag(u_g), then
-    # C_c = sum_g chi_c(g) V_g by a Walsh-Hadamard transform over g (m log2 m additions), and
-    # B_c = D^-1 C_c with D = diag |P_c e_(r,a)|: B_c x = b is solved as C_c x = D b.  Held
+    # C_c = sum_g chi_c(g) V_g by a Walsh-Hadamard transform over g (m log2 m additions).  Held
     # transposed: the kernel's C-ordered output gives each C_c in Fortran order, as LAPACK takes it.
-    columns = (3 * images[:, representatives][:, :, None] + np.arange(3)).reshape(m, -1)  # (m, 3R)
-    fixed = images[:, representatives] == representatives  # (m, R): g fixes r
-    norms = np.repeat(np.sqrt(fixed.sum(axis=0) / m), 3)  # |P_c e_(r,a)| where it is not 0, any c
-    u = np.tile(signs, count) / m / norms  # (m, 3R): (S_g)_aa / m / |P_c e_(r,a)| at (r, a)
+    columns, u = basis.columns, basis.weights
     transposed = rows.T  # (3N, 3R + checks), C order
     blocks = np.empty((m, 3 * count, 3 * count))  # blocks[c] = C_c^T
     for g in range(m):
         np.multiply(transposed[columns[g], :3 * count], u[g][:, None], out=blocks[g])
+    del rows, transposed
     for b in range(len(group.axes)):
         bit = 1 << b
         for g in range(m):
@@ -317,38 +375,60 @@ def mirrored_solve(disc: Discretisation, group: MirrorGroup, deflation: tuple[np
                 blocks[g] += blocks[g | bit]
                 blocks[g | bit] *= -2.0
                 blocks[g | bit] += blocks[g]
-    chi = group.characters()
     body = disc.surface.body
     bodies = [body[columns[0] // 3] == k for k in np.unique(body)]  # a column's elements share a body
-    row_g = np.stack([row.ravel()[columns[g]] for g in range(m)])  # the deflation vectors at U's rows
-    col_g = np.stack([col.ravel()[columns[g]] for g in range(m)])
-    # C_c x = D b_c to tol relative to |D b_c| leaves |b_c - B_c x| within tol |b_c| once the
-    # tolerance is scaled by D's smallest over its largest entry
-    inner = tol * float(norms.min() / norms.max())
-
-    def solved(c: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, linalg.SolveInfo]:
-        """Character c's block solved: ``(U_c's weights, x_c, |b_c - B_c x_c|^2 per column,
-        the block's solve)``."""
-        w = chi[c][:, None] * u  # U_c's entry in row columns[g, j] of column j (distinct rows for one g)
-        allowed = np.all(~fixed[:, :, None] | (chi[c][:, None, None] * signs[:, None, :] == 1.0), axis=0)
-        out = np.flatnonzero(~allowed.ravel())  # P_c e_(r,a) = 0: a unit row and column, a zero unknown
+    turned_row = basis.split(row.reshape(-1, 1))[:, :, 0] * basis.norms  # D U_c^T row
+    turned_col = basis.split(col.reshape(-1, 1))[:, :, 0]  # U_c^T col
+    for c in range(m):
         block = blocks[c].T  # Fortran-ordered float64: BLAS updates it in place
-        b_c = sum(rhs[columns[g]] * w[g][:, None] for g in range(m))
-        turned_row, turned_col = (w * row_g).sum(axis=0) * norms, (w * col_g).sum(axis=0)  # U_c^T row, U_c^T col
-        for mine in bodies:  # the deflation, U_c^T row_k col_k^T U_c, times D for C_c
-            u_row, u_col = turned_row * mine, turned_col * mine
-            updated = blas.dger(1.0, u_row, u_col, a=block, overwrite_a=True)
+        for mine in bodies:  # the deflation, D U_c^T row_k col_k^T U_c
+            updated = blas.dger(1.0, turned_row[c] * mine, turned_col[c] * mine, a=block, overwrite_a=True)
             if not np.shares_memory(updated, block):  # a copy: a layout BLAS could not update
                 block[...] = updated
+        out = np.flatnonzero(~basis.allowed[c])
         block[out, :] = 0.0
         block[:, out] = 0.0
         block[out, out] = 1.0
-        b_c[out] = 0.0
-        x_c, info = linalg.solve(block, b_c * norms[:, None], method="lu", tol=inner, estimate_condition=False)
-        r2 = np.linalg.norm(b_c - linalg.product(block, x_c) / norms[:, None], axis=0) ** 2
-        return w, x_c, r2, info
+    return basis, blocks, assembled
 
-    x = np.zeros(rhs.shape)
+
+def mirrored_solve(disc: Discretisation, group: MirrorGroup, deflation: tuple[np.ndarray, np.ndarray],
+                   rhs: np.ndarray, tol: float = linalg.TOLERANCE
+                   ) -> tuple[np.ndarray, linalg.SolveInfo, float] | None:
+    """``A^-1 rhs`` by the block diagonalisation of the module doc (:func:`mirrored_blocks`), or
+    None where ``A`` does not commute with ``group``.
+
+    rhs : (3N, c).
+    Returns ``(x, info, assembly_seconds)``.  Each block is solved as the direct path solves the
+    whole matrix (:func:`bem.linalg.solve` "lu": a single-precision LU, refined in double);
+    ``info.residual`` is ``max_k ||rhs_k - A x_k|| / ||rhs_k||``, exact from the blocks' residuals
+    because the ``U_c`` are orthonormal and complete, for the matrix the blocks are built from:
+    ``A`` itself as far as it commutes with the group (:func:`mirrored_blocks`);
+    ``info.condition`` is nan (the blocks' estimates do not give the whole matrix's);
+    ``info.iterations`` is the most refinement steps a block took.  A residual above ``tol`` warns
+    (:class:`bem.failures.NotConvergedWarning`) and returns ``info.success`` False.  The blocks are
+    solved side by side on numba's threads (one in a worker process, one per core in the main one).
+    """
+    rhs = np.asarray(rhs, dtype=np.float64)
+    built = mirrored_blocks(disc, group, deflation)
+    if built is None:
+        return None
+    basis, blocks, assembled = built
+    m = group.order
+    norms = basis.norms[:, None]
+    sides = basis.split(rhs)  # (m, 3R, c): b_c = U_c^T rhs
+    # C_c x = D b_c to tol relative to |D b_c| leaves |b_c - B_c x| within tol |b_c| once the
+    # tolerance is scaled by D's smallest over its largest entry
+    inner = tol * float(basis.norms.min() / basis.norms.max())
+
+    def solved(c: int) -> tuple[np.ndarray, np.ndarray, linalg.SolveInfo]:
+        """Character c's block solved: ``(x_c, |b_c - B_c x_c|^2 per column, the block's solve)``."""
+        block = blocks[c].T
+        x_c, info = linalg.solve(block, sides[c] * norms, method="lu", tol=inner, estimate_condition=False)
+        r2 = np.linalg.norm(sides[c] - linalg.product(block, x_c) / norms, axis=0) ** 2
+        return x_c, r2, info
+
+    solutions = np.empty_like(sides)
     squared = np.zeros(rhs.shape[1])
     steps, methods = 0, set()
     # side by side on one BLAS thread each: LAPACK and numpy's array loops leave the interpreter
@@ -357,14 +437,14 @@ def mirrored_solve(disc: Discretisation, group: MirrorGroup, deflation: tuple[np
     threads = ThreadPoolExecutor(min(m, numba.get_num_threads()))
     try:
         with linalg.one_blas_thread():
-            for w, x_c, r2, info in threads.map(solved, range(m)):
+            for c, (x_c, r2, info) in enumerate(threads.map(solved, range(m))):
+                solutions[c] = x_c
                 squared += r2
                 steps = max(steps, info.iterations)
                 methods.add(info.method)
-                for g in range(m):
-                    x[columns[g]] += w[g][:, None] * x_c
     finally:
         threads.shutdown(wait=True, cancel_futures=True)
+    x = basis.join(solutions)
     residual = float((np.sqrt(squared) / np.maximum(np.linalg.norm(rhs, axis=0), np.finfo(float).tiny)).max())
     success = residual <= tol
     how = ("single-precision LU with refinement" if methods == {"lu"} else

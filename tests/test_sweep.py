@@ -288,17 +288,17 @@ def test_a_factor_damaged_in_transfer_is_refused_by_its_checksum(tmp_path) -> No
     key = factor_key(sphere)
     sent = SentFactor.of(key, read_factor(tmp_path / "built", key))
     # as Dask's messages deliver it: at an odd byte offset
-    raw = np.frombuffer(b"x" + sent.factor.lu.T.tobytes(), dtype=sent.factor.lu.dtype, offset=1)
-    odd = raw.reshape(sent.factor.lu.shape[::-1]).T
-    assert odd.ctypes.data % 8 != 0 and odd.flags.f_contiguous
+    raw = np.frombuffer(b"x" + sent.factor.lu.tobytes(), dtype=sent.factor.lu.dtype, offset=1)
+    odd = raw.reshape(sent.factor.lu.shape)
+    assert odd.ctypes.data % 8 != 0 and odd.flags.c_contiguous
     arrived = pickle.loads(pickle.dumps(replace(sent, factor=replace(sent.factor, lu=odd)), protocol=5))
-    assert arrived.intact and arrived.factor.lu.ctypes.data % 8 == 0 and arrived.factor.lu.flags.f_contiguous
+    assert arrived.intact and arrived.factor.lu.ctypes.data % 8 == 0 and arrived.factor.lu.flags.c_contiguous
     with handed_factors([arrived]) as refused:
         assert refused == [] and not ensure_factor(sphere, tmp_path / "worker")  # nothing built, nothing written
         assert load_factor(str(tmp_path / "worker"), key) is arrived.factor
     assert not (tmp_path / "worker").exists()
-    damaged = replace(sent.factor, lu=sent.factor.lu.copy(order="F"))
-    damaged.lu[7, 3] *= 1 + 1e-12
+    damaged = replace(sent.factor, lu=sent.factor.lu.copy())
+    damaged.lu[0, 7, 3] *= 1 + 1e-12
     arrived = pickle.loads(pickle.dumps(replace(sent, factor=damaged)))
     assert not arrived.intact
     with pytest.warns(UserWarning, match="fails its checksum"), handed_factors([arrived]) as refused:
