@@ -199,7 +199,7 @@ class PartFactor:
             return linalg.solve_lu(self.lu[0].T, self.piv[0], r)
         basis = self.basis
         sides = basis.split(r) * basis.norms[:, None]
-        with linalg.one_blas_thread():  # small blocks: 7 against 12 ms on two threads (1280 elements, 12 columns)
+        with linalg.one_blas_thread():  # small blocks: 7 against 12 ms on two threads (1280 elements, 12 columns, a loaded machine)
             solved = np.stack([linalg.solve_lu(self.lu[c].T, self.piv[c], sides[c]) for c in range(self.lu.shape[0])])
         return basis.join(solved)
 
