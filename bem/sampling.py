@@ -193,7 +193,7 @@ def sample_period(swimmer: Swimmer, samples: int = 32, workers: int | None = Non
     method : the rigid parts' self blocks in the recycled solve
         (:data:`bem.stroke_solver.STROKE_METHODS`, :meth:`bem.stroke_solver.RigidStroke.of`):
         "auto" makes them hierarchical matrices when a part has more than
-        :data:`bem.hmatrix.CROSSOVER_ELEMENTS` elements.  A hierarchical stroke is solved in this
+        :data:`bem.stroke_solver.STROKE_CROSSOVER_ELEMENTS` elements.  A hierarchical stroke is solved in this
         process (its kernels threaded; ``workers`` unused), where its self blocks are built once,
         kept for every sample and released after the last; with an ``executor`` each of its
         processes builds its own.

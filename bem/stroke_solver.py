@@ -62,7 +62,7 @@ iterations for the two spheres (2 x 320 elements), 18 against 11 for the
 scallop (2 x 300 elements, lambda 10), while a Gauss-Seidel step costs the
 same products.
 
-Hierarchical parts.  Above :data:`bem.hmatrix.CROSSOVER_ELEMENTS` elements in a reference
+Hierarchical parts.  Above :data:`STROKE_CROSSOVER_ELEMENTS` elements in a reference
 surface (or with ``method="hmatrix"``, :meth:`RigidStroke.of`) no LU is made: every part's self
 block is its reference's hierarchical matrix ``H_ref`` (:class:`HierarchicalPart`,
 :func:`bem.hmatrix.assemble` with the deflation), turned and scaled by the same identity,
@@ -148,7 +148,18 @@ from bem.towed import TowedSolution, local_origin, solved_near_origin, towed_sol
 
 STROKE_METHODS = ("auto", "dense", "hmatrix")
 """Self blocks of a rigid stroke (:meth:`RigidStroke.of`): LU factors ("dense"), hierarchical
-matrices ("hmatrix"), or "auto" (hierarchical above :data:`bem.hmatrix.CROSSOVER_ELEMENTS`)."""
+matrices ("hmatrix"), or "auto" (hierarchical above :data:`STROKE_CROSSOVER_ELEMENTS`)."""
+
+STROKE_CROSSOVER_ELEMENTS = 6000
+"""Elements of a rigid stroke's largest reference surface above which "auto" makes the self blocks
+hierarchical (:meth:`RigidStroke.of`).  Higher than the towed solve's
+:data:`bem.hmatrix.CROSSOVER_ELEMENTS`: a stroke factors each reference once and reuses the factor at
+every sample (a sphere's in mirror blocks, :class:`PartFactor`), while the hierarchical GMRES pays its
+iterations at every sample.  Measured, one process: a scallop of two 3200-element arms (lambda 40,
+32 samples) 68 s by the LU path against 178 s hierarchical (9 to 10 iterations a sample against 80);
+two spheres of 5120 elements (16 samples) 17 and 18 s against 133 s, the slopes 4e-9 apart.  Above
+about 6000 elements the LU path's memory is the limit (a factor and each cross block ``8 (3n)^2``
+bytes, 2.6 GB at 6000 elements; two spheres of 20480 elements need the hierarchical path)."""
 
 FORMAT = "stroke-factor-6"
 """Version of the factor files; part of their key (4: the kernels' tie margin, :data:`bem.kernels.TIE`,
@@ -685,7 +696,7 @@ def hierarchical_key(surface: Surface, quadrature: QuadratureOptions | None = No
 class HierarchicalPart:
     """A reference surface's deflated single-layer matrix as a hierarchical matrix, with its
     preconditioner: the self block of every part similar to it (module doc, Similarity), for
-    surfaces above :data:`bem.hmatrix.CROSSOVER_ELEMENTS` elements, where no LU is made.
+    surfaces above :data:`STROKE_CROSSOVER_ELEMENTS` elements, where no LU is made.
 
     matrix : :func:`bem.hmatrix.assemble` of the reference surface (about its mean node) with its
         bodies' deflation, (3n, 3n) unknowns in the reference's element order.
@@ -943,7 +954,7 @@ class RigidStroke:
 
         method : "dense" (LU factors of the self blocks), "hmatrix" (hierarchical self blocks and
             blocks between parts, module doc), or "auto": hierarchical when a reference surface
-            has more than :data:`bem.hmatrix.CROSSOVER_ELEMENTS` elements (then all of them are,
+            has more than :data:`STROKE_CROSSOVER_ELEMENTS` elements (then all of them are,
             a small part's hierarchical matrix its dense blocks), else dense.
         """
         if method not in STROKE_METHODS:
@@ -964,7 +975,7 @@ class RigidStroke:
                 maps.append(np.eye(3))
                 scales.append(1.0)
         hierarchical = method == "hmatrix" or (method == "auto" and max(r.n_elements for r in references)
-                                                > hmatrix.CROSSOVER_ELEMENTS)
+                                                > STROKE_CROSSOVER_ELEMENTS)
         key = hierarchical_key if hierarchical else factor_key
         return cls(tuple(references), tuple(owner), tuple(maps), tuple(key(r, quadrature) for r in references),
                    tuple(scales), hierarchical)
@@ -1005,7 +1016,7 @@ class RigidStroke:
             largest = max(r.n_elements for r in self.references)
             raise ValueError(f"rigid parts of up to {largest} elements are solved through hierarchical self blocks, "
                              "which a sweep does not share between its workers: run bem swim at each point, or use "
-                             f"part meshes of at most {hmatrix.CROSSOVER_ELEMENTS} elements")
+                             f"part meshes of at most {STROKE_CROSSOVER_ELEMENTS} elements")
 
     def blocks(self, parts: Sequence[RigidPart], t: float) -> tuple[RigidBlock, ...]:
         """The parts' blocks at time t: the pose rotation after the map onto the reference, and the

@@ -22,7 +22,7 @@ SPEC is a TOML file (see :mod:`cli.spec`); with it, ``--Re-p``,
 override the file.  The towed solves run in
 one single-threaded process per core (``--workers N``), or on the workers
 of the Dask cluster at ``--scheduler tcp://HOST:PORT``.  A rigid part above
-the measured crossover (``bem.hmatrix.CROSSOVER_ELEMENTS``) is solved through
+the measured crossover (``bem.stroke_solver.STROKE_CROSSOVER_ELEMENTS``) is solved through
 its hierarchical matrix in this process; ``--method dense|hmatrix`` forces
 the LU factors or the hierarchical matrices of the parts.
 

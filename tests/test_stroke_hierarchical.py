@@ -21,7 +21,7 @@ from bem.failures import NumericalFailure, ProblemTooLarge
 from bem.geometry import concatenate
 from bem.operator import assemble, discretise
 from bem.sampling import sample_period
-from bem.stroke_solver import RigidStroke, ensure_factor, factor_key, solve_sample
+from bem.stroke_solver import STROKE_CROSSOVER_ELEMENTS, RigidStroke, ensure_factor, factor_key, solve_sample
 from bem.swimming import swim
 from cli import main as cli_main
 from validation.paper_swimmers import two_spheres
@@ -111,8 +111,11 @@ def test_auto_keeps_the_lu_path_below_the_crossover_and_takes_the_hierarchical_a
     stroke = RigidStroke.of(small)
     assert not stroke.hierarchical and stroke.keys == (factor_key(stroke.references[0]),)
     assert all(b.reference is None for b in stroke.blocks(small, 0.0))
-    large = two_spheres(subdivisions=4).swimmer.parts  # 5120 elements a sphere
-    assert len(large[0].elements) > hmatrix.CROSSOVER_ELEMENTS and RigidStroke.of(large).hierarchical
+    middle = two_spheres(subdivisions=4).swimmer.parts  # 5120 elements a sphere: above the towed solve's crossover
+    assert hmatrix.CROSSOVER_ELEMENTS < len(middle[0].elements) <= STROKE_CROSSOVER_ELEMENTS
+    assert not RigidStroke.of(middle).hierarchical  # the stroke reuses its factor at every sample
+    large = two_spheres(subdivisions=5).swimmer.parts  # 20480 elements a sphere
+    assert len(large[0].elements) > STROKE_CROSSOVER_ELEMENTS and RigidStroke.of(large).hierarchical
     with pytest.raises(ValueError, match="method must be one of"):
         RigidStroke.of(small, method="lu")
     with pytest.raises(ValueError, match="method must be one of"):
@@ -160,7 +163,7 @@ def test_swim_and_flow_at_subdivisions_5_pass_the_memory_checks(capsys, monkeypa
 
 
 def test_sweep_with_hierarchical_parts_is_refused_in_one_line(capsys, tmp_path) -> None:
-    code, err = _run(capsys, ["sweep", "--example", "two-spheres", "--subdivisions", "4", "--samples", "8",
+    code, err = _run(capsys, ["sweep", "--example", "two-spheres", "--subdivisions", "5", "--samples", "8",
                               "--vary", "beta=1,2", "--out", str(tmp_path / "sweep.csv"), "--quiet"])
     lines = err.strip().splitlines()
     assert code == 2 and len(lines) == 1 and "hierarchical self blocks" in lines[0] and "bem swim" in lines[0], err
