@@ -179,9 +179,12 @@ def local_client(workers: int | None = None) -> Iterator:
         try:
             # no dashboard; the scheduler's own HTTP routes (health, metrics) on a free port, not on
             # 8787, where another cluster's would make Dask warn "Port 8787 is already in use"
+            # the workers log at CRITICAL only: a point's failure reaches the client as its exception, and
+            # a cluster closed under a worker (Ctrl-C) made one log "Exception while handling op gather"
+            # with a traceback on a busy machine
             cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, host="127.0.0.1",
                                    dashboard_address=None, scheduler_kwargs={"dashboard_address": "127.0.0.1:0"},
-                                   silence_logs=logging.ERROR)
+                                   silence_logs=logging.CRITICAL)
         finally:
             put_back_environment(saved)
     levels: dict[str, int] = {}

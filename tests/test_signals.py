@@ -229,6 +229,7 @@ def test_a_call_that_does_not_return_is_cut_short_with_its_children() -> None:
     try:
         assert process.stderr.readline() == "spinning\n"
         children = psutil.Process(process.pid).children()
+        time.sleep(0.5)  # into the compiled loop (a signal before it unwinds at once: on a busy machine)
         sent = time.monotonic()
         process.send_signal(signal.SIGTERM)
         process.wait(timeout=60)

@@ -174,12 +174,15 @@ def test_a_surface_symmetric_only_to_1e_9_has_no_mirror() -> None:
 
 
 def test_the_rows_are_the_whole_matrix_s_with_or_without_a_singular_rule_given() -> None:
+    """To rounding: bit for bit in a fresh process, but not always after other tests in the same
+    process (a CI run in two test processes); the mirror blocks' checks allow 1e-12."""
     surface = _deformed(lambda x: 1 + 0.1 * x[:, 0])
     whole = assemble(discretise(surface))
     rows = np.array([0, 5, 41, 79])
     dofs = (3 * rows[:, None] + np.arange(3)).ravel()
-    assert np.array_equal(assemble_rows(discretise(surface), rows), whole[dofs])
-    assert np.array_equal(assemble_rows(discretise(surface, singular=False), rows), whole[dofs])
+    scale = np.abs(whole[dofs]).max()
+    assert np.abs(assemble_rows(discretise(surface), rows) - whole[dofs]).max() <= 1e-14 * scale
+    assert np.abs(assemble_rows(discretise(surface, singular=False), rows) - whole[dofs]).max() <= 1e-14 * scale
     with pytest.raises(ValueError, match="distinct rows"):
         assemble_rows(discretise(surface), np.array([3, 3]))
 
