@@ -367,7 +367,7 @@ def mirrored_blocks(disc: Discretisation, group: MirrorGroup, deflation: tuple[n
     blocks = np.empty((m, 3 * count, 3 * count))  # blocks[c] = C_c^T
     for g in range(m):
         np.multiply(transposed[columns[g], :3 * count], u[g][:, None], out=blocks[g])
-    del rows, transposed
+    del rows, transposed, a_rep  # only the blocks are kept
     for b in range(len(group.axes)):
         bit = 1 << b
         for g in range(m):

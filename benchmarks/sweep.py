@@ -246,6 +246,22 @@ def _lane(args: argparse.Namespace, points: list[dict], todo: queue.SimpleQueue,
         out[j] = (seconds, json.loads(done.stdout))
 
 
+def _warm_up(args: argparse.Namespace, point: dict) -> None:
+    """One ``bem swim`` of ``point`` (8 samples), untimed: in an empty numba cache it compiles the
+    kernels a ``bem swim`` process needs beyond :func:`bem.batch.compile_kernels`' (the dynamics'),
+    which the first points of the timed baseline would otherwise compile (a speed-up of 2.25 on 2
+    cores was refused so)."""
+    import tempfile
+    with tempfile.TemporaryDirectory(prefix="bem-warm-") as folder:
+        command = [sys.executable, "-m", "cli.main", "swim", "--samples", "8", "--workers", "1", "--cache", folder,
+                   "--quiet", *(f"--{k}={v!r}" for k, v in point.items())]
+        if args.subdivisions is not None:
+            command += ["--subdivisions", str(args.subdivisions)]
+        done = subprocess.run(command, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+        if done.returncode != 0:
+            sys.exit(f"benchmarks/sweep.py: the warm-up bem swim {point} failed: {done.stderr.strip()[-300:]}")
+
+
 def _lu_seconds(unknowns: int) -> float:
     """One float64 LAPACK LU (scipy.linalg.lu_factor) of an ``unknowns``-square matrix, in this process
     with all its threads: its seconds."""
@@ -301,6 +317,7 @@ def study(args: argparse.Namespace) -> dict:
     workers = free_cores() if args.workers is None else args.workers
     compile_kernels()  # untimed, as in measure()
     points = grid_points(_grid(args))
+    _warm_up(args, points[0])
     print(f"load before: {', '.join(f'{x:.2f}' for x in os.getloadavg())} (1, 5, 15 min) on {free_cores()} cores")
     elements = _build(args.subdivisions)(points[0]).configuration(0.0).surface.n_elements
     lu_before = _lu_seconds(3 * elements)
