@@ -310,6 +310,18 @@ class MirrorBasis:
         return out
 
 
+def _commutes(rows: np.ndarray, moved: int, own: int, image: np.ndarray, sign: np.ndarray) -> bool:
+    """Whether the assembled row block ``moved`` (of element g k) is row block ``own`` (of k) mirrored,
+    ``A[g k, g j] = S_g A[k, j] S_g``, to 1e-12 of its largest entry (``image``, ``sign``: g's
+    element map and diagonal)."""
+    n = image.size
+    got = rows[3 * moved:3 * moved + 3].reshape(3, n, 3)
+    mine = rows[3 * own:3 * own + 3].reshape(3, n, 3)
+    want = np.empty_like(mine)
+    want[:, image] = sign[:, None, None] * mine * sign
+    return bool(np.abs(got - want).max() <= 1e-12 * np.abs(got).max())
+
+
 def mirrored_blocks(disc: Discretisation, group: MirrorGroup, deflation: tuple[np.ndarray, np.ndarray]
                     ) -> tuple[MirrorBasis, np.ndarray, float] | None:
     """The deflated matrix ``A`` block by block in ``group``'s basis, from the rows of one element
@@ -349,16 +361,10 @@ def mirrored_blocks(disc: Discretisation, group: MirrorGroup, deflation: tuple[n
     rows = assemble_rows(disc, np.concatenate([representatives, extra]))
     assembled = time.perf_counter() - begin
     count = representatives.size
-    a_rep = rows[:3 * count]
     position = np.full(n, -1, dtype=np.int64)
     position[representatives] = np.arange(count)
-    for i, (g, k) in enumerate(checks):  # A[g k, g j] = S_g A[k, j] S_g
-        got = rows[3 * (count + i):3 * (count + i + 1)].reshape(3, n, 3)
-        mine = a_rep[3 * position[k]:3 * position[k] + 3].reshape(3, n, 3)
-        want = np.empty_like(mine)
-        want[:, images[g]] = signs[g][:, None, None] * mine * signs[g]
-        if np.abs(got - want).max() > 1e-12 * np.abs(got).max():
-            return None
+    if not all(_commutes(rows, count + i, position[k], images[g], signs[g]) for i, (g, k) in enumerate(checks)):
+        return None
     # the blocks of every character at once: V_g = A[reps, g reps] diag(u_g), then
     # C_c = sum_g chi_c(g) V_g by a Walsh-Hadamard transform over g (m log2 m additions).  Held
     # transposed: the kernel's C-ordered output gives each C_c in Fortran order, as LAPACK takes it.
@@ -367,7 +373,7 @@ def mirrored_blocks(disc: Discretisation, group: MirrorGroup, deflation: tuple[n
     blocks = np.empty((m, 3 * count, 3 * count))  # blocks[c] = C_c^T
     for g in range(m):
         np.multiply(transposed[columns[g], :3 * count], u[g][:, None], out=blocks[g])
-    del rows, transposed, a_rep  # only the blocks are kept
+    del rows, transposed  # the assembled rows freed: only the blocks are kept
     for b in range(len(group.axes)):
         bit = 1 << b
         for g in range(m):
