@@ -210,7 +210,7 @@ class PartFactor:
             return linalg.solve_lu(self.lu[0].T, self.piv[0], r)
         basis = self.basis
         sides = basis.split(r) * basis.norms[:, None]
-        with linalg.one_blas_thread():  # small blocks: 7 against 12 ms on two threads (1280 elements, 12 columns, a loaded machine)
+        with linalg.one_blas_thread():  # small blocks (1280 elements, 12 columns: 7 against 12 ms on two threads)
             solved = np.stack([linalg.solve_lu(self.lu[c].T, self.piv[c], sides[c]) for c in range(self.lu.shape[0])])
         return basis.join(solved)
 
@@ -227,12 +227,13 @@ def factor_blocks(surface: Surface, quadrature: QuadratureOptions | None = None,
         built = mirrored_blocks(disc, group, deflation(disc))
         if built is not None:
             _, blocks, _ = built
-            lu = np.empty(blocks.shape, dtype=dtype)
+            lu = blocks.astype(dtype, copy=False)  # each block factored in place (lu[c].T is Fortran-ordered)
             piv = np.empty(blocks.shape[:2], dtype=np.int32)
             conditions = []
-            for c in range(blocks.shape[0]):
-                lu_c, piv[c], condition = linalg.factor_lu(blocks[c].T, dtype, overwrite=True)
-                lu[c] = lu_c.T
+            for c in range(lu.shape[0]):
+                factored, piv[c], condition = linalg.factor_lu(lu[c].T, dtype, overwrite=True)
+                if not np.shares_memory(factored, lu[c]):  # a copy: a layout LAPACK could not overwrite
+                    lu[c] = factored.T
                 conditions.append(condition)
             return PartFactor(lu, piv, max(conditions), np.array(group.axes, dtype=np.int64), group.images)
     disc = discretise(reference, quadrature)

@@ -282,10 +282,10 @@ class MirrorBasis:
         columns = (3 * images[:, representatives][:, :, None] + np.arange(3)).reshape(m, -1)
         fixed = images[:, representatives] == representatives  # (m, R): g fixes r
         norms = np.repeat(np.sqrt(fixed.sum(axis=0) / m), 3)
-        weights = np.tile(signs, count) / m / norms
+        component_signs = np.tile(signs, count)  # (m, 3R): (S_g)_aa at (r, a)
+        weights = component_signs / m / norms
         chi = group.characters()
         fixed3 = np.repeat(fixed, 3, axis=1)  # (m, 3R)
-        component_signs = np.tile(signs, count)  # (m, 3R): (S_g)_aa at (r, a)
         allowed = np.stack([np.all(~fixed3 | (chi[c][:, None] * component_signs == 1.0), axis=0) for c in range(m)])
         return cls(columns, weights, norms, chi, allowed, 3 * images.shape[1])
 
