@@ -221,6 +221,14 @@ THREADS = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "NUMBA_
 """Set to 1 for each ``bem swim`` process of the study's baseline."""
 
 
+def _swim_command(args: argparse.Namespace, point: dict, samples: int, folder: str) -> list[str]:
+    """``bem swim`` of ``point`` with ``samples`` samples, one worker, its factors and solves in
+    ``folder``, printing its JSON record."""
+    command = [sys.executable, "-m", "cli.main", "swim", "--samples", str(samples), "--workers", "1",
+               "--cache", folder, "--json", "--quiet", *(f"--{k}={v!r}" for k, v in point.items())]
+    return command + (["--subdivisions", str(args.subdivisions)] if args.subdivisions is not None else [])
+
+
 def _lane(args: argparse.Namespace, points: list[dict], todo: queue.SimpleQueue, folder: str, out: dict) -> None:
     """Single-threaded ``bem swim`` processes one after another, each running the next point not yet
     taken (indices of ``points`` from the shared ``todo``, so that the lanes end together as a
@@ -233,12 +241,9 @@ def _lane(args: argparse.Namespace, points: list[dict], todo: queue.SimpleQueue,
             j = todo.get_nowait()
         except queue.Empty:
             return
-        command = [sys.executable, "-m", "cli.main", "swim", "--samples", str(args.samples), "--workers", "1",
-                   "--cache", folder, "--json", "--quiet", *(f"--{k}={v!r}" for k, v in points[j].items())]
-        if args.subdivisions is not None:
-            command += ["--subdivisions", str(args.subdivisions)]
         start = time.perf_counter()
-        done = subprocess.run(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
+        done = subprocess.run(_swim_command(args, points[j], args.samples, folder), stdout=subprocess.PIPE,
+                              stderr=subprocess.PIPE, text=True, env=env)
         seconds = time.perf_counter() - start
         if done.returncode != 0:
             out[-1] = RuntimeError(f"bem swim {points[j]} failed (exit {done.returncode}): {done.stderr.strip()[-300:]}")
@@ -253,11 +258,8 @@ def _warm_up(args: argparse.Namespace, point: dict) -> None:
     cores was refused so)."""
     import tempfile
     with tempfile.TemporaryDirectory(prefix="bem-warm-") as folder:
-        command = [sys.executable, "-m", "cli.main", "swim", "--samples", "8", "--workers", "1", "--cache", folder,
-                   "--quiet", *(f"--{k}={v!r}" for k, v in point.items())]
-        if args.subdivisions is not None:
-            command += ["--subdivisions", str(args.subdivisions)]
-        done = subprocess.run(command, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+        done = subprocess.run(_swim_command(args, point, 8, folder), stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
+                              text=True)
         if done.returncode != 0:
             sys.exit(f"benchmarks/sweep.py: the warm-up bem swim {point} failed: {done.stderr.strip()[-300:]}")
 
